@@ -159,6 +159,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--header", help="also write a C header here")
     p.add_argument("--json", action="store_true")
 
+    p = sub.add_parser("campaign", help="Monte Carlo robustness: the nominal firmware on "
+                       "perturbed plants, resumable (docs/campaign.md)")
+    p.add_argument("--samples", type=int, default=200, help="samples 0..N-1 (default 200)")
+    p.add_argument("--vary", action="append", metavar="NAME=PCT[,...]",
+                   help="parameters and their +/- percent, e.g. k_s=10,k_t=10 (default: "
+                   "masses, k_s, c_s, k_t, floor and wing coefficients)")
+    p.add_argument("--scenario", action="append", help="repeatable, used in turn "
+                   "(default ramp:220:320:2.2)")
+    p.add_argument("--duration", type=float, help="trace length after the hold [s]")
+    p.add_argument("--hold", type=float, default=0.6, help="hold at start speed [s]")
+    p.add_argument("--noise-scale", type=float, default=1.0, help="sensor noise multiplier")
+    p.add_argument("--seed", type=int, default=0, help="campaign seed")
+    p.add_argument("--workers", type=int, help="processes (default: all cores; 1: in-process)")
+    p.add_argument("--out", default="out/campaign", help="output folder")
+    p.add_argument("--force", action="store_true", help="discard results of another spec")
+    p.add_argument("--retry-failed", action="store_true", help="rerun failed samples")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--json", action="store_true")
+
     p = sub.add_parser("busload", help="CAN bus load of the DBC, worst-case bit stuffing")
     p.add_argument("--json", action="store_true")
 

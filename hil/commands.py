@@ -330,11 +330,33 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0 if rep["mismatches"] == 0 else 1
 
 
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """``porpoise campaign``: exit 0 whatever the stall probability (it is a report)."""
+    from hil.campaign import run_campaign, spec_from_options, write_outputs
+    from hil.campaign_summary import ProgressBar, summary_text
+
+    spec = spec_from_options(vary=args.vary, scenarios=args.scenario, seed=args.seed,
+                             duration_s=args.duration, hold_s=args.hold,
+                             noise_scale=args.noise_scale)
+    try:
+        run = run_campaign(spec, samples=args.samples, out=Path(args.out), workers=args.workers,
+                           force=args.force, retry_failed=args.retry_failed,
+                           progress=ProgressBar())
+    except KeyboardInterrupt:
+        progress(f"finished samples are kept in {args.out}/results.jsonl; "
+                 "the same command resumes")
+        raise
+    summary = write_outputs(run, plots=not args.no_plots)
+    emit(summary, as_json=args.json, text=summary_text(summary))
+    return 0
+
+
 COMMANDS = {
     "design": cmd_design, "sim": cmd_sim, "scenarios": cmd_scenarios, "onset": cmd_onset,
     "reproduce": cmd_reproduce, "bench": cmd_bench, "cosim": cmd_cosim,
     "check": cmd_check, "calibrate": cmd_calibrate, "busload": cmd_busload,
     "ecu": cmd_ecu, "plant": cmd_plant, "hil": cmd_hil, "replay": cmd_replay,
+    "campaign": cmd_campaign,
 }
 
 

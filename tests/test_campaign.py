@@ -243,3 +243,48 @@ def test_summary_finds_the_worst_sample_and_each_parameters_effect():
     assert s["sensitivity"]["k_t"]["margin_mm_per_percent"] == pytest.approx(0.2)
     assert s["sensitivity"]["k_s"]["correlation"] < -0.9
     assert s["stall"]["count"] == 0 and s["stall"]["ci95"][1] > 0
+
+
+def _cli(capsys, tmp_path, *extra):
+    from hil.cli import main
+
+    code = main(["campaign", "--samples", "3", "--workers", "1", "--vary", "k_s=10",
+                 "--vary", "k_t=10", "--scenario", "const:250", "--duration", "0.5",
+                 "--hold", "0.3", "--out", str(tmp_path), *extra])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_cli_json_is_one_object_with_the_summary(capsys, tmp_path):
+    code, out, err = _cli(capsys, tmp_path, "--json")
+    assert code == 0 and "3/3" in err
+    rep = json.loads(out)
+    for key in ("campaign", "samples", "ran", "failed", "stall", "tyre_lift_off",
+                "worst_margin_m", "worst_sample", "margin_m", "peak_accel_g",
+                "regulated_height_m", "by_scenario", "sensitivity", "files"):
+        assert key in rep
+    assert rep["samples"] == 3 and set(rep["sensitivity"]) == {"k_s", "k_t"}
+    assert {"probability", "ci95", "count", "of"} <= set(rep["stall"])
+    for name in ("results.jsonl", "results.csv", "summary.json", "stall_probability.png",
+                 "margin.png", "peak_accel.png", "campaign.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert json.loads((tmp_path / "summary.json").read_text())["stall"] == rep["stall"]
+    code, out, _ = _cli(capsys, tmp_path)
+    assert code == 0 and "stall probability" in out and "0 computed now" in out
+
+
+@pytest.mark.parametrize(("extra", "needle"), [
+    (["--vary", "k_z=1"], "k_z"), (["--seed", "-1"], "seed"), (["--samples", "0"], "samples"),
+    (["--scenario", "nowhere-lap"], "nowhere-lap"), (["--workers", "0"], "workers"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(capsys, tmp_path, extra, needle):
+    code, out, err = _cli(capsys, tmp_path, *extra)
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and needle in err
+
+
+def test_cli_refuses_another_spec_in_the_folder(capsys, tmp_path):
+    assert _cli(capsys, tmp_path, "--no-plots")[0] == 0
+    code, out, err = _cli(capsys, tmp_path, "--seed", "2")
+    assert code == 2 and out == "" and "--force" in err and "seed" in err
+    assert _cli(capsys, tmp_path, "--seed", "2", "--force", "--no-plots")[0] == 0
