@@ -9,3 +9,7 @@ class HilError(Exception):
 
 class SimulationError(HilError):
     """A simulation request is invalid (duration, options) or cannot run."""
+
+
+class ReportError(HilError):
+    """``porpoise report`` cannot write its report where it was asked to."""

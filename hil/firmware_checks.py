@@ -16,6 +16,7 @@ the floor height.
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -45,14 +46,24 @@ def _pair_runs(name: str, *, ctrl: ControllerDesign, cal: Calibration, noise: fl
     return runs[0], runs[1]
 
 
+RunPairs = dict[str, tuple[SimResult, SimResult]]
+"""(float, fixed) runs by scenario, as :func:`fixed_vs_float` compared them."""
+
+
 def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
-                   progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Closed-loop comparison of the firmware with the float reference (module docstring)."""
+                   progress: Callable[[str], None] | None = None,
+                   runs: RunPairs | None = None) -> dict[str, Any]:
+    """Closed-loop comparison of the firmware with the float reference (module docstring).
+
+    ``runs``, when given, collects the (float, fixed) pair of every scenario compared.
+    """
     rows: list[dict[str, Any]] = []
     for name in COMPARISON_SCENARIOS:
         if progress:
             progress(f"fixed vs float: {name}")
         f, x = _pair_runs(name, ctrl=ctrl, cal=cal, noise=1.0)
+        if runs is not None:
+            runs[name] = (f, x)
         rows.append({"scenario": name,
                      "max_deviation_m": float(np.abs(x.floor_height_m - f.floor_height_m).max()),
                      "max_force_deviation_n": float(np.abs(x.force_n - f.force_n).max()),
@@ -61,6 +72,8 @@ def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
     if progress:
         progress(f"fixed vs float: {STEADY_SCENARIO}, no noise")
     f, x = _pair_runs(STEADY_SCENARIO, ctrl=ctrl, cal=cal, noise=0.0, duration=10.0)
+    if runs is not None:
+        runs[f"{STEADY_SCENARIO}, no noise"] = (f, x)
     last = f.t_s >= f.t_s[-1] - STEADY_WINDOW_S
     steady = float(abs(np.mean(x.floor_height_m[last] - f.floor_height_m[last])))
     lc_fixed = float(np.ptp(x.floor_height_m[last]) / 2)
@@ -78,8 +91,12 @@ def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
 
 
 def run_check(*, method: Discretisation = Discretisation.ZOH, with_simulation: bool = True,
-              progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """All offline checks; ``passed`` only if every one passes."""
+              progress: Callable[[str], None] | None = None,
+              runs: RunPairs | None = None) -> dict[str, Any]:
+    """All offline checks; ``passed`` only if every one passes.
+
+    ``runs`` collects the fixed-against-float run pairs (see :func:`fixed_vs_float`).
+    """
     sensors, actuator = SensorSuite(), ActuatorSpec()
     ctrl = design()
     dc = realise(ctrl, sensors=sensors, actuator=actuator, method=method)
@@ -95,7 +112,16 @@ def run_check(*, method: Discretisation = Discretisation.ZOH, with_simulation: b
     parts = [report["discretisation"]["passed"], report["quantisation"]["passed"],
              report["overflow"]["proved"]]
     if with_simulation:
-        report["fixed_vs_float"] = fixed_vs_float(ctrl, cal, progress=progress)
+        report["fixed_vs_float"] = fixed_vs_float(ctrl, cal, progress=progress, runs=runs)
         parts.append(report["fixed_vs_float"]["passed"])
     report["passed"] = all(parts)
     return report
+
+
+def controller_bode_plot(path: Path, *, method: Discretisation = Discretisation.ZOH) -> Path:
+    """Write the Bode plots of the controller, continuous against discrete (``method``)."""
+    from hil.plots import plot_discretisation
+
+    ctrl = design()
+    dc = realise(ctrl, sensors=SensorSuite(), actuator=ActuatorSpec(), method=method)
+    return plot_discretisation(ctrl, dc, path)

@@ -47,11 +47,17 @@ class SimMetrics:
         return asdict(self)
 
 
-def porpoising_frequency(t_s: np.ndarray, stalled: np.ndarray) -> tuple[int, float | None]:
-    """Number of stall onsets and their frequency [Hz] (``None`` below three onsets)."""
-    rising = np.flatnonzero(stalled[1:] & ~stalled[:-1]) + 1
+def stall_onsets(stalled: np.ndarray) -> np.ndarray:
+    """Indices where the hysteresis flag rises (index 0 if it is set from the start)."""
+    rising: np.ndarray = np.flatnonzero(stalled[1:] & ~stalled[:-1]) + 1
     if stalled.size and stalled[0]:
         rising = np.concatenate([[0], rising])
+    return rising
+
+
+def porpoising_frequency(t_s: np.ndarray, stalled: np.ndarray) -> tuple[int, float | None]:
+    """Number of stall onsets and their frequency [Hz] (``None`` below three onsets)."""
+    rising = stall_onsets(stalled)
     if rising.size < 3:
         return int(rising.size), None
     return int(rising.size), float(1.0 / np.median(np.diff(t_s[rising])))

@@ -19,11 +19,14 @@ FIA_ACCEL_GUIDELINE_G = 0.6
 _MAX_POINTS = 20_000
 
 
-def _decimate(n: int) -> slice:
-    return slice(None, None, max(1, n // _MAX_POINTS))
+def _samples(t_s: np.ndarray, window_s: tuple[float, float] | None) -> slice:
+    """The samples to draw: those inside ``window_s`` (all by default), decimated."""
+    i0, i1 = (0, t_s.size) if window_s is None else np.searchsorted(t_s, window_s)
+    return slice(int(i0), int(i1), max(1, int(i1 - i0) // _MAX_POINTS))
 
 
-def plot_runs(runs: Sequence[tuple[str, SimResult]], path: Path, *, title: str) -> Path:
+def plot_runs(runs: Sequence[tuple[str, SimResult]], path: Path, *, title: str,
+              window_s: tuple[float, float] | None = None) -> Path:
     """Plot runs of the same scenario on shared axes and write a PNG.
 
     Parameters
@@ -34,20 +37,22 @@ def plot_runs(runs: Sequence[tuple[str, SimResult]], path: Path, *, title: str) 
         Output file (``.png``).
     title : str
         Figure title.
+    window_s : (float, float), optional
+        Only this span of time [s] (a zoom); by default the whole run.
     """
     fig, axes = plt.subplots(5, 1, figsize=(11, 12), sharex=True)
     first = runs[0][1]
     z_stall = first.config.plant.aero.z_stall_m
     g = first.config.plant.car.g
     for label, r in runs:
-        s = _decimate(r.t_s.size)
+        s = _samples(r.t_s, window_s)
         t = r.t_s[s]
         axes[0].plot(t, r.floor_height_m[s] * 1e3, lw=0.8, label=label)
         axes[1].plot(t, r.sprung_accel_mps2[s] / g, lw=0.8, label=label)
         axes[2].plot(t, r.force_n[s] / 1e3, lw=0.8, label=label)
         axes[3].plot(t, r.floor_cl[s], lw=0.8, label=label)
-    axes[4].plot(first.t_s[_decimate(first.t_s.size)],
-                 first.speed_mps[_decimate(first.t_s.size)] * 3.6, color="k", lw=0.8)
+    s = _samples(first.t_s, window_s)
+    axes[4].plot(first.t_s[s], first.speed_mps[s] * 3.6, color="k", lw=0.8)
     axes[0].axhline(z_stall * 1e3, color="r", ls="--", lw=0.8, label="z_stall")
     for sign in (1, -1):
         axes[1].axhline(sign * FIA_ACCEL_GUIDELINE_G, color="r", ls="--", lw=0.8)
@@ -56,6 +61,8 @@ def plot_runs(runs: Sequence[tuple[str, SimResult]], path: Path, *, title: str) 
         if pre_roll > 0:
             ax.axvspan(0, pre_roll, color="0.9", zorder=0)
         ax.grid(True, lw=0.3)
+    if window_s is not None:
+        axes[0].set_xlim(*window_s)
     axes[0].set_ylabel("floor height [mm]")
     axes[1].set_ylabel("sprung accel. [g]")
     axes[2].set_ylabel("actuator force [kN]")

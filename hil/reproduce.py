@@ -152,28 +152,51 @@ def run_checks(
                         onset is not None and abs(onset - STUDY_ONSET_KMH) <= 10.0,
                         f"sweep of constant speeds; the attached equilibrium vanishes at "
                         f"{loss:.1f} km/h; verdict: within 10 km/h"))
-    for label, scale, noise, raise_m, study, should_stall in (
-        ("x1", 1.0, 1.0, 0.0, "never below z_stall", False),
-        ("x2, noise x100", 2.0, 100.0, 0.0, "barely avoids the stall", False),
-        ("x3, no raise", 3.0, 1.0, 0.0, "would certainly stall", True),
-        ("x3, reference +4 mm", 3.0, 1.0, 0.004, "avoids the stall", False),
-    ):
+    checks.extend(robustness_checks(ctrl, say))
+    checks.extend(sweep_checks(say))
+    return checks
+
+
+ROBUSTNESS = (
+    # (label, acceleration scale, noise scale, reference raise [m], study, should stall)
+    ("x1", 1.0, 1.0, 0.0, "never below z_stall", False),
+    ("x2, noise x100", 2.0, 100.0, 0.0, "barely avoids the stall", False),
+    ("x3, no raise", 3.0, 1.0, 0.0, "would certainly stall", True),
+    ("x3, reference +4 mm", 3.0, 1.0, 0.004, "avoids the stall", False),
+)
+"""Section 3.2.5: the maximum-acceleration manoeuvre, harder and harder."""
+
+X3_FLOOR_CL_CHECK = "closed-loop x3 +4 mm: steady-state floor C_L"
+
+
+def robustness_check_name(label: str) -> str:
+    """Name of the :class:`Check` of the robustness test ``label`` (see :data:`ROBUSTNESS`)."""
+    return f"closed-loop max-accel {label}: min floor height"
+
+
+def robustness_checks(ctrl: ControllerDesign, say: Callable[[str], None],
+                      runs: dict[str, SimResult] | None = None) -> list[Check]:
+    """Section 3.2.5 on the max-accel manoeuvre; ``runs`` collects each run by check name."""
+    checks = []
+    for label, scale, noise, raise_m, study, should_stall in ROBUSTNESS:
         say(f"closed loop, max-accel {label}")
         r = _max_accel(scale, ctrl=ctrl, noise=noise, ref_raise_m=raise_m)
         mm = r.metrics
-        checks.append(Check(f"closed-loop max-accel {label}: min floor height", study,
-                            round(mm.min_floor_height_m * 1e3, 3), "mm",
-                            mm.stalled == should_stall,
-                            f"margin to z_stall {mm.margin_to_stall_m * 1e3:+.3f} mm, "
-                            f"peak accel {mm.accel_amplitude_g:.3f} g, "
-                            f"max force {mm.max_force_n:.0f} N"))
+        found = [Check(robustness_check_name(label), study,
+                       round(mm.min_floor_height_m * 1e3, 3), "mm",
+                       mm.stalled == should_stall,
+                       f"margin to z_stall {mm.margin_to_stall_m * 1e3:+.3f} mm, "
+                       f"peak accel {mm.accel_amplitude_g:.3f} g, "
+                       f"max force {mm.max_force_n:.0f} N")]
         if raise_m:
-            checks.append(Check("closed-loop x3 +4 mm: steady-state floor C_L", "≈1.875 (98.7 %)",
-                                round(mm.floor_cl_final, 4), "-",
-                                abs(mm.floor_cl_final - STUDY_X3_FLOOR_CL) <= 0.005,
-                                f"{mm.floor_cl_final / ctrl.params.aero.cl_max * 100:.1f} % "
-                                "of C_L_max; verdict: within 0.005"))
-    checks.extend(sweep_checks(say))
+            found.append(Check(X3_FLOOR_CL_CHECK, "≈1.875 (98.7 %)",
+                               round(mm.floor_cl_final, 4), "-",
+                               abs(mm.floor_cl_final - STUDY_X3_FLOOR_CL) <= 0.005,
+                               f"{mm.floor_cl_final / ctrl.params.aero.cl_max * 100:.1f} % "
+                               "of C_L_max; verdict: within 0.005"))
+        if runs is not None:
+            runs.update((c.name, r) for c in found)
+        checks.extend(found)
     return checks
 
 
@@ -196,8 +219,17 @@ def sweep_verdict(r: SimResult) -> str:
     return " + ".join(parts) if parts else "fine"
 
 
-def sweep_checks(say: Callable[[str], None]) -> list[Check]:
-    """Section 3.2.2: each weight divided and multiplied by 10 on the max-accel manoeuvre."""
+def sweep_check_name(field: str, factor: float) -> str:
+    """Name of the :class:`Check` of one sweep case (see :data:`SWEEP`)."""
+    return f"sweep {field} x{factor:g} (max-accel)"
+
+
+def sweep_checks(say: Callable[[str], None],
+                 runs: dict[str, SimResult] | None = None) -> list[Check]:
+    """Section 3.2.2: each weight divided and multiplied by 10 on the max-accel manoeuvre.
+
+    ``runs`` collects each case's run (the study's start-up) by check name.
+    """
     base = DesignInputs()
     checks = []
     for name, factor, study in SWEEP:
@@ -207,10 +239,13 @@ def sweep_checks(say: Callable[[str], None]) -> list[Check]:
         r = _max_accel(1.0, ctrl=ctrl)
         verdict = sweep_verdict(r)
         ecu = sweep_verdict(_max_accel(1.0, ctrl=ctrl, startup=StartUp.ECU))
-        checks.append(Check(f"sweep {name} x{factor:g} (max-accel)", study, verdict, "",
-                            study in verdict,
-                            f"min floor {r.metrics.min_floor_height_m * 1e3:.2f} mm, "
-                            f"peak accel {r.metrics.accel_amplitude_g:.2f} g; with the ECU "
-                            f"start-up (warm-up, bumpless): {ecu}; verdict: the study's "
-                            "outcome is among those measured"))
+        check = Check(sweep_check_name(name, factor), study, verdict, "",
+                      study in verdict,
+                      f"min floor {r.metrics.min_floor_height_m * 1e3:.2f} mm, "
+                      f"peak accel {r.metrics.accel_amplitude_g:.2f} g; with the ECU "
+                      f"start-up (warm-up, bumpless): {ecu}; verdict: the study's "
+                      "outcome is among those measured")
+        if runs is not None:
+            runs[check.name] = r
+        checks.append(check)
     return checks
