@@ -146,6 +146,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="coarser onset sweep")
     p.add_argument("--json", action="store_true")
 
+    p = sub.add_parser("report", help="the study's chapter 3 reproduced: index.html with "
+                       "PNG figures and computed verdicts (docs/report.md)")
+    p.add_argument("--quick", action="store_true",
+                   help="two straights instead of every lap and straight (under a minute)")
+    p.add_argument("--out", default="out/report", help="report folder (default out/report)")
+    p.add_argument("--json", action="store_true")
+
     p = sub.add_parser("check", help="offline firmware checks: discretisation, quantisation, "
                        "overflow, fixed vs float (exit 0 only if all pass)")
     p.add_argument("--method", choices=("zoh", "tustin"), default="zoh")

@@ -187,6 +187,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    """``porpoise report``: exit 0 even when a figure is not reproduced (it is a report)."""
+    from hil.report import build_report, summary_text
+
+    summary = build_report(Path(args.out), quick=args.quick)
+    emit(summary, as_json=args.json, text=summary_text(summary))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     """``porpoise bench``."""
     from hil.bench import run_benchmarks, write_markdown
@@ -216,13 +225,9 @@ def cmd_check(args: argparse.Namespace) -> int:
     method = Discretisation.ZOH if args.method == "zoh" else Discretisation.TUSTIN
     rep = run_check(method=method, with_simulation=not args.no_sim, progress=progress)
     if args.plot:
-        from firmware_model.discretise import ActuatorSpec, realise
-        from hil.plots import plot_discretisation
-        from plant_sim.sensors import SensorSuite
+        from hil.firmware_checks import controller_bode_plot
 
-        ctrl = design()
-        dc = realise(ctrl, sensors=SensorSuite(), actuator=ActuatorSpec(), method=method)
-        rep["plot"] = str(plot_discretisation(ctrl, dc, Path(args.plot)))
+        rep["plot"] = str(controller_bode_plot(Path(args.plot), method=method))
     d, q, o = rep["discretisation"], rep["quantisation"], rep["overflow"]
     lines = [
         f"discretisation ({d['method']}, Ts = {d['sample_time_s']} s): "
@@ -353,7 +358,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 COMMANDS = {
     "design": cmd_design, "sim": cmd_sim, "scenarios": cmd_scenarios, "onset": cmd_onset,
-    "reproduce": cmd_reproduce, "bench": cmd_bench, "cosim": cmd_cosim,
+    "reproduce": cmd_reproduce, "report": cmd_report, "bench": cmd_bench, "cosim": cmd_cosim,
     "check": cmd_check, "calibrate": cmd_calibrate, "busload": cmd_busload,
     "ecu": cmd_ecu, "plant": cmd_plant, "hil": cmd_hil, "replay": cmd_replay,
     "campaign": cmd_campaign,
