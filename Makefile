@@ -14,7 +14,7 @@ DURATION  ?= 2.2
 HOLD      ?= 0.6
 MODE      ?= lockstep
 
-.PHONY: setup test test-vcan lint hil hil-vm cosim check bench clean
+.PHONY: setup test test-vcan lint hil hil-vm cosim check bench campaign clean
 
 setup: $(STAMP)
 
@@ -57,6 +57,12 @@ check: setup
 
 bench: setup
 	$(PORPOISE) bench
+
+# Monte Carlo robustness of the nominal firmware on perturbed plants (docs/campaign.md);
+# resumable: rerunning continues in out/campaign. E.g. CAMPAIGN_ARGS="--vary k_s=10,k_t=10".
+CAMPAIGN_ARGS ?=
+campaign: setup
+	$(PORPOISE) campaign $(CAMPAIGN_ARGS)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

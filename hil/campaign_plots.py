@@ -56,7 +56,8 @@ def _bars(ax: Axes, labels: Sequence[str], flags: Sequence[np.ndarray]) -> None:
         hi.append(max(0.0, b * 100 - p[-1]))
     x = np.arange(len(labels))
     ax.bar(x, p, yerr=[lo, hi], capsize=3, color="tab:red", alpha=0.7)
-    ax.set_xticks(x, labels, rotation=20, ha="right", fontsize=7)
+    ticks = [f"{name}\n{int(f.sum())} of {f.size}" for name, f in zip(labels, flags, strict=True)]
+    ax.set_xticks(x, ticks, fontsize=7)
     ax.set_ylim(0, 100)
     ax.set_ylabel("stall probability [%]")
 
