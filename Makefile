@@ -14,7 +14,7 @@ DURATION  ?= 2.2
 HOLD      ?= 0.6
 MODE      ?= lockstep
 
-.PHONY: setup test test-vcan lint hil hil-vm cosim check bench campaign clean
+.PHONY: setup test test-vcan lint hil hil-vm cosim check report bench campaign clean
 
 setup: $(STAMP)
 
@@ -54,6 +54,11 @@ cosim: setup
 # Offline firmware checks: discretisation, quantisation, overflow, fixed vs float.
 check: setup
 	$(PORPOISE) check --plot out/check/controller_bode.png
+
+# The study's chapter 3 reproduced, every lap and straight: out/report/index.html with PNG
+# figures and computed verdicts (docs/report.md).
+report: setup
+	$(PORPOISE) report
 
 bench: setup
 	$(PORPOISE) bench
