@@ -22,10 +22,13 @@ same campaign on a cluster (``docs/campaign.md``).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import json
 import math
 import multiprocessing
 import os
+import signal
+import threading
 import time
 import zlib
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -246,8 +249,8 @@ def local_executor(workers: int) -> cf.ProcessPoolExecutor:
     already in every child's memory) before the children start.
     """
     warm_up()
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
+    fork = "fork" in multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("fork" if fork else None)
     return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=init_worker)
 
 
@@ -302,11 +305,30 @@ def run_campaign(spec: CampaignSpec, *, samples: int, out: Path,
     validate(spec)
     store = ResultStore(out, spec.as_dict(), force=force)
     try:
-        return _run(store, spec, samples, executor=executor, workers=workers,
-                    retry_failed=retry_failed, worker=worker, max_in_flight=max_in_flight,
-                    progress=progress)
+        with _terminate_as_interrupt():
+            return _run(store, spec, samples, executor=executor, workers=workers,
+                        retry_failed=retry_failed, worker=worker,
+                        max_in_flight=max_in_flight, progress=progress)
     finally:
         store.close()
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM (``kill``, ``timeout``) ends a campaign as Ctrl-C does: finished samples
+    kept, the pool shut down (in the main thread only, where Python handles signals)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _todo(done: Mapping[int, dict[str, Any]], samples: int, retry_failed: bool) -> list[int]:

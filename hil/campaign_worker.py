@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import signal
+import threading
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -270,11 +272,21 @@ def warm_up() -> str:
     return calibration_hash()
 
 
+def _exit_with(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(1)
+
+
 def init_worker() -> None:
-    """Initializer of the local process pool: Ctrl-C is the driver's to handle, then warm up.
+    """Initializer of the local process pool: Ctrl-C is the driver's to handle, a worker
+    ends with its driver, then it warms up.
 
     The driver records every finished sample and cancels the rest; a worker interrupted
-    mid-sample would only print a traceback.
+    mid-sample would only print a traceback. A forked worker would not notice a driver
+    killed outright (it holds the pool's pipes itself): a watchdog thread ends it.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the pool's own way to end a worker
+    threading.Thread(target=_exit_with, args=(os.getppid(),), daemon=True).start()
     warm_up()

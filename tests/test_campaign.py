@@ -2,7 +2,11 @@
 
 import concurrent.futures as cf
 import json
+import os
 import pickle
+import signal
+import threading
+import time
 
 import pytest
 from hypothesis import given, settings
@@ -203,6 +207,24 @@ def test_an_interrupt_keeps_the_finished_samples(tmp_path):
     resumed = Counting()
     run_campaign(_spec(), samples=4, out=tmp_path, workers=1, worker=resumed)
     assert resumed.calls == [2, 3]
+
+
+def test_sigterm_ends_a_campaign_as_ctrl_c_does(tmp_path):
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals reach only the main thread")
+
+    def terminated_on_1(s):
+        if s.index == 1:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1.0)  # the handler runs here
+        return run_sample(s)
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):
+        run_campaign(_spec(), samples=3, out=tmp_path, workers=1, worker=terminated_on_1)
+    assert signal.getsignal(signal.SIGTERM) is before
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    assert [json.loads(line)["index"] for line in lines] == [0]
 
 
 def test_a_line_cut_short_is_dropped_and_its_sample_rerun(tmp_path):
