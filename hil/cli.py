@@ -135,6 +135,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="check what is usable and report the gaps instead of exit 2")
     p.add_argument("--json", action="store_true")
 
+    p = sub.add_parser("faults", help="the fault-injection suite: every bus, sensor and ECU "
+                       "fault, its reaction and deadline (exit 0 only if all survived)")
+    p.add_argument("--only", action="append", metavar="FAULT",
+                   help="run this fault only, KIND[:VALUE][,start=C][,duration=C]; repeatable "
+                   "(docs/faults.md)")
+    p.add_argument("--interface", choices=("virtual", "socketcan"), default="virtual")
+    p.add_argument("--channel", help="default: vcan0 (socketcan), a fresh one (virtual)")
+    p.add_argument("--vm", choices=("auto", "always", "never"), default="auto",
+                   help="socketcan: use a virtual machine when the kernel has no CAN")
+    p.add_argument("--calibration", help="calibration JSON (default: the shipped one)")
+    p.add_argument("--out", default="out/faults", help="summary, table and logs folder")
+    p.add_argument("--timeout", type=float, default=3600.0, help="VM run [s]")
+    p.add_argument("--json", action="store_true")
+
     p = sub.add_parser("scenarios", help="list the named speed scenarios")
     p.add_argument("--json", action="store_true")
 

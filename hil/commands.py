@@ -324,6 +324,20 @@ def cmd_hil(args: argparse.Namespace) -> int:
     return 1 if rep.get("bit_identical_to_cosim") is False else 0
 
 
+def cmd_faults(args: argparse.Namespace) -> int:
+    """``porpoise faults``: 0 every fault survived, 1 one was not, 2 bad input."""
+    from hil.fault_cli import markdown_table, run_faults
+    from hil.fault_suite import FaultResult
+
+    rep = run_faults(args, progress)
+    if isinstance(rep, int):
+        return rep
+    table = markdown_table([FaultResult(**{**f, "problems": tuple(f["problems"])})
+                            for f in rep["faults"]])
+    emit(rep, as_json=args.json, text=table)
+    return 0 if rep["survived"] else 1
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     """``porpoise replay``: 0 all match, 1 a mismatch, 2 unusable input."""
     from hil.processes import calibration_from
@@ -361,6 +375,7 @@ COMMANDS = {
     "reproduce": cmd_reproduce, "report": cmd_report, "bench": cmd_bench, "cosim": cmd_cosim,
     "check": cmd_check, "calibrate": cmd_calibrate, "busload": cmd_busload,
     "ecu": cmd_ecu, "plant": cmd_plant, "hil": cmd_hil, "replay": cmd_replay,
+    "faults": cmd_faults,
     "campaign": cmd_campaign,
 }
 

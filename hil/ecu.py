@@ -6,43 +6,49 @@ It talks only to a :class:`can.BusABC`, so the same code runs on python-can's vi
 * ``RunControl`` START or RESET: firmware reset, E2E receivers reset, a ``CalibrationId``
   frame sent (calibration hash and DBC version), state RUN; STOP: state INIT, and the
   node returns from :meth:`EcuNode.serve` if asked to stop on STOP;
-* ``SensorData``: ID, DLC, CRC and counter checked (:class:`hil.frames.LoopReceiver`);
-  a valid frame steps the firmware on its raw counts and is answered by an ``ActuatorCmd``
-  echoing its cycle index; an invalid one is counted and ignored, never a crash;
+* ``SensorData``: ID, DLC, CRC and counter checked (:class:`hil.frames.LoopReceiver`,
+  up to 3 lost frames in a row accepted as ``OK_SOME_LOST``); an invalid one is counted
+  and reported to the state machine, never a crash. A valid frame goes to the
+  :class:`~firmware_model.supervisor.Supervisor` (the cycles lost since the previous one
+  first, from its CRC-protected cycle index), which says whether the firmware steps on it,
+  holds the last command or ramps to the safe 0 N; the answer is an ``ActuatorCmd``
+  echoing the frame's cycle index;
 * frames of the DBC addressed to other nodes (PlantTruth): ignored, as an acceptance filter
   would; any other identifier: counted as unknown.
 
-Every 100 sensor frames (10 ms of loop time) an ``EcuStatus`` frame reports the state and
-the rejection counters.
+Every 100 sensor frames (10 ms of loop time) an ``EcuStatus`` frame reports the state, the
+last fault, the fault count and the rejection counters.
+
+The ECU's own 10 kHz timer is :meth:`EcuNode.timer_tick`: a harness that drives the ECU's
+clock (the fault suite) calls it every cycle, and it detects a silent sensor without waiting
+for the next frame. In the process runs the plant is the time master (lockstep) and silence
+shows in the next frame's cycle index; the wall-clock timer is not armed there, since the
+emulated VM runs far below 10 kHz.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from enum import IntEnum
 
 import can
 
 from can_dbc import Frame, load_database
 from can_dbc.database import DBC_VERSION, e2e_data_id, message, version_numbers
 from firmware_model.calibration import Calibration
-from firmware_model.controller import fw_init, fw_reset, fw_step
+from firmware_model.controller import Diag, fw_init, fw_mode, fw_reset, fw_step
 from firmware_model.e2e import E2eReceiver, E2eStatus
+from firmware_model.supervisor import Action, EcuState, Supervisor, SupervisorLimits
 from hil.frames import LoopCodec, LoopReceiver, Rejection, loop_codec
 from hil.run_control import RunCommand, decode_raw
 
 STATUS_EVERY = 100
 """Sensor frames between two EcuStatus frames (10 ms at 10 kHz)."""
 
+MAX_LOST_IN_A_ROW = 3
+"""Sensor frames that may be lost between two accepted ones (E2E ``OK_SOME_LOST``)."""
 
-class EcuState(IntEnum):
-    """``EcuStatus_State`` values (the DBC's value table)."""
-
-    INIT = 0
-    RUN = 1
-    DEGRADED = 2
-    SAFE = 3
+__all__ = ["EcuNode", "EcuState", "EcuStats"]
 
 
 @dataclass
@@ -52,6 +58,8 @@ class EcuStats:
     cycles: int = 0  # sensor frames stepped, each answered by one ActuatorCmd
     run_controls: int = 0
     run_control_rejected: int = 0
+    frames_received: int = 0
+    ignored: int = 0  # error, remote and other nodes' frames; sensor frames outside a run
     saturated_since_status: bool = False
     step_time_s: float = 0.0
 
@@ -59,6 +67,12 @@ class EcuStats:
     def commands_sent(self) -> int:
         """ActuatorCmd frames sent: one per stepped cycle."""
         return self.cycles
+
+    def accounted(self, rejected: dict[Rejection, int]) -> int:
+        """Received frames with a known fate: answered, rejected (``rejected``: the sensor
+        receiver's counts), ignored, or run control; equals ``frames_received``."""
+        return (self.cycles + sum(rejected.values()) + self.ignored + self.run_controls
+                + self.run_control_rejected)
 
 
 @dataclass
@@ -68,8 +82,9 @@ class EcuNode:
     bus: can.BusABC
     calibration: Calibration
     codec: LoopCodec = field(default_factory=loop_codec)
-    state: EcuState = EcuState.INIT
+    limits: SupervisorLimits = field(default_factory=SupervisorLimits)
     stats: EcuStats = field(default_factory=EcuStats)
+    active: bool = False  # a run was started (START or RESET) and not stopped
 
     def __post_init__(self) -> None:
         db = load_database()
@@ -82,11 +97,22 @@ class EcuNode:
         self._fw, self._k = fw_init(self.calibration)
         c = self.codec
         self.sensor_rx = LoopReceiver(frame_id=c.sensor_id, dlc=c.sensor_dlc,
-                                      data_id=c.sensor_data_id)
+                                      data_id=c.sensor_data_id,
+                                      max_delta_counter=MAX_LOST_IN_A_ROW + 1)
+        self.supervisor = Supervisor(limits=self.limits)
+        self._last_cycle: int | None = None
+        self._silent_ticks = 0
+        self._frame_since_tick = False
         self._ctl_rx = E2eReceiver(data_id=e2e_data_id(self._run_ctl) or 0, max_delta_counter=14)
         self._tx_counter = 0
         scratch, _ = fw_init(self.calibration)  # compile (or load) the step before the run
         fw_step(scratch, 2000, 3748, self._k)
+        fw_mode(scratch, self._k)
+
+    @property
+    def state(self) -> EcuState:
+        """The state reported in EcuStatus (INIT while no run is active)."""
+        return self.supervisor.state if self.active else EcuState.INIT
 
     # -- frames out -------------------------------------------------------------------------
     def _send(self, arbitration_id: int, data: bytes | bytearray) -> None:
@@ -108,6 +134,8 @@ class EcuNode:
         data = self._status.encode({
             "EcuStatus_State": int(self.state),
             "EcuStatus_Saturated": int(self.stats.saturated_since_status),
+            "EcuStatus_LastFault": int(self.supervisor.last_fault),
+            "EcuStatus_FaultCount": self.supervisor.fault_count % 256,
             "EcuStatus_RejBadCrc": r[Rejection.BAD_CRC] % 4096,
             "EcuStatus_RejBadDlc": r[Rejection.BAD_DLC] % 4096,
             "EcuStatus_RejUnknownId": r[Rejection.UNKNOWN_ID] % 4096,
@@ -121,8 +149,10 @@ class EcuNode:
         """Firmware and receivers back to power-on; announce the calibration."""
         fw_reset(self._fw)
         self.sensor_rx.reset()
+        self.supervisor.reset()
         self._tx_counter = 0
-        self.state = EcuState.RUN
+        self._last_cycle, self._silent_ticks, self._frame_since_tick = None, 0, False
+        self.active = True
         self.send_calibration_id()
 
     def _on_run_control(self, data: bytes | bytearray) -> RunCommand | None:
@@ -141,17 +171,45 @@ class EcuNode:
         if command in (RunCommand.START, RunCommand.RESET):
             self.reset()
         elif command is RunCommand.STOP:
-            self.state = EcuState.INIT
+            self.active = False
         return command
+
+    def _command(self, acc: int, pot: int) -> int:
+        """The state machine's verdict on a sample, and the command it leads to."""
+        sup = self.supervisor
+        action = sup.sample(acc, pot)
+        if sup.reset_requested:  # SAFE recovered: restart through the warm-up
+            fw_reset(self._fw)
+            sup.firmware_reset_done()
+        if action is Action.RAMP:
+            return sup.ramp()
+        if action is Action.HOLD:
+            return sup.last_command
+        t0 = time.perf_counter()
+        force = int(fw_step(self._fw, acc, pot, self._k))
+        self.stats.step_time_s += time.perf_counter() - t0
+        sup.stepped(force, running=fw_mode(self._fw, self._k) == 1,
+                    internal_saturations=int(self._fw.diag[Diag.STORE_SATURATIONS]))
+        return force
 
     def _on_sensor(self, arbitration_id: int, data: bytes | bytearray) -> None:
         status = self.sensor_rx.accept(arbitration_id, data)
-        if isinstance(status, Rejection) or self.state is not EcuState.RUN:
+        if not self.active:
+            if not isinstance(status, Rejection):
+                self.stats.ignored += 1
+            return
+        if isinstance(status, Rejection):
+            if status is not Rejection.UNKNOWN_ID:
+                self.supervisor.frame_error()
             return
         sample = self.codec.decode_sensor(data)
-        t0 = time.perf_counter()
-        force = fw_step(self._fw, sample.acc_counts, sample.pot_counts, self._k)
-        self.stats.step_time_s += time.perf_counter() - t0
+        self._frame_since_tick = True
+        if self._last_cycle is not None:
+            lost = (sample.cycle - self._last_cycle - 1) & 0xFFFF
+            if lost:
+                self.supervisor.missed(min(lost, self.limits.timeout_cycles))
+        self._last_cycle = sample.cycle
+        force = self._command(sample.acc_counts, sample.pot_counts)
         if abs(force) >= self.calibration.u_lim:
             self.stats.saturated_since_status = True
         out = self.codec.encode_actuator(counter=self._tx_counter, cycle_echo=sample.cycle,
@@ -162,13 +220,25 @@ class EcuNode:
         if self.stats.cycles % STATUS_EVERY == 0:
             self.send_status()
 
+    def timer_tick(self) -> None:
+        """The ECU's 100 us timer (see the module docstring): detects a silent sensor."""
+        if not self.active:
+            return
+        self._silent_ticks = 0 if self._frame_since_tick else self._silent_ticks + 1
+        self._frame_since_tick = False
+        if self._silent_ticks:
+            self.supervisor.silent(self._silent_ticks)
+
     def handle(self, msg: can.Message) -> RunCommand | None:
         """Process one received frame; returns the run command it carried, if any."""
+        self.stats.frames_received += 1
         if msg.is_error_frame or msg.is_remote_frame:
+            self.stats.ignored += 1
             return None
         if msg.arbitration_id == self._run_ctl.frame_id:
             return self._on_run_control(msg.data)
         if msg.arbitration_id != self.codec.sensor_id and msg.arbitration_id in self._known_ids:
+            self.stats.ignored += 1
             return None
         self._on_sensor(msg.arbitration_id, msg.data)
         return None

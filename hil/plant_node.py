@@ -5,7 +5,9 @@ Per cycle ``k`` it calls the same compiled :func:`~hil.plant_step.plant_sense` a
 ``SensorData`` frame with the raw counts:
 
 * **lockstep**: after sending sample ``k`` and integrating step ``k`` (with the command of
-  ``k-1``: the one-sample actuation delay), it waits for the ``ActuatorCmd`` echoing ``k``.
+  ``k-1``: the one-sample actuation delay), it waits for the ``ActuatorCmd`` echoing ``k``
+  (at most ``reply_timeout_s``: a missing answer goes to the
+  :class:`~hil.actuator_monitor.ActuatorMonitor`, which holds, then applies 0 N).
   Deterministic: the run is bit-identical to the co-simulation of the same firmware,
   plant and seed.
 * **realtime**: it paces itself to the wall clock at 10 kHz and applies the latest valid
@@ -27,6 +29,7 @@ import numpy as np
 
 from can_dbc import Frame, load_database
 from can_dbc.database import message
+from hil.actuator_monitor import ActuatorMonitor
 from hil.errors import HilError
 from hil.frames import LoopCodec, LoopReceiver, Rejection, loop_codec
 from hil.plant_step import N_LOG, plant_advance, plant_init, plant_sense
@@ -52,6 +55,7 @@ class PlantRunReport:
     rejected: dict[str, int]
     latencies_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     deadline_misses: int = 0
+    actuator: dict[str, int | None] = field(default_factory=dict)  # ActuatorMonitor counters
 
     @property
     def cycles_per_s(self) -> float:
@@ -67,6 +71,7 @@ class PlantNode:
     config: SimConfig
     codec: LoopCodec = field(default_factory=loop_codec)
     reply_timeout_s: float = 2.0
+    max_missing_replies: int = 5
 
     def __post_init__(self) -> None:
         self._truth = message(load_database(), Frame.PLANT_TRUTH)
@@ -86,10 +91,11 @@ class PlantNode:
         self.bus.send(can.Message(arbitration_id=arbitration_id, data=data,
                                   is_extended_id=False))
 
-    def _send_truth(self, k: int, row: np.ndarray) -> None:
+    def _send_truth(self, k: int, row: np.ndarray, *, passive: bool) -> None:
         data = self._truth.encode({
             "PlantTruth_Speed": min(max(float(row[5]), 0.0), 120.0),
             "PlantTruth_Hysteresis": int(row[4] > 0.5),
+            "PlantTruth_Passive": int(passive),
             "PlantTruth_FloorHeight": min(max(float(row[0]), -0.3), 0.3),
             "PlantTruth_FloorCl": min(max(float(row[3]), -3.0), 3.0),
             "PlantTruth_CycleIndex": k & 0xFFFF}, strict=False)
@@ -104,57 +110,100 @@ class PlantNode:
         cmd = self.codec.decode_actuator(msg.data)
         return cmd.cycle_echo, cmd.force_counts
 
-    def _wait_reply(self, k: int) -> int:
+    def command_for(self, k: int, msg: can.Message) -> int | None:
+        """The force of ``msg`` if it is a valid ActuatorCmd answering cycle ``k``."""
+        got = self._command(msg)
+        return got[1] if got is not None and got[0] == (k & 0xFFFF) else None
+
+    def _wait_reply(self, k: int) -> int | None:
+        """Lockstep: the answer to cycle ``k``; None after ``reply_timeout_s`` (the monitor
+        then holds or goes passive). ``max_missing_replies`` in a row: the ECU is gone."""
         deadline = time.monotonic() + self.reply_timeout_s
         while (left := deadline - time.monotonic()) > 0:
-            got = self._command(self.bus.recv(timeout=left))
-            if got is not None and got[0] == (k & 0xFFFF):
-                return got[1]
-        raise ReplyTimeoutError(
-            f"no ActuatorCmd answering cycle {k} within {self.reply_timeout_s} s")
+            msg = self.bus.recv(timeout=left)
+            if msg is not None and (force := self.command_for(k, msg)) is not None:
+                return force
+        if self.monitor.missing_in_a_row + 1 >= self.max_missing_replies:
+            raise ReplyTimeoutError(
+                f"no ActuatorCmd answering cycles {k - self.max_missing_replies + 1}..{k}, "
+                f"{self.reply_timeout_s} s each: is the ECU running?")
+        return None
+
+    def begin(self, *, mode: LoopMode = LoopMode.LOCKSTEP) -> None:
+        """Prepare a run of ``config``: afterwards call :meth:`sense`, :meth:`advance` and
+        :meth:`apply` for every cycle (or let :meth:`run` do it), then :meth:`finish`."""
+        cfg = self.config
+        prep = prepare_plant(cfg)
+        n = cfg.n_steps
+        self._prep, self._mode = prep, mode
+        self._ps = plant_init(prep.x0, v0=float(prep.v_half[0]), c=prep.plant)
+        self._log = np.empty((n, N_LOG))
+        self._counts = np.empty((n, 2), dtype=np.int64)
+        self._commands = np.zeros(n, dtype=np.int64)
+        self._sent_at = np.zeros(n)
+        self._latencies: list[float] = []
+        self._misses = 0
+        self.monitor = ActuatorMonitor()
+        self._t_start = time.perf_counter()
+
+    def sense(self, k: int) -> None:
+        """Cycle ``k``: read the sensors, send the SensorData frame."""
+        prep = self._prep
+        a, p = plant_sense(self._ps, prep.v_half[2 * k], prep.noise[k, 0], prep.noise[k, 1],
+                           prep.plant, prep.sensors, self._log, k)
+        self._send(self.codec.sensor_id,
+                   self.codec.encode_sensor(counter=k % 15, cycle=k, acc=a, pot=p))
+        self._sent_at[k] = time.perf_counter()
+        self._counts[k] = (a, p)
+
+    def advance(self, k: int) -> None:
+        """Integrate step ``k`` with the force of the last :meth:`apply` (one-sample delay);
+        every 10th cycle a PlantTruth frame."""
+        prep, force = self._prep, self.monitor.force * self.config.actuator.lsb_n
+        self._ps.acting[0] = force
+        self._log[k, 2] = force
+        v = prep.v_half
+        plant_advance(self._ps, v[2 * k], v[2 * k + 1], v[2 * k + 2], self.config.dt_s,
+                      prep.plant)
+        if k % TRUTH_EVERY == 0:
+            self._send_truth(k, self._log[k], passive=self.monitor.passive)
+
+    def apply(self, k: int, command: int | None) -> None:
+        """The valid command answering cycle ``k`` (None: missing), for the next step."""
+        self.monitor.take(k, command)
+        if command is not None:
+            self._commands[k] = command
+
+    def finish(self) -> PlantRunReport:
+        """The run's traces and counters."""
+        wall = time.perf_counter() - self._t_start
+        cfg, prep, log = self.config, self._prep, self._log
+        result = result_from_log(cfg, log=log, counts=self._counts,
+                                 commands=self._commands.astype(float),
+                                 impacts=int(self._ps.impacts[0]), v_used_mps=prep.v_used_mps)
+        return PlantRunReport(result=result, commands=self._commands, mode=self._mode,
+                              wall_s=wall,
+                              rejected={r.value: v for r, v in self.actuator_rx.rejected.items()},
+                              latencies_s=np.array(self._latencies),
+                              deadline_misses=self._misses, actuator=self.monitor.as_dict())
 
     def run(self, *, mode: LoopMode = LoopMode.LOCKSTEP,
             progress: Callable[[int, int], None] | None = None) -> PlantRunReport:
         """Run the whole scenario of ``config`` against the ECU on the bus."""
-        cfg = self.config
-        prep = prepare_plant(cfg)
-        n, dt, lsb = cfg.n_steps, cfg.dt_s, cfg.actuator.lsb_n
-        ps = plant_init(prep.x0, v0=float(prep.v_half[0]), c=prep.plant)
-        log = np.empty((n, N_LOG))
-        counts = np.empty((n, 2), dtype=np.int64)
-        commands = np.zeros(n, dtype=np.int64)
-        sent_at = np.zeros(n)
-        latencies: list[float] = []
-        misses = 0
-        pending = 0.0
-        v, noise, c, s = prep.v_half, prep.noise, prep.plant, prep.sensors
-        t_start = time.perf_counter()
+        self.begin(mode=mode)
+        n, dt = self.config.n_steps, self.config.dt_s
         for k in range(n):
             if mode is LoopMode.REALTIME:
-                misses += self._pace(t_start + k * dt)
-            a, p = plant_sense(ps, v[2 * k], noise[k, 0], noise[k, 1], c, s, log, k)
-            self._send(self.codec.sensor_id,
-                       self.codec.encode_sensor(counter=k % 15, cycle=k, acc=a, pot=p))
-            sent_at[k] = time.perf_counter()
-            counts[k] = (a, p)
-            ps.acting[0] = pending
-            log[k, 2] = pending
-            plant_advance(ps, v[2 * k], v[2 * k + 1], v[2 * k + 2], dt, c)
-            if k % TRUTH_EVERY == 0:
-                self._send_truth(k, log[k])
+                self._misses += self._pace(self._t_start + k * dt)
+            self.sense(k)
+            self.advance(k)
             if mode is LoopMode.LOCKSTEP:
-                commands[k] = self._wait_reply(k)
-                pending = commands[k] * lsb
+                self.apply(k, self._wait_reply(k))
             else:
-                pending = self._drain(pending, lsb, k, sent_at, commands, latencies)
+                self.monitor.take(k, self._drain(k))
             if progress and k % 10_000 == 0:
                 progress(k, n)
-        wall = time.perf_counter() - t_start
-        result = result_from_log(cfg, log=log, counts=counts, commands=commands.astype(float),
-                                 impacts=int(ps.impacts[0]), v_used_mps=prep.v_used_mps)
-        return PlantRunReport(result=result, commands=commands, mode=mode, wall_s=wall,
-                              rejected={r.value: v for r, v in self.actuator_rx.rejected.items()},
-                              latencies_s=np.array(latencies), deadline_misses=misses)
+        return self.finish()
 
     @staticmethod
     def _pace(deadline: float) -> int:
@@ -168,18 +217,17 @@ class PlantNode:
             now = time.perf_counter()
         return 0
 
-    def _drain(self, pending: float, lsb: float, k: int, sent_at: np.ndarray,
-               commands: np.ndarray, latencies: list[float]) -> float:
-        """Realtime: take every command that has arrived; keep the newest."""
+    def _drain(self, k: int) -> int | None:
+        """Realtime: take every command that has arrived; the newest (None if none)."""
+        newest = None
         while (msg := self.bus.recv(timeout=0.0)) is not None:
             got = self._command(msg)
             if got is None:
                 continue
-            echo, force = got
+            echo, newest = got
             now = time.perf_counter()
             cycle = k - ((k - echo) & 0xFFFF)  # the newest cycle sent with these low 16 bits
-            if 0 <= cycle < commands.size:
-                commands[cycle] = force
-                latencies.append(now - sent_at[cycle])
-            pending = force * lsb
-        return pending
+            if 0 <= cycle < self._commands.size:
+                self._commands[cycle] = newest
+                self._latencies.append(now - self._sent_at[cycle])
+        return newest

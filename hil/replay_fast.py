@@ -1,8 +1,10 @@
 """The fast path of ``porpoise replay``, for clean logs: one compiled firmware pass.
 
 A log is clean when one START precedes its sensor frames, no RESET or STOP interrupts them,
-and every sensor frame has this DBC's DLC, a valid E2E CRC, the next alive counter and the
-next cycle index. The ECU node then accepts every sensor frame and answers each with
+every sensor frame has this DBC's DLC, a valid E2E CRC, the next alive counter and the
+next cycle index, and no sample would wake the ECU's state machine (a reading out of range,
+stuck or at its range limit for the supervisor's windows). The ECU node then accepts every
+sensor frame and answers each with
 ``counter = k mod 15``, ``echo = cycle``, ``force = fw_step(...)``: the firmware runs over the
 whole log at once (:func:`firmware_model.controller.fw_step_many`), the expected frames are
 packed and CRC-protected in numpy, and compared byte for byte with the logged ones. Any
@@ -22,6 +24,7 @@ from can_dbc.database import e2e_data_id
 from firmware_model.calibration import Calibration
 from firmware_model.controller import fw_init, fw_step_many
 from firmware_model.e2e import COUNTER_MODULO, frame_crc, frame_crcs
+from firmware_model.supervisor import SupervisorLimits
 from hil.frames import LoopCodec
 from hil.run_control import RunCommand, decode_raw
 
@@ -67,16 +70,39 @@ def clean_run(frames: list[can.Message], codec: LoopCodec, ctl: Message
     ok = ok and bool((counters < COUNTER_MODULO).all())
     ok = ok and bool((np.mod(np.diff(counters.astype(np.int64)), COUNTER_MODULO) == 1).all())
     ok = ok and bool((np.mod(np.diff(cycles), 65536) == 1).all())
-    return (sensors, actuators) if ok else None
+    return (sensors, actuators) if ok and _plausible(rows, SupervisorLimits()) else None
+
+
+def longest_run(mask: np.ndarray) -> int:
+    """Length of the longest run of True in ``mask``."""
+    if not mask.any():
+        return 0
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
+    return int((edges[1::2] - edges[::2]).max())
+
+
+def _sensor_counts(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    acc = (rows[:, 4].astype(np.int64) | (rows[:, 5].astype(np.int64) << 8))
+    acc = np.where(acc >= 32768, acc - 65536, acc)
+    pot = rows[:, 6].astype(np.int64) | (rows[:, 7].astype(np.int64) << 8)
+    return acc, pot
+
+
+def _plausible(rows: np.ndarray, lim: SupervisorLimits) -> bool:
+    """No sample the supervisor would hold, and no stuck or saturated window."""
+    acc, pot = _sensor_counts(rows)
+    if (np.abs(acc) > lim.acc_max).any() or (pot > lim.pot_max).any():
+        return False
+    stuck = max(longest_run(np.diff(acc) == 0), longest_run(np.diff(pot) == 0)) + 1
+    at_limit = (np.abs(acc) == lim.acc_max) | (pot == 0) | (pot == lim.pot_max)
+    return stuck < lim.stuck_cycles and longest_run(at_limit) < lim.saturated_cycles
 
 
 def replay_clean(sensors: list[can.Message], actuators: list[can.Message], codec: LoopCodec,
                  cal: Calibration) -> tuple[int, int, dict[str, Any] | None]:
     """(frames checked, mismatches, first mismatch) of a clean log."""
     rows = _rows(sensors, codec.sensor_dlc)
-    acc = (rows[:, 4].astype(np.int64) | (rows[:, 5].astype(np.int64) << 8))
-    acc = np.where(acc >= 32768, acc - 65536, acc)
-    pot = rows[:, 6].astype(np.int64) | (rows[:, 7].astype(np.int64) << 8)
+    acc, pot = _sensor_counts(rows)
     force = np.empty(rows.shape[0], dtype=np.int64)
     state, k = fw_init(cal)
     fw_step_many(state, acc, pot, k, force)

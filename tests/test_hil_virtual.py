@@ -56,7 +56,7 @@ def test_ecu_ignores_and_counts_bad_frames_without_crashing():
         ecu = EcuNode(bus=bus_a, calibration=CAL)
         RunController(bus_b).send(RunCommand.START)
         ecu.handle(bus_a.recv(1.0))
-        assert ecu.state is EcuState.RUN
+        assert ecu.active and ecu.state is EcuState.INIT  # warming up
         codec = loop_codec()
         good = codec.encode_sensor(counter=0, cycle=0, acc=2000, pot=3748)
         bad_crc = bytearray(good)

@@ -1,0 +1,89 @@
+"""``porpoise faults`` and ``make hil INJECT=...``: the fault suite on a bus, with its report.
+
+In-process on python-can's virtual bus by default; ``--interface socketcan --channel vcan0``
+on the kernel's CAN stack, inside the throwaway VM when this kernel has no CAN (as
+``porpoise hil`` does). Writes ``summary.json``, ``faults.md`` (the docs' table, measured)
+and one candump log per fault into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from firmware_model.discretise import ActuatorSpec
+from hil.fault_spec import CATALOGUE, parse_fault
+from hil.fault_suite import FaultResult, run_suite
+
+
+def markdown_table(results: list[FaultResult]) -> str:
+    """Fault, expected reaction, deadline, measured: the table of docs/faults.md."""
+    rows = ["| fault | what it does | expected reaction | deadline | measured | max force | "
+            "survived |", "|---|---|---|---|---|---|---|"]
+    for r in results:
+        kind = r.name.split(":")[0].split(",")[0]
+        what = next(e.summary for k, e in CATALOGUE.items() if k.value == kind)
+        measured = "not reached" if r.detect_cycles is None else f"{r.detect_cycles} cycles"
+        rows.append(f"| `{r.name}` | {what} | {r.expected} | {r.deadline_cycles} cycles | "
+                    f"{measured} ({r.reached_state}) | {r.max_force_n:.0f} N | "
+                    f"{'yes' if r.survived else 'NO: ' + '; '.join(r.problems)} |")
+    return "\n".join(rows) + "\n"
+
+
+def _in_vm(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
+    from hil.runner import ROOT, numba_vm_cache, vm_command
+
+    out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    numba_vm = numba_vm_cache()
+    progress("this kernel has no CAN: running the fault suite inside a throwaway VM with a "
+             "real vcan0 (expect minutes: Python runs about 16x slower there)")
+    forwarded = ["faults", "--interface", "socketcan", "--channel", args.channel or "vcan0",
+                 "--out", str(out), "--vm", "never"]
+    for spec in args.only or []:
+        forwarded += ["--only", spec]
+    if args.calibration:
+        forwarded += ["--calibration", args.calibration]
+    if args.json:
+        forwarded.append("--json")
+    cmd = vm_command([sys.executable, "-m", "hil", *forwarded], rwdirs=[out, numba_vm],
+                     env={"NUMBA_CACHE_DIR": str(numba_vm)}, timeout_s=args.timeout)
+    return subprocess.run(cmd, cwd=ROOT, check=False).returncode
+
+
+def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
+               ) -> dict[str, Any] | int:
+    """The suite (or the ``--only`` faults); an ``int`` is the exit code of a VM run."""
+    from hil.processes import calibration_from
+    from hil.runner import NoKernelCanError, ensure_vcan
+
+    specs = [parse_fault(s) for s in args.only] if args.only else None  # bad input first
+    channel = args.channel or ("vcan0" if args.interface == "socketcan"
+                               else f"porpoise-faults-{uuid.uuid4().hex[:8]}")
+    if args.interface == "socketcan":
+        args.channel = channel
+        if args.vm == "always":
+            return _in_vm(args, progress)
+        try:
+            progress(f"bus: {ensure_vcan(channel)}")
+        except NoKernelCanError:
+            if args.vm == "never":
+                raise
+            return _in_vm(args, progress)
+    cal = calibration_from(args)
+    out = Path(args.out)
+    results = run_suite(specs, calibration=cal, interface=args.interface, channel=channel,
+                        log_dir=out / "logs", progress=progress)
+    report = {"force_limit_n": cal.u_lim * ActuatorSpec().lsb_n, "interface": args.interface,
+              "channel": channel, "survived": all(r.survived for r in results),
+              "faults": [r.as_dict() for r in results]}
+    (out / "summary.json").write_text(json.dumps(report, indent=2, default=str))
+    (out / "faults.md").write_text(markdown_table(results))
+    progress(f"wrote {out}/summary.json, {out}/faults.md and {out}/logs/")
+    return report

@@ -1,0 +1,185 @@
+"""What a fault is: its kind, when it acts, its strength, and the reaction it must cause.
+
+A fault is written ``KIND[:VALUE][,start=CYCLE][,duration=CYCLES]`` (``porpoise faults
+--only``, ``make hil INJECT=``), e.g. ``drop``, ``drop:4``, ``delay:3,duration=100``. Cycles
+are 100 us loop cycles counted from the start of the run; by default a fault starts at
+:data:`FAULT_START` (after the firmware's 1 s warm-up, with the controller in RUN).
+
+:data:`CATALOGUE` states, for each kind, its default strength and window, what the value
+means, and the expected reaction: the ECU state (or the plant's passive fallback) to be
+reached within a deadline, and whether the loop must be back in RUN by the end of the run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import StrEnum
+
+from hil.errors import HilError
+
+FAULT_START = 12_000
+"""Default first faulty cycle: 1.2 s, 0.2 s after the controller took over."""
+
+
+class FaultSpecError(HilError):
+    """A fault specification cannot be parsed."""
+
+
+class FaultKind(StrEnum):
+    """The faults the suite injects (the names of the ``faults`` JSON)."""
+
+    DROP = "drop"
+    DELAY = "delay"
+    DUPLICATE = "duplicate"
+    REORDER = "reorder"
+    CORRUPT_CRC = "corrupt-crc"
+    WRONG_DLC = "wrong-dlc"
+    UNKNOWN_ID = "unknown-id"
+    STALE_COUNTER = "stale-counter"
+    FLOOD = "flood"
+    ECU_RESTART = "ecu-restart"
+    SENSOR_STUCK = "sensor-stuck"
+    SENSOR_SATURATED = "sensor-saturated"
+    SENSOR_TIMEOUT = "sensor-timeout"
+    ACTUATOR_TIMEOUT = "actuator-timeout"
+
+
+class Reaction(StrEnum):
+    """What must happen: an ECU state reached, the plant going passive, or a count."""
+
+    DEGRADED = "DEGRADED"
+    SAFE = "SAFE"
+    PASSIVE = "PASSIVE"  # the plant's fallback to 0 N
+    COUNTED = "COUNTED"  # the ECU stays in RUN and reports the frames in EcuStatus
+
+
+@dataclass(frozen=True)
+class Expectation:
+    """A fault kind's defaults and its required reaction."""
+
+    value: int
+    value_means: str
+    duration: int
+    reaction: Reaction
+    deadline_cycles: int
+    recovers: bool
+    summary: str
+
+
+CATALOGUE: dict[FaultKind, Expectation] = {
+    FaultKind.DROP: Expectation(
+        3, "sensor frames lost in a row", 1, Reaction.DEGRADED, 4, True,
+        "sensor frames lost on the bus"),
+    FaultKind.DELAY: Expectation(
+        3, "cycles of delay", 100, Reaction.PASSIVE, 3, True,
+        "every sensor frame arrives late; commands answer past cycles"),
+    FaultKind.DUPLICATE: Expectation(
+        1, "extra copies of each sensor frame", 100, Reaction.DEGRADED, 1, True,
+        "each sensor frame delivered twice (E2E REPEATED)"),
+    FaultKind.REORDER: Expectation(
+        2, "frames per reversed group", 100, Reaction.DEGRADED, 2, True,
+        "sensor frames delivered in reversed pairs"),
+    FaultKind.CORRUPT_CRC: Expectation(
+        4, "one sensor frame in VALUE with a wrong CRC", 200, Reaction.DEGRADED, 4, True,
+        "E2E CRC wrong in a fraction of the sensor frames"),
+    FaultKind.WRONG_DLC: Expectation(
+        7, "DLC of the sensor frames", 3, Reaction.DEGRADED, 4, True,
+        "sensor frames one byte short"),
+    FaultKind.UNKNOWN_ID: Expectation(
+        5, "frames with unknown identifiers per cycle", 200, Reaction.COUNTED, 100, True,
+        "frames with identifiers the DBC does not have"),
+    FaultKind.STALE_COUNTER: Expectation(
+        1, "(unused)", 50, Reaction.SAFE, 6, True,
+        "sensor frames with a frozen alive counter and a valid CRC"),
+    FaultKind.FLOOD: Expectation(
+        50, "highest-priority (ID 0x000) frames per cycle", 500, Reaction.COUNTED, 100, True,
+        "the bus flooded by a babbling node"),
+    FaultKind.ECU_RESTART: Expectation(
+        50, "cycles the ECU is down", 1, Reaction.PASSIVE, 3, True,
+        "the ECU killed and restarted, then sent START"),
+    FaultKind.SENSOR_STUCK: Expectation(
+        1, "(unused)", 500, Reaction.SAFE, 200, True,
+        "both sensors frozen at their last reading"),
+    FaultKind.SENSOR_SATURATED: Expectation(
+        20000, "accelerometer counts held", 200, Reaction.SAFE, 20, True,
+        "the accelerometer at its +10 g range limit"),
+    FaultKind.SENSOR_TIMEOUT: Expectation(
+        1, "(unused)", 200, Reaction.SAFE, 5, True,
+        "the plant stops sending sensor frames"),
+    FaultKind.ACTUATOR_TIMEOUT: Expectation(
+        1, "(unused)", 100, Reaction.PASSIVE, 3, True,
+        "the ECU's actuator commands lost"),
+}
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One fault: kind, strength (``value``) and window ``[start, start + duration)``."""
+
+    kind: FaultKind
+    value: int
+    start: int = FAULT_START
+    duration: int = 1
+
+    @property
+    def end(self) -> int:
+        """First cycle after the window."""
+        return self.start + self.duration
+
+    @property
+    def expectation(self) -> Expectation:
+        """The catalogue's entry for this kind."""
+        return CATALOGUE[self.kind]
+
+    @property
+    def name(self) -> str:
+        """``kind`` or ``kind:value`` when the value is not the default."""
+        default = CATALOGUE[self.kind]
+        extra = "" if self.value == default.value else f":{self.value}"
+        window = "" if self.duration == default.duration else f",duration={self.duration}"
+        start = "" if self.start == FAULT_START else f",start={self.start}"
+        return f"{self.kind.value}{extra}{window}{start}"
+
+    def active(self, k: int) -> bool:
+        """Whether cycle ``k`` is inside the window."""
+        return self.start <= k < self.end
+
+
+def default_spec(kind: FaultKind) -> FaultSpec:
+    """A kind with the catalogue's defaults."""
+    e = CATALOGUE[kind]
+    return FaultSpec(kind=kind, value=e.value, duration=e.duration)
+
+
+def _int(text: str, what: str, spec: str) -> int:
+    try:
+        value = int(text, 0)
+    except ValueError:
+        raise FaultSpecError(f"{spec!r}: {what} must be an integer, got {text!r}") from None
+    if value < 0:
+        raise FaultSpecError(f"{spec!r}: {what} must be >= 0, got {value}")
+    return value
+
+
+def parse_fault(text: str) -> FaultSpec:
+    """Parse ``KIND[:VALUE][,start=CYCLE][,duration=CYCLES]``."""
+    head, *options = [part.strip() for part in text.strip().split(",")]
+    kind_text, _, value_text = head.partition(":")
+    try:
+        kind = FaultKind(kind_text)
+    except ValueError:
+        raise FaultSpecError(f"unknown fault {kind_text!r}; expected one of "
+                             f"{', '.join(k.value for k in FaultKind)}") from None
+    spec = default_spec(kind)
+    if value_text:
+        spec = replace(spec, value=_int(value_text, "the value", text))
+    for option in options:
+        key, sep, val = option.partition("=")
+        if not sep or key not in ("start", "duration"):
+            raise FaultSpecError(f"{text!r}: expected start=CYCLE or duration=CYCLES after "
+                                 f"the value, got {option!r}")
+        value = _int(val, key, text)
+        spec = replace(spec, start=value) if key == "start" else replace(spec, duration=value)
+    if spec.duration < 1:
+        raise FaultSpecError(f"{text!r}: duration must be >= 1 cycle")
+    return spec

@@ -1,0 +1,117 @@
+"""The fault-injection suite on python-can's virtual bus: every fault survived, and the
+verdict fails when the reaction does not come."""
+
+import json
+from collections import Counter
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from firmware_model.calibration import shipped_calibration
+from firmware_model.supervisor import SupervisorLimits
+from hil.cli import main
+from hil.fault_harness import FaultHarness
+from hil.fault_spec import CATALOGUE, FaultKind, FaultSpecError, default_spec, parse_fault
+from hil.fault_suite import fault_config, judge, run_fault, run_suite
+from hil.session import cosim_reference
+
+CAL = shipped_calibration()
+
+
+@pytest.mark.parametrize("kind", list(FaultKind))
+def test_every_fault_is_survived_with_its_reaction_in_time(kind, tmp_path):
+    result = run_fault(default_spec(kind), calibration=CAL, interface="virtual",
+                       channel=f"t-{kind.value}", log_dir=tmp_path)
+    assert result.survived, result.problems
+    e = CATALOGUE[kind]
+    assert result.detect_cycles is not None and result.detect_cycles <= e.deadline_cycles
+    assert result.max_force_n <= CAL.u_lim and result.accounted and result.recovered
+    assert result.reached_state == {"DEGRADED": "DEGRADED", "SAFE": "SAFE",
+                                    "PASSIVE": "PASSIVE", "COUNTED": "RUN"}[e.reaction.value]
+    assert (tmp_path / f"{kind.value}.log.gz").stat().st_size > 1000
+
+
+def test_without_a_fault_the_harness_is_the_cosimulation():
+    spec = default_spec(FaultKind.DROP)
+    cfg = replace(fault_config(spec, calibration=CAL), duration_s=1.2)
+    run = FaultHarness(cfg, calibration=CAL, fault=None, channel="t-none").run()
+    ref = cosim_reference(cfg, calibration=CAL)
+    assert np.array_equal(run.plant.commands, ref.commands.astype(np.int64))
+    assert not run.trace.passive.any() and run.logged == run.on_wire
+
+
+def test_a_blind_state_machine_fails_the_verdict():
+    """With the stuck window longer than the run, the stuck sensor goes unnoticed."""
+    spec = default_spec(FaultKind.SENSOR_STUCK)
+    cfg = fault_config(spec, calibration=CAL)
+    harness = FaultHarness(cfg, calibration=CAL, fault=spec, channel="t-blind")
+    harness.limits = SupervisorLimits(stuck_cycles=10**9)
+    result = judge(spec, harness.run(), force_limit_n=20000.0, lsb_n=1.0)
+    assert not result.survived and result.detect_cycles is None
+    assert any("expected SAFE" in p for p in result.problems)
+
+
+def test_an_over_reaction_fails_the_verdict():
+    """A timeout of one cycle turns a 3-frame drop into SAFE: not what drop may cause."""
+    spec = default_spec(FaultKind.DROP)
+    harness = FaultHarness(fault_config(spec, calibration=CAL), calibration=CAL, fault=spec,
+                           channel="t-over")
+    harness.limits = SupervisorLimits(timeout_cycles=2)
+    result = judge(spec, harness.run(), force_limit_n=20000.0, lsb_n=1.0)
+    assert not result.survived and any("over-reaction" in p for p in result.problems)
+
+
+def test_unaccounted_frames_fail_the_verdict():
+    spec = default_spec(FaultKind.WRONG_DLC)
+    run = FaultHarness(fault_config(spec, calibration=CAL), calibration=CAL, fault=spec,
+                       channel="t-acct").run()
+    run.logged = Counter({**run.logged, 0x020: run.logged[0x020] - 1})
+    result = judge(spec, run, force_limit_n=20000.0, lsb_n=1.0)
+    assert not result.accounted and not result.survived
+
+
+def test_a_crash_is_a_verdict_not_an_exception():
+    spec = replace(default_spec(FaultKind.SENSOR_SATURATED), value=40000)  # not an int16
+    result = run_suite([spec], calibration=CAL, channel="t-crash")[0]
+    assert not result.survived and result.reached_state == "CRASH"
+    assert "error" in result.problems[0] or "argument" in result.problems[0]
+
+
+@pytest.mark.parametrize("text,kind,value,start,duration", [
+    ("drop", FaultKind.DROP, 3, 12000, 1),
+    ("drop:7", FaultKind.DROP, 7, 12000, 1),
+    ("delay:2,duration=40", FaultKind.DELAY, 2, 12000, 40),
+    ("flood:0x10,start=15000", FaultKind.FLOOD, 16, 15000, 500),
+    (" sensor-timeout , duration=9 ", FaultKind.SENSOR_TIMEOUT, 1, 12000, 9),
+])
+def test_fault_specs_parse(text, kind, value, start, duration):
+    spec = parse_fault(text)
+    assert (spec.kind, spec.value, spec.start, spec.duration) == (kind, value, start, duration)
+    assert parse_fault(spec.name) == spec
+
+
+@pytest.mark.parametrize("text,message", [
+    ("nope", "unknown fault 'nope'"), ("drop:-1", "must be >= 0"), ("drop:x", "integer"),
+    ("delay:3,speed=2", "expected start=CYCLE"), ("delay,duration=0", "duration must be"),
+    ("delay,duration", "expected start=CYCLE"),
+])
+def test_bad_fault_specs_say_what_was_expected(text, message):
+    with pytest.raises(FaultSpecError, match=message):
+        parse_fault(text)
+
+
+def test_cli_json_has_the_documented_keys(tmp_path, capsys):
+    rc = main(["faults", "--only", "actuator-timeout", "--only", "drop:2", "--json",
+               "--out", str(tmp_path)])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["force_limit_n"] == 20000.0
+    assert [f["name"] for f in out["faults"]] == ["actuator-timeout", "drop:2"]
+    for f in out["faults"]:
+        assert {"name", "survived", "max_force_n", "reached_state", "detect_cycles"} <= set(f)
+    assert (tmp_path / "faults.md").read_text().count("| yes |") == 2
+
+
+def test_cli_exit_codes(tmp_path, capsys):
+    assert main(["faults", "--only", "bogus", "--out", str(tmp_path)]) == 2
+    assert "unknown fault" in capsys.readouterr().err
