@@ -41,8 +41,11 @@ lint: setup
 # The main job: ECU and plant as two processes over SocketCAN vcan0 (inside a throwaway
 # VM where the kernel has no CAN), closed loop beside open loop, out/hil/latest/.
 HIL_ARGS = --scenario $(SCENARIO) --hold $(HOLD) --mode $(MODE) $(if $(DURATION),--duration $(DURATION))
+# `make hil INJECT=drop:4` (or any fault of `porpoise faults --help`, docs/faults.md) runs that
+# one fault through the fault layer on vcan0 instead, and judges the reaction.
+INJECT    ?=
 hil: setup
-	$(PORPOISE) hil $(HIL_ARGS)
+	$(if $(INJECT),$(PORPOISE) faults --interface socketcan --only '$(INJECT)',$(PORPOISE) hil $(HIL_ARGS))
 
 hil-vm: setup
 	$(PORPOISE) hil $(HIL_ARGS) --vm always
