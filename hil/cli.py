@@ -135,6 +135,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="check what is usable and report the gaps instead of exit 2")
     p.add_argument("--json", action="store_true")
 
+    p = sub.add_parser("play", help="play a log's plant frames onto a bus at their timing "
+                       "against a live ECU; check every command (exit 0 match, 1 not, 2 input)")
+    p.add_argument("log", help="a log python-can reads (.log .asc .blf .trc .csv .mf4)")
+    p.add_argument("--interface", choices=("virtual", "socketcan"), default="socketcan")
+    p.add_argument("--channel", help="default: vcan0 (socketcan), a fresh one (virtual)")
+    p.add_argument("--player", choices=("python-can", "canplayer"), default="python-can")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="timing scale: 0.1 plays ten times slower (default 1: as logged)")
+    p.add_argument("--calibration", help="calibration JSON (default: the shipped one)")
+    p.add_argument("--json", action="store_true")
+
     p = sub.add_parser("faults", help="the fault-injection suite: every bus, sensor and ECU "
                        "fault, its reaction and deadline (exit 0 only if all survived)")
     p.add_argument("--only", action="append", metavar="FAULT",

@@ -349,6 +349,18 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0 if rep["mismatches"] == 0 else 1
 
 
+def cmd_play(args: argparse.Namespace) -> int:
+    """``porpoise play``: 0 every command matches, 1 a mismatch or a missing answer,
+    2 unusable input."""
+    from hil.play import play
+
+    rep = play(Path(args.log), interface=args.interface, channel=args.channel,
+               player=args.player, speed=args.speed, calibration_file=args.calibration)
+    out = rep.as_dict()
+    emit(out, as_json=args.json, text=_metrics_text(out))
+    return 0 if rep.all_match else 1
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
     """``porpoise campaign``: exit 0 whatever the stall probability (it is a report)."""
     from hil.campaign import run_campaign, spec_from_options, write_outputs
@@ -376,6 +388,7 @@ COMMANDS = {
     "check": cmd_check, "calibrate": cmd_calibrate, "busload": cmd_busload,
     "ecu": cmd_ecu, "plant": cmd_plant, "hil": cmd_hil, "replay": cmd_replay,
     "faults": cmd_faults,
+    "play": cmd_play,
     "campaign": cmd_campaign,
 }
 

@@ -162,7 +162,8 @@ def _gaps(frames: list[can.Message], codec: LoopCodec) -> Iterator[dict[str, Any
         last = cycle
 
 
-def _diff(expected: can.Message, got: can.Message, msg: Message) -> dict[str, Any] | None:
+def diff_commands(expected: can.Message, got: can.Message, msg: Message
+                  ) -> dict[str, Any] | None:
     """Signal-level difference of two actuator frames (``msg``: the DBC's ActuatorCmd)."""
     if bytes(expected.data) == bytes(got.data):
         return None
@@ -179,25 +180,41 @@ def _detail(first: dict[str, Any], logged: list[can.Message], msg: Message) -> d
     """Signal-level detail of a fast-path mismatch (as the frame-by-frame path gives it)."""
     got = can.Message(arbitration_id=logged[first["index"]].arbitration_id,
                       data=bytes.fromhex(first["got_bytes"]))
-    d = _diff(logged[first["index"]], got, msg) or {}
+    d = diff_commands(logged[first["index"]], got, msg) or {}
     return {"index": first["index"], **d}
 
 
-def replay(path: Path, *, calibration: Calibration, allow_partial: bool = False,
-           fast: bool = True) -> ReplayReport:
-    """Replay ``path`` through the firmware (see the module docstring).
+@dataclass
+class LoadedLog:
+    """A log's frames of this DBC, checked for a replay or a play (:func:`load_log`)."""
 
-    ``fast`` takes :mod:`hil.replay_fast` for a clean log (the same result, one compiled
-    firmware pass instead of the ECU node frame by frame).
+    frames: list[can.Message]
+    skipped: list[int]  # candump lines dropped (``allow_partial`` only)
+    unknown: list[int]  # indices of frames whose identifier is not in the DBC
+    gaps: list[dict[str, Any]]  # where sensor frames are missing, reordered or unreadable
+
+    @property
+    def usable_end(self) -> int:
+        """Frames up to the first gap are comparable."""
+        return self.gaps[0]["frame"] if self.gaps else len(self.frames)
+
+
+def load_log(path: Path, *, calibration: Calibration, db: Database,
+             allow_partial: bool = False) -> LoadedLog:
+    """Read ``path`` and check it is usable with ``calibration`` and this DBC.
+
+    Raises
+    ------
+    ReplayInputError
+        An unreadable file or line, an identifier outside the DBC, no SensorData frames,
+        another calibration or DBC version, missing or reordered sensor frames (the last
+        three only without ``allow_partial``, which reports them instead).
     """
     frames, skipped, unreadable = read_log(path, allow_partial=allow_partial)
-    db = load_database()  # once: parsing the DBC costs milliseconds, mismatches may be many
     frames, unknown = _known_frames(frames, path, db, allow_partial=allow_partial)
     codec = loop_codec(db)
-    actuator_msg = message(db, Frame.ACTUATOR_CMD)
-    sensors = [m for m in frames if m.arbitration_id == codec.sensor_id
-               and len(m.data) == codec.sensor_dlc]
-    if not sensors:
+    if not any(m.arbitration_id == codec.sensor_id and len(m.data) == codec.sensor_dlc
+               for m in frames):
         raise ReplayInputError(f"{path}: no SensorData frames of this DBC "
                                f"(ID 0x{codec.sensor_id:03x}, {codec.sensor_dlc} bytes)")
     _identity(frames, calibration, path, db)
@@ -209,7 +226,22 @@ def replay(path: Path, *, calibration: Calibration, allow_partial: bool = False,
         raise ReplayInputError(f"{path}: frame {g['frame']}: sensor cycle {g['got_cycle']} "
                                f"where {g['expected_cycle']} was due: frames missing or "
                                "reordered (--allow-partial checks up to the gap)")
-    end = gaps[0]["frame"] if gaps else len(frames)
+    return LoadedLog(frames, skipped, unknown, gaps)
+
+
+def replay(path: Path, *, calibration: Calibration, allow_partial: bool = False,
+           fast: bool = True) -> ReplayReport:
+    """Replay ``path`` through the firmware (see the module docstring).
+
+    ``fast`` takes :mod:`hil.replay_fast` for a clean log (the same result, one compiled
+    firmware pass instead of the ECU node frame by frame).
+    """
+    db = load_database()  # once: parsing the DBC costs milliseconds, mismatches may be many
+    log = load_log(path, calibration=calibration, db=db, allow_partial=allow_partial)
+    frames, skipped, unknown, gaps = log.frames, log.skipped, log.unknown, log.gaps
+    codec = loop_codec(db)
+    actuator_msg = message(db, Frame.ACTUATOR_CMD)
+    end = log.usable_end
     run_ctl_msg = message(db, Frame.RUN_CONTROL)
     run_ctl = run_ctl_msg.frame_id
     clean = (clean_run(frames, codec, run_ctl_msg) if fast and not gaps and not skipped
@@ -238,7 +270,7 @@ def replay(path: Path, *, calibration: Calibration, allow_partial: bool = False,
     n = min(len(logged), len(produced))
     first, count = None, 0
     for i in range(n):
-        d = _diff(logged[i], produced[i], actuator_msg)
+        d = diff_commands(logged[i], produced[i], actuator_msg)
         if d is not None:
             count += 1
             if first is None:

@@ -79,7 +79,7 @@ def _plant_args(args: argparse.Namespace, run_dir: Path) -> list[str]:
     return out
 
 
-def _stop(procs: list[subprocess.Popen[str]], *, close_pipes: bool) -> None:
+def stop_processes(procs: list[subprocess.Popen[str]], *, close_pipes: bool) -> None:
     """Terminate (then kill) every child still running; close its pipe if asked."""
     for p in procs:
         if p.poll() is None:
@@ -93,7 +93,14 @@ def _stop(procs: list[subprocess.Popen[str]], *, close_pipes: bool) -> None:
             p.stdout.close()
 
 
-def _wait_ready(ecu: subprocess.Popen[str], ready: Path, *, timeout_s: float) -> None:
+def wait_ready(ecu: subprocess.Popen[str], ready: Path, *, timeout_s: float) -> None:
+    """Wait until the ECU process has written its ``--ready-file`` (then remove it).
+
+    Raises
+    ------
+    NodeFailedError
+        The process exited first, or ``timeout_s`` passed.
+    """
     deadline = time.monotonic() + timeout_s
     while not ready.exists():
         if ecu.poll() is not None:
@@ -121,26 +128,54 @@ def _wait_nodes(ecu: subprocess.Popen[str], plant: subprocess.Popen[str],
         if ecu.returncode != 0:
             raise NodeFailedError(f"the ECU process exited with {ecu.returncode}")
     finally:
-        _stop([plant, ecu], close_pipes=False)  # the caller still reads the ECU's report
+        stop_processes([plant, ecu], close_pipes=False)  # the caller still reads the ECU's report
+
+
+def vm_command(command: list[str], *, rwdirs: list[Path], env: dict[str, str],
+               timeout_s: float) -> list[str]:
+    """``scripts/vcan-vm.sh`` running ``command`` where vcan0 is up (a VM if need be).
+
+    Parameters
+    ----------
+    command
+        What to run (from the project root).
+    rwdirs
+        Folders the guest may write.
+    env
+        Environment variables set for ``command`` in the guest.
+    timeout_s
+        The script kills everything after this long.
+    """
+    if not VM_SCRIPT.exists():
+        raise NoKernelCanError("this kernel has no CAN and scripts/vcan-vm.sh is missing")
+    cmd = ["bash", str(VM_SCRIPT)]
+    for d in rwdirs:
+        cmd += ["--rwdir", str(d)]
+    for name, value in env.items():
+        cmd += ["--env", f"{name}={value}"]
+    return [*cmd, "--timeout", str(int(timeout_s)), "--", *command]
+
+
+def numba_vm_cache() -> Path:
+    """The guest's numba cache folder (its emulated CPU differs: its own compiled code)."""
+    from plant_sim.jit import cache_dir
+
+    path = Path(cache_dir() + "-vm")
+    path.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def _in_vm(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
-    if not VM_SCRIPT.exists():
-        raise NoKernelCanError("this kernel has no CAN and scripts/vcan-vm.sh is missing")
-    from plant_sim.jit import cache_dir
-
     out_root = Path(args.out).resolve()
     out_root.mkdir(parents=True, exist_ok=True)
-    numba_vm = Path(cache_dir() + "-vm")  # the guest's CPU differs: its own compiled code
-    numba_vm.mkdir(parents=True, exist_ok=True)
+    numba_vm = numba_vm_cache()
     progress("this kernel has no CAN: rerunning inside a throwaway VM with a real vcan0 "
              "(Python runs about 16x slower there: expect minutes; `make hil-vm` does the "
              "same explicitly)")
-    cmd = ["bash", str(VM_SCRIPT), "--rwdir", str(out_root), "--rwdir", str(numba_vm),
-           "--env", f"NUMBA_CACHE_DIR={numba_vm}", "--env", f"MPLCONFIGDIR={out_root}/.mpl",
-           "--timeout", str(int(args.timeout)), "--",
-           sys.executable, "-m", "hil", *_forwarded(args), "--vm", "never",
-           "--out", str(out_root)]
+    cmd = vm_command([sys.executable, "-m", "hil", *_forwarded(args), "--vm", "never",
+                      "--out", str(out_root)], rwdirs=[out_root, numba_vm],
+                     env={"NUMBA_CACHE_DIR": str(numba_vm), "MPLCONFIGDIR": f"{out_root}/.mpl"},
+                     timeout_s=args.timeout)
     return subprocess.run(cmd, cwd=ROOT, check=False).returncode
 
 
@@ -182,14 +217,14 @@ def run_hil(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[s
                                                         "--ready-file", str(ready)]),
                                stdout=subprocess.PIPE, text=True)
         procs.append(ecu)
-        _wait_ready(ecu, ready, timeout_s=args.timeout)
+        wait_ready(ecu, ready, timeout_s=args.timeout)
         plant = subprocess.Popen(_node_cmd(args, "plant", _plant_args(args, run_dir)),
                                  stdout=subprocess.DEVNULL, text=True)
         procs.append(plant)
         _wait_nodes(ecu, plant, args.timeout)
         ecu_out = json.loads(ecu.stdout.read() or "{}") if ecu.stdout else {}
     finally:
-        _stop(procs, close_pipes=True)
+        stop_processes(procs, close_pipes=True)
         stop_logger()
     summary = json.loads((run_dir / "summary.json").read_text())
     summary.update({"log": str(log_path), "run_dir": str(run_dir), "ecu_process": ecu_out})
