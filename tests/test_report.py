@@ -1,13 +1,16 @@
 """``porpoise report``: the quick report, run once into a temporary folder, then read."""
 
 import copy
+import fcntl
 import html
 import io
 import json
+import os
 import re
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -22,23 +25,36 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 OUTCOMES = {"fine", "stall", "tyre lift-off", "stall + tyre lift-off"}
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def run(tmp_path_factory):
-    """``porpoise report --quick --json`` in a subprocess: (folder, completed process)."""
-    out = tmp_path_factory.mktemp("report")
-    proc = subprocess.run(
-        [sys.executable, "-m", "hil", "report", "--quick", "--out", str(out), "--json"],
-        capture_output=True, text=True, timeout=900, cwd=ROOT, check=False)
+    """``porpoise report --quick --json`` in a subprocess: (folder, its exit code and output).
+
+    It runs once per test session: the xdist workers share it through a lock file in their
+    common temporary folder (pytest-xdist's documented recipe).
+    """
+    shared = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        shared = shared.parent
+    out, record = shared / "porpoise-report", shared / "porpoise-report.json"
+    with (shared / "porpoise-report.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not record.exists():
+            proc = subprocess.run(
+                [sys.executable, "-m", "hil", "report", "--quick", "--out", str(out), "--json"],
+                capture_output=True, text=True, timeout=900, cwd=ROOT, check=False)
+            record.write_text(json.dumps({"returncode": proc.returncode, "stdout": proc.stdout,
+                                          "stderr": proc.stderr}))
+    proc = SimpleNamespace(**json.loads(record.read_text()))
     assert proc.returncode == 0, proc.stderr[-2000:]
     return out, proc
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def summary(run):
     return json.loads(run[1].stdout)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def page(summary):
     return Path(summary["index"]).read_text(encoding="utf-8")
 
