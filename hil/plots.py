@@ -19,8 +19,9 @@ FIA_ACCEL_GUIDELINE_G = 0.6
 _MAX_POINTS = 20_000
 
 
-def _samples(t_s: np.ndarray, window_s: tuple[float, float] | None) -> slice:
-    """The samples to draw: those inside ``window_s`` (all by default), decimated."""
+def drawn_samples(t_s: np.ndarray, window_s: tuple[float, float] | None = None) -> slice:
+    """The samples to draw: those inside ``window_s`` (all by default), decimated to about
+    20 000 points."""
     i0, i1 = (0, t_s.size) if window_s is None else np.searchsorted(t_s, window_s)
     return slice(int(i0), int(i1), max(1, int(i1 - i0) // _MAX_POINTS))
 
@@ -45,13 +46,13 @@ def plot_runs(runs: Sequence[tuple[str, SimResult]], path: Path, *, title: str,
     z_stall = first.config.plant.aero.z_stall_m
     g = first.config.plant.car.g
     for label, r in runs:
-        s = _samples(r.t_s, window_s)
+        s = drawn_samples(r.t_s, window_s)
         t = r.t_s[s]
         axes[0].plot(t, r.floor_height_m[s] * 1e3, lw=0.8, label=label)
         axes[1].plot(t, r.sprung_accel_mps2[s] / g, lw=0.8, label=label)
         axes[2].plot(t, r.force_n[s] / 1e3, lw=0.8, label=label)
         axes[3].plot(t, r.floor_cl[s], lw=0.8, label=label)
-    s = _samples(first.t_s, window_s)
+    s = drawn_samples(first.t_s, window_s)
     axes[4].plot(first.t_s[s], first.speed_mps[s] * 3.6, color="k", lw=0.8)
     axes[0].axhline(z_stall * 1e3, color="r", ls="--", lw=0.8, label="z_stall")
     for sign in (1, -1):

@@ -108,6 +108,15 @@ class ProgressBar:
         self.done = self.total
         self._draw(self._line(self.total, "done"), final=True)
 
+    def __enter__(self) -> ProgressBar:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
+        if exc_type is None:
+            self.close()
+        elif self.tty:  # leave the interrupted line as it stands
+            self.stream.write("\n")
+
 
 def report_scenarios(*, quick: bool) -> list[str]:
     """The scenarios of the report: every flying lap and straight, or :data:`QUICK_SCENARIOS`."""
@@ -116,7 +125,7 @@ def report_scenarios(*, quick: bool) -> list[str]:
     return [name for name, _ in list_scenarios() if name.endswith(("-lap", "-straight"))]
 
 
-def _run_figures(r: SimResult) -> dict[str, Any]:
+def _run_metrics(r: SimResult) -> dict[str, Any]:
     m = r.metrics
     return {"min_floor_height_m": m.min_floor_height_m, "margin_to_stall_m": m.margin_to_stall_m,
             "peak_accel_g": m.accel_amplitude_g, "stalled": m.stalled,
@@ -167,7 +176,7 @@ def _robustness(ctrl: ControllerDesign, out: Path, bar: ProgressBar
     bar("figure")
     labelled = [(label, runs[robustness_check_name(label)]) for label, *_ in ROBUSTNESS]
     figure = robustness_figure(labelled, runs[X3_FLOOR_CL_CHECK], out)
-    rows = [{**c.as_dict(), **_run_figures(runs[c.name])} for c in checks]
+    rows = [{**c.as_dict(), **_run_metrics(runs[c.name])} for c in checks]
     return rows, figure, labelled[0][1]
 
 
@@ -181,7 +190,7 @@ def _sweep(nominal: SimResult, out: Path, bar: ProgressBar
         key = sweep_check_name(field, factor)
         cases.setdefault(field, {})[factor] = runs[key]
         rows.append({**checks[key].as_dict(), "parameter": field, "factor": factor,
-                     **_run_figures(runs[key])})
+                     **_run_metrics(runs[key])})
     bar("figure")
     return rows, sweep_figure(cases, nominal, out)
 
@@ -273,24 +282,20 @@ def build_report(out: Path, *, quick: bool = False, stream: TextIO | None = None
     names = report_scenarios(quick=quick)
     figures: list[Figure] = []
     scenarios = []
-    bar = ProgressBar("scenarios", 2 * len(names), stream)
-    for name in names:
-        row, figs = _scenario(name, out, bar)
-        scenarios.append(row)
+    with ProgressBar("scenarios", 2 * len(names), stream) as bar:
+        for name in names:
+            row, figs = _scenario(name, out, bar)
+            scenarios.append(row)
+            figures += figs
+    with ProgressBar("robustness", len(ROBUSTNESS) + 1, stream) as bar:
+        robustness, fig, nominal = _robustness(design(), out, bar)
+        figures.append(fig)
+    with ProgressBar("sweep", len(SWEEP) + 1, stream) as bar:
+        sweep, fig = _sweep(nominal, out, bar)
+        figures.append(fig)
+    with ProgressBar("offline checks", len(COMPARISON_SCENARIOS) + 3, stream) as bar:
+        offline, figs = _offline(out, bar)
         figures += figs
-    bar.close()
-    bar = ProgressBar("robustness", len(ROBUSTNESS) + 1, stream)
-    robustness, fig, nominal = _robustness(design(), out, bar)
-    figures.append(fig)
-    bar.close()
-    bar = ProgressBar("sweep", len(SWEEP) + 1, stream)
-    sweep, fig = _sweep(nominal, out, bar)
-    figures.append(fig)
-    bar.close()
-    bar = ProgressBar("offline checks", len(COMPARISON_SCENARIOS) + 3, stream)
-    offline, figs = _offline(out, bar)
-    figures += figs
-    bar.close()
     summary = _summary(out, quick=quick, scenarios=scenarios, robustness=robustness,
                        sweep=sweep, offline=offline, figures=figures)
     summary["wall_time_s"] = round(time.perf_counter() - t0, 1)

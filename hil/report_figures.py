@@ -22,7 +22,7 @@ from matplotlib.figure import Figure as MplFigure
 
 from hil.firmware_checks import RunPairs
 from hil.metrics import stall_onsets
-from hil.plots import plot_runs
+from hil.plots import drawn_samples, plot_runs
 from hil.reproduce import STUDY_X3_FLOOR_CL
 from hil.simulation import SimResult
 
@@ -34,9 +34,6 @@ ZOOM_LEAD_S = 0.3
 
 CRITICAL_ZOOM_S = 0.3
 """Half-width of the zoom on the closest approach to ``z_stall`` (study, fig. 3.38)."""
-
-_MAX_POINTS = 20_000
-
 
 @dataclass(frozen=True)
 class Figure:
@@ -56,10 +53,6 @@ def _save(fig: MplFigure, out: Path, name: str) -> str:
     fig.savefig(out / name, dpi=100)
     plt.close(fig)
     return name
-
-
-def _every(r: SimResult) -> slice:
-    return slice(None, None, max(1, r.t_s.size // _MAX_POINTS))
 
 
 def _lowest_time(r: SimResult) -> float:
@@ -110,7 +103,7 @@ def _critical(runs: Sequence[tuple[str, SimResult]]) -> SimResult:
 
 def _floor_axes(ax: Axes, runs: Sequence[tuple[str, SimResult]], z_stall_mm: float) -> None:
     for label, r in runs:
-        s = _every(r)
+        s = drawn_samples(r.t_s)
         ax.plot(r.t_s[s], r.floor_height_m[s] * 1e3, lw=0.8,
                 label=f"{label}: min {r.metrics.min_floor_height_m * 1e3:.2f} mm")
     ax.axhline(z_stall_mm, color="r", ls="--", lw=0.8, label="z_stall")
@@ -133,7 +126,7 @@ def robustness_figure(runs: Sequence[tuple[str, SimResult]], raised: SimResult,
     fig, axes = plt.subplots(4, 1, figsize=(11, 12))
     z_stall_mm = raised.config.plant.aero.z_stall_m * 1e3
     for label, r in runs:
-        s = _every(r)
+        s = drawn_samples(r.t_s)
         axes[0].plot(r.t_s[s], r.speed_mps[s] * 3.6, lw=0.8, label=label)
     axes[0].set_ylabel("speed [km/h]")
     _floor_axes(axes[1], runs, z_stall_mm)
@@ -142,7 +135,7 @@ def robustness_figure(runs: Sequence[tuple[str, SimResult]], raised: SimResult,
     axes[2].set_xlim(t_min - CRITICAL_ZOOM_S, t_min + CRITICAL_ZOOM_S)
     axes[2].set_ylim(z_stall_mm - 3.0, z_stall_mm + 6.0)
     axes[2].set_title("closest approach to z_stall without a stall", fontsize=9)
-    s = _every(raised)
+    s = drawn_samples(raised.t_s)
     axes[3].plot(raised.t_s[s], raised.floor_cl[s], lw=0.8, label="x3, reference +4 mm")
     axes[3].axhline(STUDY_X3_FLOOR_CL, color="g", ls="--", lw=0.8, label="study: 1.875")
     axes[3].axhline(raised.config.plant.aero.cl_max, color="k", ls=":", lw=0.8,
@@ -181,7 +174,7 @@ def sweep_figure(cases: dict[str, dict[float, SimResult]], nominal: SimResult,
     for col, (field, by_factor) in enumerate(cases.items()):
         runs = [("nominal", nominal)] + [(f"x{f:g}", r) for f, r in sorted(by_factor.items())]
         for label, r in runs:
-            s = _every(r)
+            s = drawn_samples(r.t_s)
             axes[0, col].plot(r.t_s[s], r.floor_height_m[s] * 1e3, lw=0.8, label=label)
             axes[1, col].plot(r.t_s[s], r.sprung_accel_mps2[s] / g, lw=0.8, label=label)
             axes[2, col].plot(r.t_s[s], r.tyre_force_n[s] / 1e3, lw=0.8, label=label)
@@ -207,7 +200,7 @@ def fixed_float_figure(pairs: RunPairs, out: Path) -> Figure:
     """The firmware against the float reference: floor height and their difference."""
     fig, axes = plt.subplots(len(pairs), 2, figsize=(12, 2.6 * len(pairs)), squeeze=False)
     for row, (scenario, (flt, fixed)) in enumerate(pairs.items()):
-        s = _every(flt)
+        s = drawn_samples(flt.t_s)
         axes[row, 0].plot(flt.t_s[s], flt.floor_height_m[s] * 1e3, lw=0.8, label="float")
         axes[row, 0].plot(fixed.t_s[s], fixed.floor_height_m[s] * 1e3, lw=0.8, ls="--",
                           label="fixed point")

@@ -89,7 +89,8 @@ def _missed(s: dict[str, Any]) -> str:
 
 
 def _header(s: dict[str, Any]) -> str:
-    mode = "--quick: two straights only" if s["quick"] else "every flying lap and straight"
+    names = ", ".join(sc["name"] for sc in s["scenarios"])
+    mode = f"--quick: {names} only" if s["quick"] else "every flying lap and straight"
     offline = "all pass" if s["offline_checks"]["passed"] else "NOT ALL PASS"
     return f"""<h1>Anti-porpoising active suspension: the study's chapter 3, reproduced</h1>
 <p class="meta">Generated {_e(s['generated'])} by <code>porpoise report{
