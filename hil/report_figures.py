@@ -32,6 +32,9 @@ ZOOM_SPAN_S = 2.0
 ZOOM_LEAD_S = 0.3
 """How long before the first stall onset the zoom starts."""
 
+BURST_GAP_S = 1.0
+"""A stall onset this long after the previous one starts a new burst of porpoising."""
+
 CRITICAL_ZOOM_S = 0.3
 """Half-width of the zoom on the closest approach to ``z_stall`` (study, fig. 3.38)."""
 
@@ -64,13 +67,16 @@ def _lowest_time(r: SimResult) -> float:
 def porpoising_window(r: SimResult, span_s: float = ZOOM_SPAN_S) -> tuple[float, float]:
     """A span of time showing porpoising in run ``r`` (an open-loop run).
 
-    It starts :data:`ZOOM_LEAD_S` before the first stall onset after the pre-roll; a run
-    that never stalls is shown around its lowest floor height instead.
+    It starts :data:`ZOOM_LEAD_S` before the first burst of porpoising that begins in the
+    trace, so that the floor is seen leaving its equilibrium (a lap whose run-up already
+    porpoises shows its next burst); failing that, before the first stall onset in the
+    trace; a run that never stalls is shown around its lowest floor height.
     """
-    trace = r.t_s >= r.config.pre_roll_s
-    onsets = stall_onsets(r.stalled & trace)
-    start = (float(r.t_s[onsets[0]]) - ZOOM_LEAD_S if onsets.size
-             else _lowest_time(r) - span_s / 2)
+    t_on = r.t_s[stall_onsets(r.stalled)]
+    bursts = t_on[np.diff(t_on, prepend=-np.inf) > BURST_GAP_S]
+    first = [t[t >= r.config.pre_roll_s] for t in (bursts, t_on)]
+    found = next((float(t[0]) for t in first if t.size), None)
+    start = _lowest_time(r) - span_s / 2 if found is None else found - ZOOM_LEAD_S
     start = min(max(start, 0.0), max(float(r.t_s[-1]) - span_s, 0.0))
     return start, start + span_s
 

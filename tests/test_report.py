@@ -12,10 +12,12 @@ import sys
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from hil.cli import main
 from hil.report import QUICK_SCENARIOS, ProgressBar
+from hil.report_figures import porpoising_window
 from hil.report_html import all_checks, render_index
 from hil.reproduce import ROBUSTNESS, SWEEP, X3_FLOOR_CL_CHECK, robustness_check_name
 from plant_sim.params import PlantParams
@@ -205,3 +207,27 @@ def test_progress_bar_without_a_terminal_prints_a_line_per_item():
     assert " 0/3" in lines[0] and lines[0].endswith("a")
     assert " 3/3" in lines[-1] and lines[-1].endswith("done")
     assert "#" * ProgressBar.width in lines[-1] and "#" not in lines[0]
+
+
+def _fake_run(t_end, pre_roll, stall_spans, lowest_at=None):
+    t = np.arange(0.0, t_end, 1e-3)
+    stalled = np.zeros(t.size, dtype=bool)
+    for a, b in stall_spans:
+        stalled[(t >= a) & (t < b)] = True
+    floor = np.full(t.size, 0.02)
+    if lowest_at is not None:
+        floor[np.searchsorted(t, lowest_at)] = 0.01
+    return SimpleNamespace(t_s=t, stalled=stalled, floor_height_m=floor,
+                           config=SimpleNamespace(pre_roll_s=pre_roll))
+
+
+def test_the_zoom_starts_before_the_first_burst_that_begins_in_the_trace():
+    # porpoising from the run-up into the trace (every 0.2 s up to 4 s), then a new burst at 7 s
+    spans = [(t0, t0 + 0.05) for t0 in np.arange(1.0, 4.0, 0.2)] + [(7.0, 7.05), (7.2, 7.25)]
+    assert porpoising_window(_fake_run(12.0, 2.0, spans)) == pytest.approx((6.7, 8.7))
+    # only the continuing porpoising: its first onset in the trace
+    spans = [(t0, t0 + 0.05) for t0 in np.arange(1.0, 4.0, 0.2)]
+    start, _ = porpoising_window(_fake_run(12.0, 2.1, spans))
+    assert start == pytest.approx(2.2 - 0.3, abs=1e-3)
+    # no stall at all: centred on the lowest floor height in the trace
+    assert porpoising_window(_fake_run(12.0, 2.0, [], lowest_at=6.0)) == pytest.approx((5.0, 7.0))
