@@ -97,7 +97,7 @@ def scenario_figures(name: str, title: str, closed: SimResult, open_: SimResult,
                f"acceleration with the 0.6 g FIA guideline, actuator force, floor C_L and "
                f"speed, closed loop against open loop{ref}"),
         Figure(zoom.name, "scenarios", f"{title}: the same, {window[0]:.1f}-{window[1]:.1f} s, "
-               "from just before the first open-loop stall"),
+               "from just before the first burst of open-loop porpoising in the trace"),
     ]
 
 
