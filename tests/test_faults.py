@@ -115,3 +115,19 @@ def test_cli_json_has_the_documented_keys(tmp_path, capsys):
 def test_cli_exit_codes(tmp_path, capsys):
     assert main(["faults", "--only", "bogus", "--out", str(tmp_path)]) == 2
     assert "unknown fault" in capsys.readouterr().err
+
+
+def test_the_docs_table_states_the_catalogue():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "faults.md").read_text()
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 7 and cells[0].startswith("`"):
+            rows[cells[0].strip("`")] = (cells[2], cells[3], cells[6])
+    assert set(rows) == {k.value for k in FaultKind}
+    for kind, (reaction, deadline, survived) in rows.items():
+        e = CATALOGUE[FaultKind(kind)]
+        assert (reaction, deadline, survived) == (e.reaction.value,
+                                                   f"{e.deadline_cycles} cycles", "yes"), kind

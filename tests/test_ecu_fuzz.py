@@ -1,0 +1,68 @@
+"""Fuzzing the ECU node: any frame sequence (IDs, DLCs, bytes, valid and invalid sensor
+frames) is handled without an exception, every frame is accounted for, and every command
+stays within the actuator limit."""
+
+import can
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from firmware_model.calibration import shipped_calibration
+from firmware_model.supervisor import EcuState
+from hil.ecu import EcuNode
+from hil.frames import loop_codec
+from hil.replay import CaptureBus
+from hil.run_control import RunCommand, RunController
+
+CAL = shipped_calibration()
+CODEC = loop_codec()
+
+raw_frames = st.tuples(st.integers(0, 0x7FF), st.binary(max_size=8))
+sensor_frames = st.tuples(st.integers(0, 14), st.integers(0, 65535),
+                          st.integers(-32768, 32767), st.integers(0, 65535)).map(
+    lambda t: (CODEC.sensor_id, bytes(CODEC.encode_sensor(counter=t[0], cycle=t[1], acc=t[2],
+                                                          pot=t[3]))))
+in_sequence = st.tuples(st.integers(-32768, 32767), st.integers(0, 65535), st.integers(1, 60))
+
+
+def _started(bus: can.BusABC) -> EcuNode:
+    ecu = EcuNode(bus=bus, calibration=CAL)
+    ctl_bus = CaptureBus()
+    RunController(ctl_bus).send(RunCommand.START)
+    ecu.handle(ctl_bus.sent[0])
+    return ecu
+
+
+@settings(max_examples=150, suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(st.lists(st.one_of(raw_frames, sensor_frames), max_size=120))
+def test_any_frames_are_handled_and_accounted_for(frames):
+    bus = CaptureBus()
+    ecu = _started(bus)
+    for arb, data in frames:
+        ecu.handle(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
+        ecu.timer_tick()
+    assert ecu.stats.frames_received == len(frames) + 1
+    assert ecu.stats.accounted(ecu.sensor_rx.rejected) == ecu.stats.frames_received
+    forces = [CODEC.decode_actuator(m.data).force_counts for m in bus.sent
+              if m.arbitration_id == CODEC.actuator_id]
+    assert len(forces) == ecu.stats.cycles
+    assert all(abs(f) <= CAL.u_lim for f in forces)
+    assert ecu.state in EcuState
+
+
+@settings(max_examples=60, suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(st.lists(in_sequence, min_size=1, max_size=40))
+def test_arbitrary_counts_in_sequence_keep_the_output_in_limits(blocks):
+    """Valid frames, in sequence, carrying any counts (also out of range) in runs."""
+    bus = CaptureBus()
+    ecu = _started(bus)
+    k = 0
+    for acc, pot, n in blocks:
+        for _ in range(n):
+            ecu.handle(can.Message(arbitration_id=CODEC.sensor_id, is_extended_id=False,
+                                   data=CODEC.encode_sensor(counter=k % 15, cycle=k, acc=acc,
+                                                            pot=pot)))
+            k += 1
+    forces = [CODEC.decode_actuator(m.data).force_counts for m in bus.sent
+              if m.arbitration_id == CODEC.actuator_id]
+    assert len(forces) == k and all(abs(f) <= CAL.u_lim for f in forces)
+    assert all(abs(int(v)) < 2**31 for v in ecu._fw.s)
