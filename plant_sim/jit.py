@@ -5,15 +5,19 @@ Python on numbers and numpy arrays, and decorated with :func:`jit`. With numba's
 switch ``NUMBA_DISABLE_JIT=1`` in the environment the very same source runs as pure
 CPython; the test-suite runs both paths and compares them.
 
-Compiled code is cached on disk, in a folder named after a hash of the project's sources
-(``$XDG_CACHE_HOME/porpoise/numba/<hash>``, or ``NUMBA_CACHE_DIR`` when the user sets it).
-numba's own cache checks only the timestamp of the file of each cached function, so a
-change in a function it inlined from another module (the firmware step inside the
-co-simulation loop) would otherwise run stale machine code.
+Compiled code is cached on disk, in a folder named after a hash of the sources it can depend
+on (``$XDG_CACHE_HOME/porpoise/numba/<hash>``, or ``NUMBA_CACHE_DIR`` when the user sets
+it): every module that uses :func:`jit` and, transitively, every project module these
+import. numba's own cache checks only the timestamp of the file of each cached function,
+so a change in a function it inlined from another module (the firmware step inside the
+co-simulation loop), or in a constant it froze, would otherwise run stale machine code.
+Modules outside that closure (the command line, the fault suite, reports) can change
+without a recompile.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 from collections.abc import Callable
@@ -27,13 +31,39 @@ F = TypeVar("F", bound=Callable[..., Any])
 _PACKAGES = ("plant_sim", "firmware_model", "hil")
 
 
+def _project_imports(path: Path, root: Path) -> set[Path]:
+    """The project modules ``path`` imports (``from pkg.mod import ...``, ``import pkg.mod``)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_bytes())):
+        names = ([node.module or ""] if isinstance(node, ast.ImportFrom)
+                 else [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+        for name in names:
+            parts = name.split(".")
+            if parts[0] in _PACKAGES:
+                mod = root.joinpath(*parts)
+                found |= {p for p in (mod.with_suffix(".py"), mod / "__init__.py") if p.exists()}
+    return found
+
+
+def compiled_sources(root: Path) -> list[Path]:
+    """Modules that use :func:`jit`, and every project module they import, transitively."""
+    todo = [p for pkg in _PACKAGES for p in sorted((root / pkg).glob("*.py"))
+            if b"\n@jit" in p.read_bytes()]
+    seen: set[Path] = set()
+    while todo:
+        path = todo.pop()
+        if path not in seen:
+            seen.add(path)
+            todo.extend(_project_imports(path, root) - seen)
+    return sorted(seen)
+
+
 def _source_digest() -> str:
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
-    for pkg in _PACKAGES:
-        for path in sorted((root / pkg).glob("*.py")):
-            h.update(path.name.encode())
-            h.update(path.read_bytes())
+    for path in compiled_sources(root):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 
