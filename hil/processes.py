@@ -136,6 +136,7 @@ def _summarise(args: argparse.Namespace, config: SimConfig, cal: Calibration,
         "ecu_rejected_frames": (sum(v for k, v in ecu_status.items() if k.startswith("Rej"))
                                 if ecu_status else None),
         "plant_rejected_frames": report.rejected,
+        "plant_actuator": report.actuator,  # missing commands, passive fallback cycles
         "min_floor_height_m": report.result.metrics.min_floor_height_m,
         "stalled": report.result.metrics.stalled,
         "metrics": report.result.metrics.as_dict(),

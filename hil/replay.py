@@ -246,8 +246,9 @@ def replay(path: Path, *, calibration: Calibration, allow_partial: bool = False,
     run_ctl = run_ctl_msg.frame_id
     clean = (clean_run(frames, codec, run_ctl_msg) if fast and not gaps and not skipped
              else None)
-    if clean is not None:
-        checked, count, first = replay_clean(*clean, codec, calibration)
+    fast_result = replay_clean(*clean, codec, calibration) if clean is not None else None
+    if clean is not None and fast_result is not None:
+        checked, count, first = fast_result
         mismatch = (_detail(first, clean[1], actuator_msg) if first and "expected_bytes" in first
                     else first)
         return ReplayReport(log=str(path), frames_read=len(frames), frames_checked=checked,

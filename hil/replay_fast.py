@@ -22,7 +22,7 @@ from cantools.database.can import Message
 
 from can_dbc.database import e2e_data_id
 from firmware_model.calibration import Calibration
-from firmware_model.controller import fw_init, fw_step_many
+from firmware_model.controller import Diag, fw_init, fw_step_many
 from firmware_model.e2e import COUNTER_MODULO, frame_crc, frame_crcs
 from firmware_model.supervisor import SupervisorLimits
 from hil.frames import LoopCodec
@@ -99,13 +99,19 @@ def _plausible(rows: np.ndarray, lim: SupervisorLimits) -> bool:
 
 
 def replay_clean(sensors: list[can.Message], actuators: list[can.Message], codec: LoopCodec,
-                 cal: Calibration) -> tuple[int, int, dict[str, Any] | None]:
-    """(frames checked, mismatches, first mismatch) of a clean log."""
+                 cal: Calibration) -> tuple[int, int, dict[str, Any] | None] | None:
+    """(frames checked, mismatches, first mismatch) of a clean log; None when the commands
+    would wake the ECU's state machine (a persistent force saturation, a store saturation):
+    then only the ECU path replays it exactly."""
     rows = _rows(sensors, codec.sensor_dlc)
     acc, pot = _sensor_counts(rows)
     force = np.empty(rows.shape[0], dtype=np.int64)
     state, k = fw_init(cal)
     fw_step_many(state, acc, pot, k, force)
+    lim = SupervisorLimits()
+    if state.diag[Diag.STORE_SATURATIONS] or longest_run(np.abs(force) >= lim.force_max) >= \
+            lim.force_saturated_cycles:
+        return None
     n = rows.shape[0]
     out = np.zeros((n, codec.actuator_dlc), dtype=np.uint8)
     out[:, 1] = np.arange(n) % COUNTER_MODULO

@@ -14,6 +14,7 @@ from hil.cli import main
 from hil.fault_harness import FaultHarness
 from hil.fault_spec import CATALOGUE, FaultKind, FaultSpecError, default_spec, parse_fault
 from hil.fault_suite import fault_config, judge, run_fault, run_suite
+from hil.replay import replay
 from hil.session import cosim_reference
 
 CAL = shipped_calibration()
@@ -29,7 +30,18 @@ def test_every_fault_is_survived_with_its_reaction_in_time(kind, tmp_path):
     assert result.max_force_n <= CAL.u_lim and result.accounted and result.recovered
     assert result.reached_state == {"DEGRADED": "DEGRADED", "SAFE": "SAFE",
                                     "PASSIVE": "PASSIVE", "COUNTED": "RUN"}[e.reaction.value]
-    assert (tmp_path / f"{kind.value}.log.gz").stat().st_size > 1000
+    log = tmp_path / f"{kind.value}.log.gz"
+    assert log.stat().st_size > 1000
+    if kind in REPLAYABLE:  # no frame missing: the log replays through the ECU bit for bit
+        rep = replay(log, calibration=CAL, allow_partial=kind is FaultKind.UNKNOWN_ID)
+        unanswered = e.duration // e.value if kind is FaultKind.CORRUPT_CRC else 0
+        assert rep.mismatches == 0 and rep.frames_checked == result.cycles - unanswered
+        assert rep.unknown_id_frames == (e.value * e.duration
+                                         if kind is FaultKind.UNKNOWN_ID else 0)
+
+
+REPLAYABLE = {FaultKind.CORRUPT_CRC, FaultKind.SENSOR_STUCK, FaultKind.SENSOR_SATURATED,
+              FaultKind.UNKNOWN_ID}
 
 
 def test_without_a_fault_the_harness_is_the_cosimulation():
