@@ -45,7 +45,7 @@ HIL_ARGS = --scenario $(SCENARIO) --hold $(HOLD) --mode $(MODE) $(if $(DURATION)
 # one fault through the fault layer on vcan0 instead, and judges the reaction.
 INJECT    ?=
 hil: setup
-	$(if $(INJECT),$(PORPOISE) faults --interface socketcan --only '$(INJECT)',$(PORPOISE) hil $(HIL_ARGS))
+	$(if $(INJECT),$(PORPOISE) faults --channel vcan0 --only '$(INJECT)',$(PORPOISE) hil $(HIL_ARGS))
 
 hil-vm: setup
 	$(PORPOISE) hil $(HIL_ARGS) --vm always

@@ -151,7 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", action="append", metavar="FAULT",
                    help="run this fault only, KIND[:VALUE][,start=C][,duration=C]; repeatable "
                    "(docs/faults.md)")
-    p.add_argument("--interface", choices=("virtual", "socketcan"), default="virtual")
+    p.add_argument("--interface", choices=("virtual", "socketcan"),
+                   help="default: socketcan when --channel is given, else virtual (in-process)")
     p.add_argument("--channel", help="default: vcan0 (socketcan), a fresh one (virtual)")
     p.add_argument("--vm", choices=("auto", "always", "never"), default="auto",
                    help="socketcan: use a virtual machine when the kernel has no CAN")

@@ -1,6 +1,6 @@
 """``porpoise faults`` and ``make hil INJECT=...``: the fault suite on a bus, with its report.
 
-In-process on python-can's virtual bus by default; ``--interface socketcan --channel vcan0``
+In-process on python-can's virtual bus by default; ``--channel vcan0`` (SocketCAN)
 on the kernel's CAN stack, inside the throwaway VM when this kernel has no CAN (as
 ``porpoise hil`` does). Writes ``summary.json``, ``faults.md`` (the docs' table, measured)
 and one candump log per fault into ``--out``.
@@ -64,6 +64,8 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
     from hil.runner import NoKernelCanError, ensure_vcan
 
     specs = [parse_fault(s) for s in args.only] if args.only else None  # bad input first
+    if args.interface is None:
+        args.interface = "socketcan" if args.channel else "virtual"
     channel = args.channel or ("vcan0" if args.interface == "socketcan"
                                else f"porpoise-faults-{uuid.uuid4().hex[:8]}")
     if args.interface == "socketcan":

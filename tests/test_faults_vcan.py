@@ -19,7 +19,7 @@ pytestmark = pytest.mark.vcan
 
 @pytest.mark.usefixtures("vcan_available")
 def test_a_fault_over_vcan0_is_judged_as_on_the_virtual_bus(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "hil", "faults", "--interface", "socketcan",
+    r = subprocess.run([sys.executable, "-m", "hil", "faults", "--channel", "vcan0",
                         "--only", "corrupt-crc:2,duration=40", "--out", str(tmp_path),
                         "--json", "--timeout", "1500"],
                        cwd=ROOT, capture_output=True, text=True, timeout=1700)
