@@ -92,7 +92,7 @@ CATALOGUE: dict[FaultKind, Expectation] = {
         1, "(unused)", 50, Reaction.SAFE, 6, True,
         "sensor frames with a frozen alive counter and a valid CRC"),
     FaultKind.FLOOD: Expectation(
-        50, "highest-priority (ID 0x000) frames per cycle", 500, Reaction.COUNTED, 100, True,
+        40, "highest-priority (ID 0x000) frames per cycle", 500, Reaction.COUNTED, 100, True,
         "the bus flooded by a babbling node"),
     FaultKind.ECU_RESTART: Expectation(
         50, "cycles the ECU is down", 1, Reaction.PASSIVE, 3, True,

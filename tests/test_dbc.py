@@ -519,3 +519,10 @@ def test_frame_enum_helpers() -> None:
     assert Frame("ActuatorCmd") is Frame.ACTUATOR_CMD
     with pytest.raises(DbcContentError, match=re.escape("major.minor.patch")):
         version_numbers("1.0")
+
+
+def test_the_docs_state_the_dbc_version():
+    from can_dbc.database import DBC_VERSION
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "can.md").read_text()
+    assert f"currently `{DBC_VERSION}`" in text
