@@ -10,7 +10,18 @@
   by this project, ratio of wall times per simulated second. The scenario stays below the
   stall so that both integrate the same smooth system; the report gives their deviation.
 
-Goals (issue "Plant simulator and control design"): ``offline_x_realtime >= 200``.
+* ``ecu_cycle_us``: the ECU node's whole work per sensor frame without a bus (decode, E2E
+  check, firmware step, encode the answer; the EcuStatus frame every 100 frames):
+  ``EcuNode.handle`` on pre-built SensorData messages of a closed-loop run, on a bus whose
+  ``send`` discards; after the warm-up, median of several runs (:func:`bench_ecu_cycle`);
+* ``hil_vs_pingpong``: lockstep HIL cycles per second against a bare python-can ping-pong
+  over the same vcan0 in the same VM run (:mod:`hil.bench_vcan`; minutes; not with
+  ``--quick``);
+* ``peak_rss_mb``: this process's peak resident memory (the in-process runs), with the
+  largest host subprocess and the largest process of the VM's HIL run beside it.
+
+Goals: ``offline_x_realtime >= 200`` (issue "Plant simulator and control design"),
+``ecu_cycle_us <= 25``, ``hil_vs_pingpong >= 0.7``.
 """
 
 from __future__ import annotations
@@ -28,9 +39,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import can
 import numpy as np
 
 from firmware_model.design import design
+from hil.bench_vcan import bench_hil_vs_pingpong
 from hil.simulation import SimConfig, simulate
 from plant_sim.scenarios import parse_scenario
 
@@ -191,6 +204,57 @@ def bench_replay(*, repeats: int) -> dict[str, float] | None:
             "ratio": read["median_wall_s"] / rep["median_wall_s"]}
 
 
+class NullBus(can.BusABC):
+    """A bus that discards what is sent and never receives."""
+
+    def __init__(self) -> None:
+        super().__init__(channel="null")
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        """Discard ``msg``."""
+
+    def _recv_internal(self, timeout: float | None) -> tuple[None, bool]:
+        return None, False
+
+
+def _sensor_frames(n: int) -> list[can.Message]:
+    """``n`` SensorData frames of a closed-loop run (fixed-point firmware), as a plant sends."""
+    from hil.frames import loop_codec
+    from hil.simulation import ControllerKind
+
+    codec = loop_codec()
+    cfg = SimConfig(profile=parse_scenario("const:250"), hold_s=0.0, duration_s=n * 1e-4,
+                    controller=ControllerKind.FIXED)
+    r = simulate(cfg)
+    return [can.Message(arbitration_id=codec.sensor_id, is_extended_id=False,
+                        data=codec.encode_sensor(counter=k % 15, cycle=k, acc=int(a), pot=int(p)))
+            for k, (a, p) in enumerate(zip(r.acc_counts[:n], r.pot_counts[:n], strict=True))]
+
+
+def bench_ecu_cycle(*, n: int, repeats: int) -> dict[str, float]:
+    """``EcuNode.handle`` per SensorData frame [us], after the firmware's warm-up."""
+    from firmware_model.calibration import shipped_calibration
+    from hil.ecu import EcuNode
+
+    cal = shipped_calibration()
+    warm = cal.warmup + 1
+    frames = _sensor_frames(warm + n)
+    bus = NullBus()
+    ecu = EcuNode(bus=bus, calibration=cal)
+    per_frame = []
+    for _ in range(repeats):
+        ecu.reset()
+        for m in frames[:warm]:
+            ecu.handle(m)
+        t0 = time.perf_counter()
+        for m in frames[warm:]:
+            ecu.handle(m)
+        per_frame.append((time.perf_counter() - t0) / n * 1e6)
+    bus.shutdown()
+    return {"median_us": statistics.median(per_frame), "min_us": min(per_frame),
+            "frames": float(n), "runs": float(repeats)}
+
+
 def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> dict[str, Any]:
     """All benchmarks; ``quick`` shortens the slow references."""
     progress("offline closed loop (numba)")
@@ -203,8 +267,13 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
     pure = bench_pure_python(duration_s=0.2 if quick else 1.0)
     progress("replay against LogReader")
     replay_bench = bench_replay(repeats=3 if quick else 7)
+    progress("ECU node per frame")
+    ecu = bench_ecu_cycle(n=5_000 if quick else 20_000, repeats=3 if quick else 7)
     progress("python-control nlsys reference")
     pc = bench_python_control(duration_s=1.0 if quick else 10.0, repeats=1 if quick else 3)
+    children_rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    vcan = ({"ratio": None, "reason": "skipped by --quick (a VM run of several minutes)"}
+            if quick else bench_hil_vs_pingpong(progress=progress))
     import control
     import numba
     import scipy
@@ -226,8 +295,14 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "python_control": pc,
         "replay_vs_logreader": replay_bench["ratio"] if replay_bench else None,
         "replay": replay_bench,
+        "ecu_cycle_us": ecu["median_us"],
+        "ecu_cycle": ecu,
+        "hil_vs_pingpong": vcan["ratio"],
+        "hil_vs_pingpong_detail": vcan,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "goals": {"offline_x_realtime": 200.0},
+        "peak_rss_mb_subprocesses": children_rss_mb,  # before the VM (qemu's own is not ours)
+        "peak_rss_mb_vm_hil": vcan.get("peak_rss_mb"),
+        "goals": {"offline_x_realtime": 200.0, "ecu_cycle_us": 25.0, "hil_vs_pingpong": 0.7},
     }
 
 
@@ -237,6 +312,36 @@ def _replay_row(r: dict[str, float] | None) -> str:
     return (f"| replay_vs_logreader | {r['ratio']:.2f} | >= 0.5 | golden log, "
             f"{int(r['frames'])} frames: LogReader {r['logreader_s']:.3f} s, "
             f"`porpoise replay` {r['replay_s']:.3f} s |")
+
+
+def _ecu_row(e: dict[str, float]) -> str:
+    return (f"| ecu_cycle_us | {e['median_us']:.1f} us | <= 25 us | `EcuNode.handle` per "
+            f"SensorData frame (decode, E2E, firmware step, encode; EcuStatus every 100), "
+            f"null bus, {int(e['frames'])} frames of a closed-loop run after the warm-up, "
+            f"median of {int(e['runs'])} (best {e['min_us']:.1f} us) |")
+
+
+def _vcan_row(v: dict[str, Any]) -> str:
+    if v["ratio"] is None:
+        return f"| hil_vs_pingpong | not measured | >= 0.7 | {v['reason']} |"
+    runs = " and ".join(f"{r:.0f}" for r in v["pingpong_runs"])
+    return (f"| hil_vs_pingpong | {v['ratio']:.2f} | >= 0.7 | vcan0 in the VM, same boot: "
+            f"lockstep `porpoise hil` {v['hil_cycles_per_s']:.0f} cycles/s "
+            f"({v['hil_cycles']} cycles, bit-identical: {v['bit_identical']}) against "
+            f"`scripts/vcan_smoke.py` {runs} round trips/s (before and after) |")
+
+
+def _rss_rows(results: dict[str, Any]) -> list[str]:
+    vm = results["peak_rss_mb_vm_hil"]
+    return [
+        f"| peak_rss_mb | {results['peak_rss_mb']:.0f} MB | - | this process: every in-process "
+        "run above (offline, fixed point, python-control, replay, ECU) |",
+        f"| peak_rss_mb (subprocesses) | {results['peak_rss_mb_subprocesses']:.0f} MB | - | "
+        "the largest host subprocess (the pure-Python runs) |",
+        f"| peak_rss_mb (VM HIL run) | {f'{vm:.0f} MB' if vm else 'not measured'} | - | the "
+        "largest process of the lockstep run in the VM (logger, ECU, plant with its cosim "
+        "and plots) |",
+    ]
 
 
 def write_markdown(results: dict[str, Any], path: Path) -> Path:
@@ -268,7 +373,9 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         f"{pc['python_control_wall_s']:.2f} s vs ours {pc['ours_wall_s']:.4f} s; floor "
         f"height deviation {pc['max_floor_height_deviation_m'] * 1e6:.2f} um |",
         _replay_row(results["replay"]),
-        f"| peak_rss_mb | {results['peak_rss_mb']:.0f} MB | - | this process |", "",
+        _ecu_row(results["ecu_cycle"]),
+        _vcan_row(results["hil_vs_pingpong_detail"]),
+        *_rss_rows(results), "",
         "Ratios are measured side by side in the same run on a shared, noisy machine.", "",
     ]
     path.write_text("\n".join(lines))
