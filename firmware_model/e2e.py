@@ -64,6 +64,10 @@ def protect(data_id: int, frame: bytearray, counter: int) -> None:
     frame[0] = frame_crc(data_id, frame)
 
 
+RESYNC_FRAMES = 3
+"""Consecutive in-order frames that re-synchronise a receiver after a discontinuity."""
+
+
 class E2eStatus(Enum):
     """Receiver outcome of one check (AUTOSAR ``E2E_P01CheckStatusType`` style)."""
 
@@ -85,11 +89,21 @@ class E2eReceiver:
         The frame's E2E data ID.
     max_delta_counter : int
         Largest counter jump still accepted as ``OK_SOME_LOST`` (1: every frame expected).
+
+    Notes
+    -----
+    The reference counter is the last *accepted* one: a rejected frame (repeated, out of
+    sequence) never moves it, so a stale or reordered frame cannot make the next good frame
+    look out of sequence. After a real discontinuity (the sender restarted its counter),
+    ``RESYNC_FRAMES`` frames in a row, each the successor of the one before, re-synchronise
+    the receiver: the frame completing the run is accepted as ``OK_SOME_LOST``.
     """
 
     data_id: int
     max_delta_counter: int = 1
     last_counter: int | None = None
+    last_received: int | None = None
+    in_order_run: int = 0
 
     def check(self, frame: bytes | bytearray | memoryview | None) -> E2eStatus:
         """Check a received frame (``None``: nothing arrived this cycle)."""
@@ -100,21 +114,22 @@ class E2eReceiver:
         counter = frame[1] & 0x0F
         if counter >= COUNTER_MODULO:
             return E2eStatus.WRONG_SEQUENCE
-        last, self.last_counter = self.last_counter, counter
-        if last is None:
-            return E2eStatus.OK
-        delta = (counter - last) % COUNTER_MODULO
+        prev, self.last_received = self.last_received, counter
+        successor = prev is not None and (counter - prev) % COUNTER_MODULO == 1
+        self.in_order_run = self.in_order_run + 1 if successor else 1
+        last = self.last_counter
+        delta = 1 if last is None else (counter - last) % COUNTER_MODULO
         if delta == 0:
             return E2eStatus.REPEATED
-        if delta == 1:
-            return E2eStatus.OK
-        if delta <= self.max_delta_counter:
-            return E2eStatus.OK_SOME_LOST
-        return E2eStatus.WRONG_SEQUENCE
+        if delta > self.max_delta_counter and self.in_order_run < RESYNC_FRAMES:
+            return E2eStatus.WRONG_SEQUENCE
+        self.last_counter = counter
+        return E2eStatus.OK if last is None or delta == 1 else E2eStatus.OK_SOME_LOST
 
     def reset(self) -> None:
-        """Forget the last counter (after a run reset)."""
-        self.last_counter = None
+        """Forget the counters (after a run reset)."""
+        self.last_counter = self.last_received = None
+        self.in_order_run = 0
 
 
 def frame_crcs(data_id: int, frames: np.ndarray) -> np.ndarray:

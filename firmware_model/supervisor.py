@@ -134,6 +134,7 @@ class Supervisor:
     # -- detections --------------------------------------------------------------------------
     def _detect(self, fault: Fault, target: EcuState) -> None:
         self.detections[fault] += 1
+        self._runs.good = 0  # recovery counts good samples after the last detection
         if self.state is EcuState.SAFE or self.state is target:
             return
         if target is EcuState.DEGRADED and self.state is EcuState.INIT:
@@ -159,6 +160,7 @@ class Supervisor:
         Called every tick by a timer-driven ECU; acts on the edges only (1 silent cycle:
         DEGRADED, ``timeout_cycles``: SAFE). The missing samples themselves are counted
         when the next frame arrives (:meth:`missed`, from its cycle index)."""
+        self._runs.good = 0
         if cycles == self.limits.timeout_cycles:
             self._detect(Fault.SENSOR_TIMEOUT, EcuState.SAFE)
         elif cycles == 1:

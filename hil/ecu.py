@@ -16,8 +16,9 @@ It talks only to a :class:`can.BusABC`, so the same code runs on python-can's vi
 * frames of the DBC addressed to other nodes (PlantTruth): ignored, as an acceptance filter
   would; any other identifier: counted as unknown.
 
-Every 100 sensor frames (10 ms of loop time) an ``EcuStatus`` frame reports the state, the
-last fault, the fault count and the rejection counters.
+Every 100 sensor frames (10 ms of loop time; every 100 ticks of its timer when the ECU's
+clock is driven, so that it keeps reporting while no sensor frame comes) an ``EcuStatus``
+frame reports the state, the last fault, the fault count and the rejection counters.
 
 The ECU's own 10 kHz timer is :meth:`EcuNode.timer_tick`: a harness that drives the ECU's
 clock (the fault suite) calls it every cycle, and it detects a silent sensor without waiting
@@ -29,7 +30,7 @@ emulated VM runs far below 10 kHz.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import can
 
@@ -87,6 +88,9 @@ class EcuNode:
     active: bool = False  # a run was started (START or RESET) and not stopped
 
     def __post_init__(self) -> None:
+        cal = self.calibration  # the plausibility and force limits are the calibration's
+        self.limits = replace(self.limits, force_max=cal.u_lim, acc_max=cal.acc_max,
+                              pot_max=cal.pot_max)
         db = load_database()
         self._run_ctl = message(db, Frame.RUN_CONTROL)
         self._status = message(db, Frame.ECU_STATUS)
@@ -103,6 +107,8 @@ class EcuNode:
         self._last_cycle: int | None = None
         self._silent_ticks = 0
         self._frame_since_tick = False
+        self._timer_driven = False  # once timer_tick runs, it paces the status frames
+        self._ticks = 0
         self._ctl_rx = E2eReceiver(data_id=e2e_data_id(self._run_ctl) or 0, max_delta_counter=14)
         self._tx_counter = 0
         scratch, _ = fw_init(self.calibration)  # compile (or load) the step before the run
@@ -217,13 +223,17 @@ class EcuNode:
         self._tx_counter = (self._tx_counter + 1) % 15
         self._send(self.codec.actuator_id, out)
         self.stats.cycles += 1
-        if self.stats.cycles % STATUS_EVERY == 0:
+        if not self._timer_driven and self.stats.cycles % STATUS_EVERY == 0:
             self.send_status()
 
     def timer_tick(self) -> None:
         """The ECU's 100 us timer (see the module docstring): detects a silent sensor."""
+        self._timer_driven = True
         if not self.active:
             return
+        self._ticks += 1
+        if self._ticks % STATUS_EVERY == 0:  # every 10 ms of the ECU's clock, faults or not
+            self.send_status()
         self._silent_ticks = 0 if self._frame_since_tick else self._silent_ticks + 1
         self._frame_since_tick = False
         if self._silent_ticks:
@@ -234,6 +244,9 @@ class EcuNode:
         self.stats.frames_received += 1
         if msg.is_error_frame or msg.is_remote_frame:
             self.stats.ignored += 1
+            return None
+        if msg.is_extended_id:  # the DBC has 11-bit identifiers only
+            self.sensor_rx.rejected[Rejection.UNKNOWN_ID] += 1
             return None
         if msg.arbitration_id == self._run_ctl.frame_id:
             return self._on_run_control(msg.data)

@@ -34,7 +34,7 @@ from hil.ecu import EcuNode
 from hil.errors import HilError
 from hil.fault_bus import ACTUATOR_FAULTS, SENSOR_FAULTS, FaultyBus
 from hil.fault_spec import FaultKind, FaultSpec
-from hil.frames import loop_codec
+from hil.frames import Rejection, loop_codec
 from hil.plant_node import PlantNode, PlantRunReport
 from hil.run_control import RunCommand, RunController, decode_raw
 from hil.simulation import SimConfig
@@ -54,6 +54,7 @@ class CycleTrace:
 
     ecu_state: np.ndarray  # EcuState per cycle (INIT while the ECU is down)
     passive: np.ndarray  # the plant applied its passive fallback
+    command: np.ndarray  # force of the last ActuatorCmd on the wire in the cycle (NaN: none)
     unknown_counted: list[tuple[int, int]] = field(default_factory=list)  # (cycle, RejUnknownId)
 
 
@@ -66,8 +67,10 @@ class HarnessRun:
     max_command_counts: int
     on_wire: Counter[int]
     logged: Counter[int]
-    ecu_frames_received: int
-    ecu_frames_accounted: int
+    ecu_frames_received: int  # what the ECU nodes counted as received
+    ecu_frames_accounted: int  # ... and as answered, rejected, ignored or run control
+    ecu_frames_delivered: int  # what the harness handed them from the wire
+    ecu_unknown_counted: int  # frames the ECU nodes counted as unknown identifiers
     log_path: Path | None
 
 
@@ -159,7 +162,9 @@ class FaultHarness:
         ecus.append(ecu)
         plant = PlantNode(bus=plant_bus, config=self.config, codec=self.codec)
         ctl = RunController(injector)
-        trace = CycleTrace(np.zeros(n, dtype=np.int8), np.zeros(n, dtype=bool))
+        trace = CycleTrace(np.zeros(n, dtype=np.int8), np.zeros(n, dtype=bool),
+                           np.full(n, np.nan))
+        receivers = [ecu_rx_first]
         logged: Counter[int] = Counter()
         max_cmd = 0
         writer = can.Logger(str(self._log_path)) if self._log_path else None
@@ -181,6 +186,7 @@ class FaultHarness:
                 elif not down and ecu_rx is None:
                     ecu, ecu_rx = self._start_ecu()
                     ecus.append(ecu)
+                    receivers.append(ecu_rx)
                     ctl.send(RunCommand.START, run_id=2)
                 if ecu_rx is not None:
                     for msg in self._pending(ecu_rx):
@@ -206,9 +212,12 @@ class FaultHarness:
             on_wire.update(bus.on_wire)
         received = sum(e.stats.frames_received for e in ecus)
         accounted = sum(e.stats.accounted(e.sensor_rx.rejected) for e in ecus)
+        unknown = sum(e.sensor_rx.rejected[Rejection.UNKNOWN_ID] for e in ecus)
         return HarnessRun(plant=plant.finish(), trace=trace, max_command_counts=max_cmd,
                           on_wire=on_wire, logged=logged, ecu_frames_received=received,
-                          ecu_frames_accounted=accounted, log_path=self._log_path)
+                          ecu_frames_accounted=accounted,
+                          ecu_frames_delivered=sum(r.taken for r in receivers),
+                          ecu_unknown_counted=unknown, log_path=self._log_path)
 
     def _inject(self, injector: FaultyBus, k: int) -> None:
         f = self.fault
@@ -221,7 +230,9 @@ class FaultHarness:
     def _observe(self, msg: can.Message, k: int, trace: CycleTrace) -> int:
         """Largest |force| of an ActuatorCmd; EcuStatus unknown-id counts into the trace."""
         if msg.arbitration_id == self.codec.actuator_id and len(msg.data) >= 6:
-            return abs(self.codec.decode_actuator(msg.data).force_counts)
+            force = self.codec.decode_actuator(msg.data).force_counts
+            trace.command[k] = force
+            return abs(force)
         if msg.arbitration_id == self._status.frame_id and len(msg.data) == self._status.length:
             raw = decode_raw(self._status, msg.data)
             trace.unknown_counted.append((k, raw["EcuStatus_RejUnknownId"]))

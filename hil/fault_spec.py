@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from enum import StrEnum
 
+from firmware_model.supervisor import SupervisorLimits
 from hil.errors import HilError
 
 FAULT_START = 12_000
@@ -78,7 +79,7 @@ CATALOGUE: dict[FaultKind, Expectation] = {
         "each sensor frame delivered twice (E2E REPEATED)"),
     FaultKind.REORDER: Expectation(
         2, "frames per reversed group", 100, Reaction.DEGRADED, 2, True,
-        "sensor frames delivered in reversed pairs"),
+        "sensor frames delivered in reversed groups (pairs by default)"),
     FaultKind.CORRUPT_CRC: Expectation(
         4, "one sensor frame in VALUE with a wrong CRC", 200, Reaction.DEGRADED, 4, True,
         "E2E CRC wrong in a fraction of the sensor frames"),
@@ -128,8 +129,16 @@ class FaultSpec:
 
     @property
     def expectation(self) -> Expectation:
-        """The catalogue's entry for this kind."""
-        return CATALOGUE[self.kind]
+        """The catalogue's entry for this kind, with the reaction its strength calls for: a
+        drop of ``timeout_cycles - 1`` frames or more (the next frame is then out of
+        sequence too), or every frame corrupted for ``timeout_cycles``, is a sensor
+        timeout: SAFE within ``timeout_cycles``."""
+        e, timeout = CATALOGUE[self.kind], SupervisorLimits().timeout_cycles
+        if (self.kind is FaultKind.DROP and self.value >= timeout - 1) or (
+                self.kind is FaultKind.CORRUPT_CRC and self.value == 1
+                and self.duration >= timeout):
+            return replace(e, reaction=Reaction.SAFE, deadline_cycles=timeout)
+        return e
 
     @property
     def name(self) -> str:
@@ -182,4 +191,40 @@ def parse_fault(text: str) -> FaultSpec:
         spec = replace(spec, start=value) if key == "start" else replace(spec, duration=value)
     if spec.duration < 1:
         raise FaultSpecError(f"{text!r}: duration must be >= 1 cycle")
+    _check_regime(spec, text, has_value=bool(value_text),
+                  has_duration=any(o.startswith("duration") for o in options))
     return spec
+
+
+# a delay of timeout_cycles or more is a sensor timeout: the sensor-timeout row judges it
+_VALUE_RANGES = {FaultKind.DROP: (1, 10_000), FaultKind.DELAY: (1, 4),
+                 FaultKind.DUPLICATE: (1, 100), FaultKind.REORDER: (2, 15),
+                 FaultKind.CORRUPT_CRC: (1, 10_000), FaultKind.WRONG_DLC: (0, 7),
+                 FaultKind.UNKNOWN_ID: (1, 1000), FaultKind.FLOOD: (1, 1000),
+                 FaultKind.ECU_RESTART: (1, 100_000), FaultKind.SENSOR_SATURATED: (1, 32767)}
+_DETECTION_WINDOW = {FaultKind.STALE_COUNTER: "timeout_cycles",
+                     FaultKind.SENSOR_TIMEOUT: "timeout_cycles",
+                     FaultKind.SENSOR_STUCK: "stuck_cycles",
+                     FaultKind.SENSOR_SATURATED: "saturated_cycles"}
+
+
+def _check_regime(spec: FaultSpec, text: str, *, has_value: bool, has_duration: bool) -> None:
+    """Refuse what a kind would ignore, and windows too short for the reaction it is judged
+    on (docs/faults.md)."""
+    e, kind = CATALOGUE[spec.kind], spec.kind
+    if kind in _VALUE_RANGES:
+        lo, hi = _VALUE_RANGES[kind]
+        if not lo <= spec.value <= hi:
+            raise FaultSpecError(f"{text!r}: {e.value_means} must be in {lo}..{hi}, "
+                                 f"got {spec.value}")
+    elif has_value:
+        raise FaultSpecError(f"{text!r}: {kind.value} takes no value (its window is "
+                             f"duration=CYCLES)")
+    if kind in (FaultKind.DROP, FaultKind.ECU_RESTART) and has_duration:
+        raise FaultSpecError(f"{text!r}: {kind.value} takes its length as the value "
+                             f"({kind.value}:CYCLES), not duration=")
+    if kind in _DETECTION_WINDOW:
+        least = getattr(SupervisorLimits(), _DETECTION_WINDOW[kind])
+        if spec.duration < least:
+            raise FaultSpecError(f"{text!r}: the ECU detects {kind.value} after {least} "
+                                 f"cycles; duration must be >= {least}, got {spec.duration}")

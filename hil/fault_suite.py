@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from can_dbc import load_database
 from firmware_model.calibration import Calibration
 from firmware_model.supervisor import EcuState, SupervisorLimits
 from hil.fault_harness import FaultHarness, HarnessRun
@@ -109,8 +110,60 @@ def _reaction(spec: FaultSpec, run: HarnessRun) -> tuple[int | None, str, EcuSta
     return _first(st == target, k0), worst.name, worst
 
 
-def judge(spec: FaultSpec, run: HarnessRun, *, force_limit_n: float, lsb_n: float
-          ) -> FaultResult:
+def _episodes(states: np.ndarray, state: EcuState) -> list[tuple[int, int]]:
+    """Maximal runs ``[start, end)`` of ``state``."""
+    mask = np.concatenate(([0], (states == state).astype(np.int8), [0]))
+    edges = np.flatnonzero(np.diff(mask))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def dwell_problems(states: np.ndarray, limits: SupervisorLimits) -> list[str]:
+    """A DEGRADED left for RUN, or a SAFE left for INIT, sooner than the recovery rules."""
+    out = []
+    rules = ((EcuState.DEGRADED, EcuState.RUN, limits.recover_cycles),
+             (EcuState.SAFE, EcuState.INIT, limits.safe_recover_cycles))
+    for state, then, least in rules:
+        for a, b in _episodes(states, state):
+            if b < states.size and states[b] == then and b - a < least:
+                out.append(f"{state.name} at cycle {a} left for {then.name} after {b - a} "
+                           f"cycles; the recovery rule needs {least}")
+    return out
+
+
+def ramp_problems(states: np.ndarray, commands: np.ndarray, limits: SupervisorLimits
+                  ) -> list[str]:
+    """In SAFE, the j-th command after entry must be within ``|u0| - j * safe_ramp_n``."""
+    out = []
+    for a, b in _episodes(states, EcuState.SAFE):
+        before = commands[:a][~np.isnan(commands[:a])]
+        u0 = abs(before[-1]) if before.size else 0.0
+        sent = np.abs(commands[a:b][~np.isnan(commands[a:b])])
+        bound = np.maximum(u0 - limits.safe_ramp_n * np.arange(1, sent.size + 1), 0.0)
+        if (sent > bound).any():
+            j = int(np.flatnonzero(sent > bound)[0])
+            out.append(f"SAFE at cycle {a}: command {j + 1} is {sent[j]:.0f} N, the ramp from "
+                       f"{u0:.0f} N allows {bound[j]:.0f} N")
+    return out
+
+
+def accounting_problems(run: HarnessRun, dbc_ids: set[int]) -> list[str]:
+    """The log against the wire, and the ECU's counters against what it was handed."""
+    unknown_on_wire = sum(n for i, n in run.on_wire.items() if i not in dbc_ids)
+    checks = [
+        (run.logged == run.on_wire, f"on the wire {dict(run.on_wire)}, logged {dict(run.logged)}"),
+        (run.ecu_frames_received == run.ecu_frames_delivered,
+         f"ECU handed {run.ecu_frames_delivered} frames, counted {run.ecu_frames_received}"),
+        (run.ecu_frames_received == run.ecu_frames_accounted,
+         f"ECU received {run.ecu_frames_received}, accounted for {run.ecu_frames_accounted}"),
+        (run.ecu_unknown_counted == unknown_on_wire,
+         f"{unknown_on_wire} unknown-ID frames on the wire, the ECU counted "
+         f"{run.ecu_unknown_counted}"),
+    ]
+    return [f"frames unaccounted: {why}" for ok, why in checks if not ok]
+
+
+def judge(spec: FaultSpec, run: HarnessRun, *, force_limit_n: float, lsb_n: float,
+          limits: SupervisorLimits | None = None) -> FaultResult:
     """Apply the survival rules of the module docstring to a run."""
     e = spec.expectation
     detect, reached, worst = _reaction(spec, run)
@@ -129,12 +182,12 @@ def judge(spec: FaultSpec, run: HarnessRun, *, force_limit_n: float, lsb_n: floa
         problems.append(f"not back in RUN at the end (state "
                         f"{EcuState(int(run.trace.ecu_state[-1])).name}, passive "
                         f"{bool(run.trace.passive[-1])})")
-    accounted = (run.logged == run.on_wire
-                 and run.ecu_frames_received == run.ecu_frames_accounted)
-    if not accounted:
-        problems.append(f"frames unaccounted: on the wire {dict(run.on_wire)}, logged "
-                        f"{dict(run.logged)}, ECU received {run.ecu_frames_received}, "
-                        f"accounted {run.ecu_frames_accounted}")
+    limits = limits or SupervisorLimits()
+    problems += dwell_problems(run.trace.ecu_state, limits)
+    problems += ramp_problems(run.trace.ecu_state, run.trace.command, limits)
+    counting = accounting_problems(run, {m.frame_id for m in load_database().messages})
+    accounted = not counting
+    problems += counting
     res = run.plant.result
     return FaultResult(
         name=spec.name, survived=not problems, max_force_n=max_force, reached_state=reached,

@@ -23,7 +23,7 @@ from cantools.database.can import Message
 from can_dbc.database import e2e_data_id
 from firmware_model.calibration import Calibration
 from firmware_model.controller import Diag, fw_init, fw_step_many
-from firmware_model.e2e import COUNTER_MODULO, frame_crc, frame_crcs
+from firmware_model.e2e import COUNTER_MODULO, E2eReceiver, E2eStatus, frame_crcs
 from firmware_model.supervisor import SupervisorLimits
 from hil.frames import LoopCodec
 from hil.run_control import RunCommand, decode_raw
@@ -39,7 +39,8 @@ def clean_run(frames: list[can.Message], codec: LoopCodec, ctl: Message
     sensors: list[can.Message] = []
     actuators: list[can.Message] = []
     started = stopped = False
-    run_ctl_id, ctl_id = ctl.frame_id, e2e_data_id(ctl) or 0
+    run_ctl_id = ctl.frame_id
+    ctl_rx = E2eReceiver(data_id=e2e_data_id(ctl) or 0, max_delta_counter=14)  # as the ECU
     for m in frames:
         aid = m.arbitration_id
         if aid == codec.sensor_id:
@@ -49,7 +50,8 @@ def clean_run(frames: list[can.Message], codec: LoopCodec, ctl: Message
         elif aid == codec.actuator_id:
             actuators.append(m)
         elif aid == run_ctl_id:
-            if len(m.data) != ctl.length or frame_crc(ctl_id, m.data) != m.data[0]:
+            if len(m.data) != ctl.length or ctl_rx.check(m.data) not in (
+                    E2eStatus.OK, E2eStatus.OK_SOME_LOST):
                 return None  # the ECU rejects it: leave the decision to the ECU path
             try:
                 command = RunCommand(decode_raw(ctl, m.data)["RunControl_Command"])

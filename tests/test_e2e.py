@@ -86,3 +86,25 @@ def test_wrong_crc_wrong_id_counter_15_and_no_data():
 @given(st.binary(max_size=64))
 def test_any_bytes_give_a_status_never_an_exception(data):
     assert isinstance(E2eReceiver(data_id=0x1010).check(data), E2eStatus)
+
+
+def test_a_rejected_frame_never_moves_the_reference_counter():
+    rx = E2eReceiver(data_id=0x1020, max_delta_counter=4)
+    # reversed triples after 0: 3 2 1, 6 5 4: the newest of each is accepted, the rest late
+    got = [rx.check(_frame(c)) for c in (0, 3, 2, 1, 6, 5, 4, 7)]
+    assert got == [E2eStatus.OK, E2eStatus.OK_SOME_LOST, E2eStatus.WRONG_SEQUENCE,
+                   E2eStatus.WRONG_SEQUENCE, E2eStatus.OK_SOME_LOST, E2eStatus.WRONG_SEQUENCE,
+                   E2eStatus.WRONG_SEQUENCE, E2eStatus.OK]
+
+
+def test_an_old_frame_does_not_make_the_next_good_one_wrong():
+    rx = E2eReceiver(data_id=0x1020)
+    assert [rx.check(_frame(c)) for c in (5, 6, 1, 7)] == [
+        E2eStatus.OK, E2eStatus.OK, E2eStatus.WRONG_SEQUENCE, E2eStatus.OK]
+
+
+def test_a_restarted_sender_resynchronises_after_three_frames_in_order():
+    rx = E2eReceiver(data_id=0x1020)
+    got = [rx.check(_frame(c)) for c in (10, 11, 0, 1, 2, 3)]
+    assert got == [E2eStatus.OK, E2eStatus.OK, E2eStatus.WRONG_SEQUENCE,
+                   E2eStatus.WRONG_SEQUENCE, E2eStatus.OK_SOME_LOST, E2eStatus.OK]

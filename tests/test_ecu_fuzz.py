@@ -25,10 +25,12 @@ in_sequence = st.tuples(st.integers(-32768, 32767), st.integers(0, 65535), st.in
 
 
 def _started(bus: can.BusABC) -> EcuNode:
+    """An ECU in a run, its firmware past the warm-up (so that it commands forces)."""
     ecu = EcuNode(bus=bus, calibration=CAL)
     ctl_bus = CaptureBus()
     RunController(ctl_bus).send(RunCommand.START)
     ecu.handle(ctl_bus.sent[0])
+    ecu._fw.ticks[0] = CAL.warmup - 1  # the next step enters RUN bumplessly
     return ecu
 
 
@@ -46,7 +48,7 @@ def test_any_frames_are_handled_and_accounted_for(frames):
               if m.arbitration_id == CODEC.actuator_id]
     assert len(forces) == ecu.stats.cycles
     assert all(abs(f) <= CAL.u_lim for f in forces)
-    assert ecu.state in EcuState
+    assert ecu.state in (EcuState.INIT, EcuState.RUN, EcuState.DEGRADED, EcuState.SAFE)
 
 
 @settings(max_examples=60, suppress_health_check=[HealthCheck.too_slow], deadline=None)
@@ -65,4 +67,6 @@ def test_arbitrary_counts_in_sequence_keep_the_output_in_limits(blocks):
     forces = [CODEC.decode_actuator(m.data).force_counts for m in bus.sent
               if m.arbitration_id == CODEC.actuator_id]
     assert len(forces) == k and all(abs(f) <= CAL.u_lim for f in forces)
+    if k >= 3 and all(abs(a) < 20000 and 0 < p < 7500 for a, p, _ in blocks):
+        assert any(f != 0 for f in forces)  # the controller did act on plausible samples
     assert all(abs(int(v)) < 2**31 for v in ecu._fw.s)

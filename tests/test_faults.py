@@ -74,6 +74,35 @@ def test_an_over_reaction_fails_the_verdict():
     assert not result.survived and any("over-reaction" in p for p in result.problems)
 
 
+def test_a_safe_state_that_does_not_ramp_fails_the_verdict(monkeypatch):
+    """A SAFE that keeps the last command instead of ramping to 0 N is not safe."""
+    from firmware_model.supervisor import Supervisor
+
+    monkeypatch.setattr(Supervisor, "ramp", lambda self: self.last_command)
+    spec = default_spec(FaultKind.SENSOR_SATURATED)
+    result = run_fault(spec, calibration=CAL, interface="virtual", channel="t-noramp",
+                       log_dir=None)
+    assert not result.survived and any("the ramp from" in p for p in result.problems)
+
+
+def test_a_recovery_sooner_than_its_rule_fails_the_verdict():
+    spec = default_spec(FaultKind.DROP)
+    harness = FaultHarness(fault_config(spec, calibration=CAL), calibration=CAL, fault=spec,
+                           channel="t-dwell")
+    harness.limits = SupervisorLimits(recover_cycles=5)
+    result = judge(spec, harness.run(), force_limit_n=20000.0, lsb_n=1.0)
+    assert not result.survived
+    assert any("left for RUN after" in p and "needs 100" in p for p in result.problems)
+
+
+def test_a_long_drop_is_a_sensor_timeout():
+    spec = parse_fault("drop:4")
+    assert spec.expectation.reaction.value == "SAFE"
+    result = run_fault(spec, calibration=CAL, interface="virtual", channel="t-drop4",
+                       log_dir=None)
+    assert result.survived and result.reached_state == "SAFE" and result.detect_cycles == 4
+
+
 def test_unaccounted_frames_fail_the_verdict():
     spec = default_spec(FaultKind.WRONG_DLC)
     run = FaultHarness(fault_config(spec, calibration=CAL), calibration=CAL, fault=spec,
@@ -106,7 +135,11 @@ def test_fault_specs_parse(text, kind, value, start, duration):
 @pytest.mark.parametrize("text,message", [
     ("nope", "unknown fault 'nope'"), ("drop:-1", "must be >= 0"), ("drop:x", "integer"),
     ("delay:3,speed=2", "expected start=CYCLE"), ("delay,duration=0", "duration must be"),
-    ("delay,duration", "expected start=CYCLE"),
+    ("delay,duration", "expected start=CYCLE"), ("delay:5", "in 1..4"),
+    ("drop:2,duration=9", "takes its length as the value"), ("wrong-dlc:8", "in 0..7"),
+    ("reorder:1", "in 2..15"), ("sensor-timeout:3", "takes no value"),
+    ("sensor-stuck,duration=199", "duration must be >= 200"),
+    ("sensor-saturated,duration=19", "duration must be >= 20"),
 ])
 def test_bad_fault_specs_say_what_was_expected(text, message):
     with pytest.raises(FaultSpecError, match=message):

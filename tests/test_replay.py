@@ -196,7 +196,8 @@ def _refresh_crc(line: str, data_id: int) -> str:
     return f"{head}#{data.hex().upper()}" + (f" {flag[0]}" if flag else "")
 
 
-@pytest.mark.parametrize("case", ["bad-crc-start", "stop-mid-log", "counter-15"])
+@pytest.mark.parametrize("case", ["bad-crc-start", "stop-mid-log", "counter-15",
+                                  "start-counter-15", "stuck-accelerometer"])
 def test_fast_path_never_disagrees_with_the_ecu(tmp_path, case):
     lines = _lines(GOLDEN[1])
     sensors = [i for i, ln in enumerate(lines) if " 020#" in ln]
@@ -207,6 +208,12 @@ def test_fast_path_never_disagrees_with_the_ecu(tmp_path, case):
         start = next(ln for ln in lines if " 040#" in ln)
         stop = _refresh_crc(_set_byte(_set_byte(start, 2, 2), 1, 1), 0x1040)
         lines.insert(sensors[10_200], stop)
+    elif case == "start-counter-15":  # valid CRC, counter out of range: the ECU rejects it
+        i = next(i for i, ln in enumerate(lines) if " 040#" in ln)
+        lines[i] = _refresh_crc(_set_byte(lines[i], 1, 0x0F), 0x1040)
+    elif case == "stuck-accelerometer":  # the state machine fails safe: only the ECU path knows
+        for i in sensors[10_000:10_300]:
+            lines[i] = _refresh_crc(_set_byte(_set_byte(lines[i], 4, 0xD0), 5, 0x07), 0x1020)
     else:
         i = sensors[10_300]
         lines[i] = _refresh_crc(_set_byte(lines[i], 1, 0x0F), 0x1020)
@@ -214,6 +221,8 @@ def test_fast_path_never_disagrees_with_the_ecu(tmp_path, case):
     fast = replay(path, calibration=CAL, allow_partial=True)
     slow = replay(path, calibration=CAL, allow_partial=True, fast=False)
     assert fast.as_dict() == slow.as_dict()
+    if case in ("start-counter-15", "stuck-accelerometer"):  # the logged ECU did otherwise
+        assert slow.mismatches > 0
 
 
 def test_allow_partial_reports_an_unreadable_tail(tmp_path):

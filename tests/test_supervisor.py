@@ -202,3 +202,31 @@ def test_any_event_sequence_keeps_the_machine_consistent(seq):
         assert sup.state in EcuState and sup.last_fault in Fault
         if was_safe:
             assert sup.state in (EcuState.SAFE, EcuState.INIT)  # SAFE is left through a reset
+
+
+@pytest.mark.parametrize("enter", ["force", "internal", "silent"])
+def test_safe_lasts_its_whole_recovery_window_whatever_the_cause(enter):
+    sup = _running()
+    _feed(sup, 3 * LIM.safe_recover_cycles)  # a long good history must not count
+    if enter == "force":
+        for _ in range(LIM.force_saturated_cycles):
+            sup.stepped(LIM.force_max, running=True, internal_saturations=0)
+    elif enter == "internal":
+        sup.stepped(0, running=True, internal_saturations=1)
+    else:
+        for c in range(1, LIM.timeout_cycles + 1):
+            sup.silent(c)
+    assert sup.state is EcuState.SAFE
+    assert _feed(sup, LIM.safe_recover_cycles - 1, start=10_000) is Action.RAMP
+    assert sup.state is EcuState.SAFE
+    assert sup.sample(*_distinct(20_000)) is Action.STEP and sup.state is EcuState.INIT
+
+
+def test_degraded_by_the_timer_lasts_its_recovery_window():
+    sup = _running()
+    _feed(sup, 3 * LIM.recover_cycles)
+    sup.silent(1)
+    _feed(sup, LIM.recover_cycles - 1, start=5000)
+    assert sup.state is EcuState.DEGRADED
+    _feed(sup, 1, start=6000)
+    assert sup.state is EcuState.RUN
