@@ -1,9 +1,10 @@
 """``porpoise bench``: speed of the offline co-simulation, measured side by side in one run.
 
-* ``offline_x_realtime``: a 10 s closed-loop run (nonlinear plant + float controller at
-  10 kHz, ``simulate()`` whole: design, noise, speed samples, loop, metrics), simulated
-  seconds per wall second, median of several runs after one warm-up (numba compile);
-* ``offline_x_realtime_pure_python``: the same loop with ``NUMBA_DISABLE_JIT=1`` (same
+* ``offline_x_realtime``: a 10 s closed-loop run (nonlinear plant + the fixed-point
+  firmware at 10 kHz, ``simulate()`` whole: noise, speed samples, loop, metrics), simulated
+  seconds per wall second on one core, median of several runs after one warm-up (numba
+  compile); ``offline_x_realtime_float``: the same run with the float reference controller;
+* ``offline_x_realtime_pure_python``: the float loop with ``NUMBA_DISABLE_JIT=1`` (same
   source, plain CPython) on a shorter run, in a subprocess;
 * ``offline_vs_python_control``: the same open-loop scenario simulated by python-control's
   ``nlsys`` + ``input_output_response`` (same derivative function, plain Python, RK45) and
@@ -285,10 +286,10 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
                      "scipy": scipy.__version__, "numba": numba.__version__,
                      "control": control.__version__},
         "quick": quick,
-        "offline_x_realtime": offline["x_realtime"],
+        "offline_x_realtime": offline_fixed,  # the issue's figure: plant + fixed-point firmware
+        "offline_x_realtime_float": offline["x_realtime"],
         "offline": offline,
         "offline_x_realtime_pure_python": pure,
-        "offline_x_realtime_fixed": offline_fixed,
         "firmware_step_us": fw,
         "numba_vs_pure_python": offline["x_realtime"] / pure,
         "offline_vs_python_control": pc["ratio"],
@@ -302,7 +303,8 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "peak_rss_mb_subprocesses": children_rss_mb,  # before the VM (qemu's own is not ours)
         "peak_rss_mb_vm_hil": vcan.get("peak_rss_mb"),
-        "goals": {"offline_x_realtime": 200.0, "ecu_cycle_us": 25.0, "hil_vs_pingpong": 0.7},
+        "goals": {"offline_x_realtime": 200.0, "offline_vs_python_control": 20.0,
+                  "ecu_cycle_us": 25.0, "hil_vs_pingpong": 0.7, "replay_vs_logreader": 0.5},
     }
 
 
@@ -355,12 +357,12 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         "- versions: " + ", ".join(f"{k} {v}" for k, v in results["versions"].items()), "",
         "| figure | value | goal | how |", "|---|---|---|---|",
         f"| offline_x_realtime | {results['offline_x_realtime']:.0f} x | >= 200 x | "
-        f"`{CL_SCENARIO}` closed loop, 10 s at 10 kHz, whole `simulate()`, median of "
-        f"{int(results['offline']['runs'])} |",
+        f"`{CL_SCENARIO}` closed loop, nonlinear plant + fixed-point firmware, 10 s at 10 kHz, "
+        f"whole `simulate()`, one core, median of {int(results['offline']['runs'])} |",
+        f"| offline_x_realtime_float | {results['offline_x_realtime_float']:.0f} x | - | "
+        "the same run with the float reference controller |",
         f"| offline_x_realtime_pure_python | {results['offline_x_realtime_pure_python']:.1f} x "
         "| - | same source, `NUMBA_DISABLE_JIT=1` |",
-        f"| offline_x_realtime_fixed | {results['offline_x_realtime_fixed']:.0f} x | - | "
-        "the same run with the fixed-point firmware in the loop |",
         f"| firmware_step_us (compiled loop) | {results['firmware_step_us']['compiled_loop']:.3f}"
         " us | - | `fw_step_many`, 100k samples, RUN mode |",
         f"| firmware_step_us (compiled, called from Python) | "
@@ -368,7 +370,7 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         "call per sample from a Python loop |",
         f"| firmware_step_us (pure Python) | {results['firmware_step_us']['pure_python']:.1f} us "
         "| - | `NUMBA_DISABLE_JIT=1` |",
-        f"| offline_vs_python_control | {results['offline_vs_python_control']:.0f} x | - | "
+        f"| offline_vs_python_control | {results['offline_vs_python_control']:.0f} x | >= 20 x | "
         f"`{OL_SCENARIO}` open loop, {pc['simulated_s']:g} s: python-control "
         f"{pc['python_control_wall_s']:.2f} s vs ours {pc['ours_wall_s']:.4f} s; floor "
         f"height deviation {pc['max_floor_height_deviation_m'] * 1e6:.2f} um |",
