@@ -326,14 +326,12 @@ def cmd_hil(args: argparse.Namespace) -> int:
 
 def cmd_faults(args: argparse.Namespace) -> int:
     """``porpoise faults``: 0 every fault survived, 1 one was not, 2 bad input."""
-    from hil.fault_cli import markdown_table, run_faults
-    from hil.fault_suite import FaultResult
+    from hil.fault_cli import run_faults
 
-    rep = run_faults(args, progress)
-    if isinstance(rep, int):
-        return rep
-    table = markdown_table([FaultResult(**{**f, "problems": tuple(f["problems"])})
-                            for f in rep["faults"]])
+    done = run_faults(args, progress)
+    if isinstance(done, int):
+        return done
+    rep, table = done
     emit(rep, as_json=args.json, text=table)
     return 0 if rep["survived"] else 1
 

@@ -83,7 +83,8 @@ class EcuNode:
     bus: can.BusABC
     calibration: Calibration
     codec: LoopCodec = field(default_factory=loop_codec)
-    limits: SupervisorLimits = field(default_factory=SupervisorLimits)
+    limits: SupervisorLimits = field(default_factory=SupervisorLimits)  # force and range
+    # limits are replaced by the calibration's (u_lim, acc_max, pot_max) at construction
     stats: EcuStats = field(default_factory=EcuStats)
     active: bool = False  # a run was started (START or RESET) and not stopped
 

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from firmware_model.discretise import ActuatorSpec
-from hil.fault_spec import CATALOGUE, parse_fault
+from hil.fault_spec import CATALOGUE, FaultKind, parse_fault
 from hil.fault_suite import FaultResult, run_suite
 
 
@@ -27,8 +27,7 @@ def markdown_table(results: list[FaultResult]) -> str:
     rows = ["| fault | what it does | expected reaction | deadline | measured | max force | "
             "survived |", "|---|---|---|---|---|---|---|"]
     for r in results:
-        kind = r.name.split(":")[0].split(",")[0]
-        what = next(e.summary for k, e in CATALOGUE.items() if k.value == kind)
+        what = CATALOGUE[FaultKind(r.name.split(":")[0].split(",")[0])].summary
         measured = "not reached" if r.detect_cycles is None else f"{r.detect_cycles} cycles"
         rows.append(f"| `{r.name}` | {what} | {r.expected} | {r.deadline_cycles} cycles | "
                     f"{measured} ({r.reached_state}) | {r.max_force_n:.0f} N | "
@@ -58,8 +57,9 @@ def _in_vm(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
 
 
 def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
-               ) -> dict[str, Any] | int:
-    """The suite (or the ``--only`` faults); an ``int`` is the exit code of a VM run."""
+               ) -> tuple[dict[str, Any], str] | int:
+    """The suite (or the ``--only`` faults): the JSON report and the markdown table; an
+    ``int`` is the exit code of a run done in the VM."""
     from hil.processes import calibration_from
     from hil.runner import NoKernelCanError, ensure_vcan
 
@@ -85,7 +85,8 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
     report = {"force_limit_n": cal.u_lim * ActuatorSpec().lsb_n, "interface": args.interface,
               "channel": channel, "survived": all(r.survived for r in results),
               "faults": [r.as_dict() for r in results]}
+    table = markdown_table(results)
     (out / "summary.json").write_text(json.dumps(report, indent=2, default=str))
-    (out / "faults.md").write_text(markdown_table(results))
+    (out / "faults.md").write_text(table)
     progress(f"wrote {out}/summary.json, {out}/faults.md and {out}/logs/")
-    return report
+    return report, table
