@@ -287,7 +287,7 @@ def cmd_busload(args: argparse.Namespace) -> int:
 
 def cmd_ecu(args: argparse.Namespace) -> int:
     """``porpoise ecu``."""
-    from hil.processes import run_ecu
+    from hil.ecu_process import run_ecu
 
     rep = run_ecu(args)
     emit(rep, as_json=args.json, text=_metrics_text(
@@ -338,7 +338,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """``porpoise replay``: 0 all match, 1 a mismatch, 2 unusable input."""
-    from hil.processes import calibration_from
+    from hil.ecu_process import calibration_from
     from hil.replay import replay
 
     rep = replay(Path(args.log), calibration=calibration_from(args),

@@ -60,7 +60,7 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
                ) -> tuple[dict[str, Any], str] | int:
     """The suite (or the ``--only`` faults): the JSON report and the markdown table; an
     ``int`` is the exit code of a run done in the VM."""
-    from hil.processes import calibration_from
+    from hil.ecu_process import calibration_from
     from hil.runner import NoKernelCanError, ensure_vcan
 
     specs = [parse_fault(s) for s in args.only] if args.only else None  # bad input first

@@ -1,4 +1,4 @@
-"""``porpoise ecu`` and ``porpoise plant``: the two nodes as separate processes.
+"""``porpoise plant`` (and, re-exported, ``porpoise ecu``): the two nodes as processes.
 
 The plant process also plays the harness's part in run control: it sends START (and STOP
 at the end), waits for the ECU's CalibrationId frame and checks its hash. After a lockstep
@@ -21,8 +21,8 @@ import numpy as np
 
 from can_dbc import Frame, load_database
 from can_dbc.database import message
-from firmware_model.calibration import Calibration, load_calibration, shipped_calibration
-from hil.ecu import EcuNode
+from firmware_model.calibration import Calibration
+from hil.ecu_process import calibration_from, run_ecu  # noqa: F401 - re-exported
 from hil.plant_node import PlantNode, PlantRunReport
 from hil.run_control import (
     HandshakeError,
@@ -34,30 +34,6 @@ from hil.run_control import (
 )
 from hil.session import CalibrationMismatchError, compare, cosim_reference, open_bus
 from hil.simulation import SimConfig, simulate
-
-
-def calibration_from(args: argparse.Namespace) -> Calibration:
-    """The ``--calibration FILE`` given, or the shipped one."""
-    return load_calibration(Path(args.calibration)) if args.calibration else shipped_calibration()
-
-
-def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
-    """Serve as the ECU until STOP or until no frame came for ``--timeout`` seconds."""
-    bus = open_bus(args.interface, args.channel)
-    try:
-        ecu = EcuNode(bus=bus, calibration=calibration_from(args))
-        if args.ready_file:  # the runner starts the plant once the ECU listens
-            Path(args.ready_file).write_text(f"{time.time()}\n")
-        stderr_progress(f"ecu: ready on {args.interface}:{args.channel}, "
-                        f"{time.process_time():.1f} s of CPU to start")
-        ecu.serve(timeout_s=args.timeout)
-    finally:
-        bus.shutdown()
-    return {"cycles": ecu.stats.cycles, "commands_sent": ecu.stats.commands_sent,
-            "rejected_frames": {r.value: n for r, n in ecu.sensor_rx.rejected.items()},
-            "firmware_step_us": (ecu.stats.step_time_s / ecu.stats.cycles * 1e6
-                                 if ecu.stats.cycles else None),
-            "calibration_hash": ecu.calibration.content_hash}
 
 
 def _start(ctl: RunController, bus: Any, *, run_id: int, mode: LoopMode,
