@@ -1,4 +1,4 @@
-"""``porpoise plant`` (and, re-exported, ``porpoise ecu``): the two nodes as processes.
+"""``porpoise plant``: the plant node as a process (``porpoise ecu`` is hil/ecu_process.py).
 
 The plant process also plays the harness's part in run control: it sends START (and STOP
 at the end), waits for the ECU's CalibrationId frame and checks its hash. After a lockstep
@@ -22,7 +22,7 @@ import numpy as np
 from can_dbc import Frame, load_database
 from can_dbc.database import message
 from firmware_model.calibration import Calibration
-from hil.ecu_process import calibration_from, run_ecu  # noqa: F401 - re-exported
+from hil.ecu_process import calibration_from
 from hil.plant_node import PlantNode, PlantRunReport
 from hil.run_control import (
     HandshakeError,
