@@ -151,6 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", action="append", metavar="FAULT",
                    help="run this fault only, KIND[:VALUE][,start=C][,duration=C]; repeatable "
                    "(docs/faults.md)")
+    p.add_argument("--list", action="store_true",
+                   help="list the fault kinds, their defaults and expected reactions; run none")
     p.add_argument("--interface", choices=("virtual", "socketcan"),
                    help="default: socketcan when --channel is given, else virtual (in-process)")
     p.add_argument("--channel", help="default: vcan0 (socketcan), a fresh one (virtual)")

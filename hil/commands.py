@@ -333,7 +333,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
         return done
     rep, table = done
     emit(rep, as_json=args.json, text=table)
-    return 0 if rep["survived"] else 1
+    return 0 if rep.get("survived", True) else 1  # --list runs no fault
 
 
 def cmd_replay(args: argparse.Namespace) -> int:

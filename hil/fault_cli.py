@@ -35,6 +35,19 @@ def markdown_table(results: list[FaultResult]) -> str:
     return "\n".join(rows) + "\n"
 
 
+def catalogue() -> tuple[dict[str, Any], str]:
+    """The fault kinds as JSON and as a table (``porpoise faults --list``)."""
+    kinds = [{"name": k.value, "what": e.summary, "value": e.value, "value_means": e.value_means,
+              "duration_cycles": e.duration, "reaction": e.reaction.value,
+              "deadline_cycles": e.deadline_cycles} for k, e in CATALOGUE.items()]
+    rows = ["| fault | what it does | default value | default window | reaction | deadline |",
+            "|---|---|---|---|---|---|"]
+    rows += [f"| `{k['name']}` | {k['what']} | {k['value']} ({k['value_means']}) | "
+             f"{k['duration_cycles']} cycles | {k['reaction']} | {k['deadline_cycles']} cycles |"
+             for k in kinds]
+    return {"faults": kinds}, "\n".join(rows) + "\n"
+
+
 def _in_vm(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
     from hil.runner import ROOT, numba_vm_cache, vm_command
 
@@ -63,6 +76,8 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
     from hil.ecu_process import calibration_from
     from hil.runner import NoKernelCanError, ensure_vcan
 
+    if args.list:
+        return catalogue()
     specs = [parse_fault(s) for s in args.only] if args.only else None  # bad input first
     if args.interface is None:
         args.interface = "socketcan" if args.channel else "virtual"

@@ -176,3 +176,11 @@ def test_the_docs_table_states_the_catalogue():
         e = CATALOGUE[FaultKind(kind)]
         assert (reaction, deadline, survived) == (e.reaction.value,
                                                    f"{e.deadline_cycles} cycles", "yes"), kind
+
+
+def test_cli_lists_the_catalogue(capsys):
+    assert main(["faults", "--list", "--json"]) == 0
+    kinds = json.loads(capsys.readouterr().out)["faults"]
+    assert [k["name"] for k in kinds] == [k.value for k in FaultKind]
+    assert all(k["deadline_cycles"] == CATALOGUE[FaultKind(k["name"])].deadline_cycles
+               for k in kinds)
