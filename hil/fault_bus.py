@@ -91,10 +91,8 @@ class FaultyBus(can.BusABC):
     # -- the faults -------------------------------------------------------------------------
     def _apply(self, fault: FaultSpec, msg: can.Message) -> list[can.Message]:
         k, kind = self.cycle, fault.kind
-        window = fault.start <= k < fault.start + fault.value if kind is FaultKind.DROP \
-            else fault.active(k)
         mem = self._memory[id(fault)]
-        if not window:
+        if not fault.active(k):
             return [*self._flush_group(mem), msg]
         if kind in (FaultKind.DROP, FaultKind.SENSOR_TIMEOUT, FaultKind.ACTUATOR_TIMEOUT):
             return []

@@ -137,8 +137,7 @@ class FaultHarness:
 
     def _ecu_restart(self, k: int) -> bool:
         f = self.fault
-        return (f is not None and f.kind is FaultKind.ECU_RESTART
-                and f.start <= k < f.start + f.value)
+        return f is not None and f.kind is FaultKind.ECU_RESTART and f.active(k)
 
     # -- a run --------------------------------------------------------------------------------
     def run(self) -> HarnessRun:

@@ -113,6 +113,9 @@ CATALOGUE: dict[FaultKind, Expectation] = {
 }
 
 
+_LENGTH_AS_VALUE = frozenset({FaultKind.DROP, FaultKind.ECU_RESTART})
+
+
 @dataclass(frozen=True)
 class FaultSpec:
     """One fault: kind, strength (``value``) and window ``[start, start + duration)``."""
@@ -124,8 +127,9 @@ class FaultSpec:
 
     @property
     def end(self) -> int:
-        """First cycle after the window."""
-        return self.start + self.duration
+        """First cycle after the window (``drop`` and ``ecu-restart`` take their length as
+        the value)."""
+        return self.start + (self.value if self.kind in _LENGTH_AS_VALUE else self.duration)
 
     @property
     def expectation(self) -> Expectation:
@@ -220,7 +224,7 @@ def _check_regime(spec: FaultSpec, text: str, *, has_value: bool, has_duration: 
     elif has_value:
         raise FaultSpecError(f"{text!r}: {kind.value} takes no value (its window is "
                              f"duration=CYCLES)")
-    if kind in (FaultKind.DROP, FaultKind.ECU_RESTART) and has_duration:
+    if kind in _LENGTH_AS_VALUE and has_duration:
         raise FaultSpecError(f"{text!r}: {kind.value} takes its length as the value "
                              f"({kind.value}:CYCLES), not duration=")
     if kind in _DETECTION_WINDOW:

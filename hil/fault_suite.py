@@ -65,8 +65,7 @@ class FaultResult:
 
 def run_cycles(spec: FaultSpec, limits: SupervisorLimits, warmup: int) -> int:
     """How long a run must last to see the reaction and the recovery."""
-    end = spec.start + (spec.value if spec.kind in (FaultKind.DROP, FaultKind.ECU_RESTART)
-                        else spec.duration)
+    end = spec.end
     if spec.expectation.reaction is Reaction.SAFE:
         return end + limits.safe_recover_cycles + warmup + SETTLE_CYCLES
     if spec.kind is FaultKind.ECU_RESTART:
