@@ -29,6 +29,7 @@ from firmware_model.calibration import Calibration
 from firmware_model.supervisor import EcuState, SupervisorLimits
 from hil.fault_harness import FaultHarness, HarnessRun
 from hil.fault_spec import FaultKind, FaultSpec, Reaction, default_spec
+from hil.metrics import true_runs
 from hil.simulation import ControllerKind, SimConfig
 from plant_sim.scenarios import parse_scenario
 
@@ -111,9 +112,7 @@ def _reaction(spec: FaultSpec, run: HarnessRun) -> tuple[int | None, str, EcuSta
 
 def _episodes(states: np.ndarray, state: EcuState) -> list[tuple[int, int]]:
     """Maximal runs ``[start, end)`` of ``state``."""
-    mask = np.concatenate(([0], (states == state).astype(np.int8), [0]))
-    edges = np.flatnonzero(np.diff(mask))
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+    return true_runs(states == state)
 
 
 def dwell_problems(states: np.ndarray, limits: SupervisorLimits) -> list[str]:

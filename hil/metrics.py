@@ -47,6 +47,12 @@ class SimMetrics:
         return asdict(self)
 
 
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The maximal runs ``[start, end)`` of True in a boolean ``mask``."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
 def stall_onsets(stalled: np.ndarray) -> np.ndarray:
     """Indices where the hysteresis flag rises (index 0 if it is set from the start)."""
     rising: np.ndarray = np.flatnonzero(stalled[1:] & ~stalled[:-1]) + 1

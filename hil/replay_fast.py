@@ -26,6 +26,7 @@ from firmware_model.controller import Diag, fw_init, fw_step_many
 from firmware_model.e2e import COUNTER_MODULO, E2eReceiver, E2eStatus, frame_crcs
 from firmware_model.supervisor import SupervisorLimits
 from hil.frames import LoopCodec
+from hil.metrics import true_runs
 from hil.run_control import RunCommand, decode_raw
 
 
@@ -77,10 +78,7 @@ def clean_run(frames: list[can.Message], codec: LoopCodec, ctl: Message
 
 def longest_run(mask: np.ndarray) -> int:
     """Length of the longest run of True in ``mask``."""
-    if not mask.any():
-        return 0
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
-    return int((edges[1::2] - edges[::2]).max())
+    return max((b - a for a, b in true_runs(mask)), default=0)
 
 
 def _sensor_counts(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

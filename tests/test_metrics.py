@@ -61,3 +61,13 @@ def test_frequency_of_a_square_wave(freq, duty):
 def test_accel_amplitude_is_peak_magnitude_in_g():
     m = _metrics([0.03] * 3, acc=[0.0, -9.81 * 1.6, 9.81])
     assert m.accel_amplitude_g == pytest.approx(1.6)
+
+
+@pytest.mark.parametrize("mask,runs", [([], []), ([0], []), ([1], [(0, 1)]),
+                                       ([1, 1, 0, 1], [(0, 2), (3, 4)]),
+                                       ([0, 1, 1, 1, 0, 0, 1], [(1, 4), (6, 7)]),
+                                       ([1] * 5, [(0, 5)])])
+def test_true_runs_finds_every_maximal_run(mask, runs):
+    from hil.metrics import true_runs
+
+    assert true_runs(np.array(mask, dtype=bool)) == runs
