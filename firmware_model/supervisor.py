@@ -119,7 +119,6 @@ class Supervisor:
     state: EcuState = EcuState.INIT
     last_fault: Fault = Fault.NONE
     fault_count: int = 0
-    detections: dict[Fault, int] = field(default_factory=lambda: dict.fromkeys(Fault, 0))
     reset_requested: bool = False
     last_command: int = 0
     _runs: _Runs = field(default_factory=_Runs)
@@ -127,13 +126,11 @@ class Supervisor:
     def reset(self) -> None:
         """Power-on / run reset: INIT, counters cleared."""
         self.state, self.last_fault, self.fault_count = EcuState.INIT, Fault.NONE, 0
-        self.detections = dict.fromkeys(Fault, 0)
         self.reset_requested, self.last_command = False, 0
         self._runs = _Runs()
 
     # -- detections --------------------------------------------------------------------------
     def _detect(self, fault: Fault, target: EcuState) -> None:
-        self.detections[fault] += 1
         self._runs.good = 0  # recovery counts good samples after the last detection
         if self.state is EcuState.SAFE or self.state is target:
             return

@@ -28,7 +28,6 @@ class ActuatorMonitor:
     missing: int = 0
     passive_cycles: int = 0
     fallbacks: int = 0
-    first_fallback_cycle: int | None = None
     fallback_cycles: list[int] = field(default_factory=list)
 
     def take(self, cycle: int, command: int | None) -> int:
@@ -42,11 +41,14 @@ class ActuatorMonitor:
             if not self.passive:
                 self.fallbacks += 1
                 self.fallback_cycles.append(cycle)
-                if self.first_fallback_cycle is None:
-                    self.first_fallback_cycle = cycle
             self.passive, self.force = True, 0
             self.passive_cycles += 1
         return self.force
+
+    @property
+    def first_fallback_cycle(self) -> int | None:
+        """The cycle of the first fallback to 0 N (None: never)."""
+        return self.fallback_cycles[0] if self.fallback_cycles else None
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready counters."""
