@@ -9,6 +9,7 @@ firmware to act in every logged command after the warm-up.
 
 from __future__ import annotations
 
+import gzip
 from pathlib import Path
 
 import can
@@ -23,6 +24,18 @@ GOLDEN = {
     "golden_barcelona.log.gz": ("barcelona-straight", 1.0, 0.06),
     "golden_max_accel.log.gz": ("max-accel", 1.0, 0.04),
 }
+
+
+def read_lines(path: Path) -> list[str]:
+    """The lines of a gzipped candump log."""
+    return gzip.decompress(path.read_bytes()).decode().splitlines()
+
+
+def write_lines(tmp_path: Path, lines: list[str], name: str = "run.log") -> Path:
+    """Write candump lines into ``tmp_path / name``."""
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 def make(name: str) -> Path:

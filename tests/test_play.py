@@ -5,12 +5,12 @@ The SocketCAN side (``canplayer`` onto vcan0 against a ``porpoise ecu`` process)
 tests/test_hil_vcan.py, inside the VM.
 """
 
-import gzip
 import json
 import os
 from pathlib import Path
 
 import pytest
+from golden_logs import read_lines, write_lines
 
 from hil.cli import main
 
@@ -18,14 +18,6 @@ FILES = Path(__file__).resolve().parent / "files"
 GOLDEN = sorted(FILES.glob("golden_*.log.gz"))
 
 
-def _lines(path: Path) -> list[str]:
-    return gzip.decompress(path.read_bytes()).decode().splitlines()
-
-
-def _write(tmp_path: Path, lines: list[str], name: str = "run.log") -> Path:
-    path = tmp_path / name
-    path.write_text("\n".join(lines) + "\n")
-    return path
 
 
 def _play(capsys, *argv):
@@ -40,11 +32,11 @@ def _ids(lines: list[str], frame_id: str) -> list[int]:
 
 def _short() -> list[str]:
     """The first ~1900 cycles of a golden log (no STOP: the log ends mid-run)."""
-    return _lines(GOLDEN[1])[:4000]
+    return read_lines(GOLDEN[1])[:4000]
 
 
 def test_a_golden_log_plays_against_a_live_ecu_and_every_command_matches(capsys):
-    lines = _lines(GOLDEN[0])
+    lines = read_lines(GOLDEN[0])
     code, rep, err = _play(capsys, GOLDEN[0])
     assert code == 0, err
     assert rep["player"] == "python-can" and rep["interface"] == "virtual"
@@ -64,7 +56,7 @@ def test_a_tampered_command_is_a_mismatch_exit_1(tmp_path, capsys):
     data = bytearray(bytes.fromhex(payload))
     data[4] ^= 0x01  # one bit of the force
     lines[i] = f"{head}#{data.hex().upper()}" + (f" {flag[0]}" if flag else "")
-    code, rep, _ = _play(capsys, _write(tmp_path, lines))
+    code, rep, _ = _play(capsys, write_lines(tmp_path, lines))
     assert code == 1
     assert rep["mismatches"] == 1 and rep["missing"] == 0
     first = rep["first_mismatch"]
@@ -90,14 +82,14 @@ def _answer_to_no_cycle(lines: list[str]) -> list[str]:
     ids=["logged-answer-never-sent", "answer-not-in-the-log"],
 )
 def test_answers_missing_or_not_logged_exit_1(tmp_path, capsys, edit, missing, unexpected):
-    code, rep, _ = _play(capsys, _write(tmp_path, edit(_short())))
+    code, rep, _ = _play(capsys, write_lines(tmp_path, edit(_short())))
     assert code == 1 and rep["mismatches"] == 0
     assert rep["missing"] == missing and rep["unexpected"] == unexpected
 
 
 def test_speed_scales_the_timing_and_a_log_may_end_without_stop(tmp_path, capsys):
     lines = _short()
-    path = _write(tmp_path, lines)
+    path = write_lines(tmp_path, lines)
     code, fast, err = _play(capsys, path, "--speed", "4")
     assert code == 0, err
     code, slow, err = _play(capsys, path, "--speed", "0.5")
@@ -112,11 +104,11 @@ def test_speed_scales_the_timing_and_a_log_may_end_without_stop(tmp_path, capsys
     ("make", "needle"),
     [
         (lambda ls, d: d / "missing.log", "no such log file"),
-        (lambda ls, d: _write(d, [*ls[:300], ls[300][:15], *ls[301:]]),
+        (lambda ls, d: write_lines(d, [*ls[:300], ls[300][:15], *ls[301:]]),
          ":301: expected a candump line"),
-        (lambda ls, d: _write(d, [ln.replace("700#AA5CCFC4", "700#00000000") for ln in ls]),
+        (lambda ls, d: write_lines(d, [ln.replace("700#AA5CCFC4", "700#00000000") for ln in ls]),
          "made with calibration 0x00000000"),
-        (lambda ls, d: _write(d, [ln for ln in ls if " 020#" not in ln]),
+        (lambda ls, d: write_lines(d, [ln for ln in ls if " 020#" not in ln]),
          "no SensorData frames"),
     ],
     ids=["no-file", "broken-line", "other-calibration", "no-sensor-frames"],
@@ -152,7 +144,7 @@ def test_the_canplayer_file_holds_the_plant_frames_as_logged(tmp_path, monkeypat
     stub.chmod(0o755)
     monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
     lines = _short()
-    plan = make_plan(_write(tmp_path, lines), calibration=shipped_calibration(), speed=1.0)
+    plan = make_plan(write_lines(tmp_path, lines), calibration=shipped_calibration(), speed=1.0)
     assert play_canplayer(plan, "vcan0", tmp_path) == len(plan.frames)
     args = (tmp_path / "args").read_text().split()
     assert args[0] == "-I" and args[2] == "vcan0=golden1"

@@ -5,13 +5,13 @@ changed firmware mismatches, which is how an accidental change shows. Regenerate
 a deliberate change with ``PORPOISE_REGEN_GOLDEN=1 pytest tests/test_replay.py``.
 """
 
-import gzip
 import json
 import os
 from pathlib import Path
 
 import can
 import pytest
+from golden_logs import read_lines, write_lines
 
 from firmware_model.calibration import shipped_calibration
 from hil.cli import main
@@ -31,14 +31,6 @@ def _regenerate():
             golden_logs.make(name)
 
 
-def _lines(path: Path) -> list[str]:
-    return gzip.decompress(path.read_bytes()).decode().splitlines()
-
-
-def _write(tmp_path: Path, lines: list[str], name: str = "run.log") -> Path:
-    path = tmp_path / name
-    path.write_text("\n".join(lines) + "\n")
-    return path
 
 
 def _drop_sensor_frame(lines: list[str], n: int) -> list[str]:
@@ -64,14 +56,14 @@ def test_golden_logs_exist():
 
 
 def test_a_changed_command_in_the_log_is_a_mismatch(tmp_path, capsys):
-    lines = _lines(GOLDEN[0])
+    lines = read_lines(GOLDEN[0])
     idx = [i for i, ln in enumerate(lines) if " 010#" in ln][10_200]
     head, data = lines[idx].split("#")
     payload, *flag = data.split(" ")
     force = int.from_bytes(bytes.fromhex(payload)[4:6], "little", signed=True) + 1
     new = bytes.fromhex(payload)[:4] + force.to_bytes(2, "little", signed=True)
     lines[idx] = f"{head}#{new.hex().upper()}" + (f" {flag[0]}" if flag else "")
-    code, rep, _ = _run(capsys, _write(tmp_path, lines))
+    code, rep, _ = _run(capsys, write_lines(tmp_path, lines))
     assert code == 1 and rep["mismatches"] >= 1
     first = rep["first_mismatch"]
     assert first["index"] == 10_200 and first["signal"] in ("ActuatorCmd_Force",
@@ -95,28 +87,28 @@ def test_a_changed_command_in_the_log_is_a_mismatch(tmp_path, capsys):
 )
 def test_unusable_logs_exit_2_with_one_clear_line(tmp_path, capsys, edit, needle):
     lines = [ln.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
-             for ln in edit(_lines(GOLDEN[0]))]
-    code, rep, err = _run(capsys, _write(tmp_path, lines))
+             for ln in edit(read_lines(GOLDEN[0]))]
+    code, rep, err = _run(capsys, write_lines(tmp_path, lines))
     assert code == 2 and rep is None
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert needle in err
 
 
 def test_reordered_sensor_frames_are_refused(tmp_path):
-    lines = _lines(GOLDEN[0])
+    lines = read_lines(GOLDEN[0])
     s = [i for i, ln in enumerate(lines) if " 020#" in ln]
     a, b = s[3000], s[3001]
     lines[a], lines[b] = lines[b], lines[a]
     with pytest.raises(ReplayInputError, match="missing or reordered"):
-        replay(_write(tmp_path, lines), calibration=CAL)
+        replay(write_lines(tmp_path, lines), calibration=CAL)
 
 
 def test_allow_partial_checks_up_to_the_gap_and_reports_it(tmp_path, capsys):
-    lines = _lines(GOLDEN[0])
+    lines = read_lines(GOLDEN[0])
     s = [i for i, ln in enumerate(lines) if " 020#" in ln]
     del lines[s[10_300]]
     lines.insert(200, "not a candump line")
-    code, rep, _ = _run(capsys, _write(tmp_path, lines), "--allow-partial")
+    code, rep, _ = _run(capsys, write_lines(tmp_path, lines), "--allow-partial")
     assert code == 0 and rep["complete"] is False and rep["mismatches"] == 0
     assert rep["gaps"] and rep["gaps"][0]["expected_cycle"] == 10_300
     assert rep["skipped_lines"] == [201]
@@ -143,19 +135,19 @@ def test_other_formats_written_by_python_can_replay_the_same(tmp_path, suffix):
 def test_fast_and_frame_by_frame_paths_agree(path, tmp_path):
     assert replay(path, calibration=CAL).as_dict() == replay(path, calibration=CAL,
                                                              fast=False).as_dict()
-    lines = _lines(path)
+    lines = read_lines(path)
     idx = [i for i, ln in enumerate(lines) if " 010#" in ln][10_100]
     lines[idx] = lines[idx][:-4] + ("00" if lines[idx][-4:-2] != "00" else "01") + lines[idx][-2:]
-    broken = _write(tmp_path, lines)
+    broken = write_lines(tmp_path, lines)
     fast, slow = replay(broken, calibration=CAL), replay(broken, calibration=CAL, fast=False)
     assert fast.mismatches == slow.mismatches == 1
     assert fast.first_mismatch == slow.first_mismatch
 
 
 def test_allow_partial_ignores_unknown_ids(tmp_path):
-    lines = _lines(GOLDEN[1])
+    lines = read_lines(GOLDEN[1])
     lines.insert(40, "(1.0) golden1 123#0102")
-    rep = replay(_write(tmp_path, lines), calibration=CAL, allow_partial=True)
+    rep = replay(write_lines(tmp_path, lines), calibration=CAL, allow_partial=True)
     assert rep.mismatches == 0 and rep.unknown_id_frames == 1 and rep.complete is False
 
 
@@ -163,8 +155,8 @@ def test_cantools_decodes_and_plots_project_logs(tmp_path):
     import subprocess
     import sys
 
-    lines = _lines(GOLDEN[0])[:3000]
-    log = _write(tmp_path, lines)
+    lines = read_lines(GOLDEN[0])[:3000]
+    log = write_lines(tmp_path, lines)
     dbc = Path(__file__).resolve().parents[1] / "can_dbc" / "porpoise.dbc"
     cli = [sys.executable, "-m", "cantools"]
     out = subprocess.run([*cli, "decode", "--single-line", str(dbc)], stdin=log.open(),
@@ -199,7 +191,7 @@ def _refresh_crc(line: str, data_id: int) -> str:
 @pytest.mark.parametrize("case", ["bad-crc-start", "stop-mid-log", "counter-15",
                                   "start-counter-15", "stuck-accelerometer"])
 def test_fast_path_never_disagrees_with_the_ecu(tmp_path, case):
-    lines = _lines(GOLDEN[1])
+    lines = read_lines(GOLDEN[1])
     sensors = [i for i, ln in enumerate(lines) if " 020#" in ln]
     if case == "bad-crc-start":
         i = next(i for i, ln in enumerate(lines) if " 040#" in ln)
@@ -217,7 +209,7 @@ def test_fast_path_never_disagrees_with_the_ecu(tmp_path, case):
     else:
         i = sensors[10_300]
         lines[i] = _refresh_crc(_set_byte(lines[i], 1, 0x0F), 0x1020)
-    path = _write(tmp_path, lines)
+    path = write_lines(tmp_path, lines)
     fast = replay(path, calibration=CAL, allow_partial=True)
     slow = replay(path, calibration=CAL, allow_partial=True, fast=False)
     assert fast.as_dict() == slow.as_dict()
