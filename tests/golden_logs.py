@@ -10,6 +10,7 @@ firmware to act in every logged command after the warm-up.
 from __future__ import annotations
 
 import gzip
+from collections.abc import Callable
 from pathlib import Path
 
 import can
@@ -36,6 +37,16 @@ def write_lines(tmp_path: Path, lines: list[str], name: str = "run.log") -> Path
     path = tmp_path / name
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def edit_payload(line: str, change: Callable[[bytearray], object]) -> str:
+    """A candump ``-L`` line with its payload changed in place by ``change`` (the direction
+    flag python-can writes, if any, kept)."""
+    head, rest = line.split("#", 1)
+    payload, *flag = rest.split(" ")
+    data = bytearray(bytes.fromhex(payload))
+    change(data)
+    return f"{head}#{data.hex().upper()}" + (f" {flag[0]}" if flag else "")
 
 
 def make(name: str) -> Path:

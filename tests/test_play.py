@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 
 import pytest
-from golden_logs import read_lines, write_lines
+from golden_logs import edit_payload, read_lines, write_lines
 
 from hil.cli import main
 
@@ -51,28 +51,29 @@ def test_a_golden_log_plays_against_a_live_ecu_and_every_command_matches(capsys)
 def test_a_tampered_command_is_a_mismatch_exit_1(tmp_path, capsys):
     lines = _short()
     i = _ids(lines, "010")[1500]
-    head, rest = lines[i].split("#")
-    payload, *flag = rest.split(" ")
-    data = bytearray(bytes.fromhex(payload))
-    data[4] ^= 0x01  # one bit of the force
-    lines[i] = f"{head}#{data.hex().upper()}" + (f" {flag[0]}" if flag else "")
+    edited = bytearray()
+
+    def flip_force_bit(data: bytearray) -> None:
+        data[4] ^= 0x01  # one bit of the force
+        edited[:] = data
+
+    lines[i] = edit_payload(lines[i], flip_force_bit)
     code, rep, _ = _play(capsys, write_lines(tmp_path, lines))
     assert code == 1
     assert rep["mismatches"] == 1 and rep["missing"] == 0
     first = rep["first_mismatch"]
     assert first["index"] == 1500 and first["signal"] in ("ActuatorCmd_Force",
                                                             "ActuatorCmd_CRC")
-    assert first["cycle"] == int.from_bytes(data[2:4], "little")
+    assert first["cycle"] == int.from_bytes(edited[2:4], "little")
 
 
 def _answer_to_no_cycle(lines: list[str]) -> list[str]:
     last = _ids(lines, "010")[-1]
-    head, rest = lines[last].split("#")
-    payload, *flag = rest.split(" ")
-    data = bytearray(bytes.fromhex(payload))
-    data[2:4] = (0xFFFF).to_bytes(2, "little")  # the echo of a cycle never played
-    return [*lines[:last + 1], f"{head}#{data.hex().upper()}" + (f" {flag[0]}" if flag else ""),
-            *lines[last + 1:]]
+
+    def echo_no_cycle(data: bytearray) -> None:
+        data[2:4] = (0xFFFF).to_bytes(2, "little")  # the echo of a cycle never played
+
+    return [*lines[:last + 1], edit_payload(lines[last], echo_no_cycle), *lines[last + 1:]]
 
 
 @pytest.mark.parametrize(

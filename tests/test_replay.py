@@ -11,7 +11,7 @@ from pathlib import Path
 
 import can
 import pytest
-from golden_logs import read_lines, write_lines
+from golden_logs import edit_payload, read_lines, write_lines
 
 from firmware_model.calibration import shipped_calibration
 from hil.cli import main
@@ -58,11 +58,12 @@ def test_golden_logs_exist():
 def test_a_changed_command_in_the_log_is_a_mismatch(tmp_path, capsys):
     lines = read_lines(GOLDEN[0])
     idx = [i for i, ln in enumerate(lines) if " 010#" in ln][10_200]
-    head, data = lines[idx].split("#")
-    payload, *flag = data.split(" ")
-    force = int.from_bytes(bytes.fromhex(payload)[4:6], "little", signed=True) + 1
-    new = bytes.fromhex(payload)[:4] + force.to_bytes(2, "little", signed=True)
-    lines[idx] = f"{head}#{new.hex().upper()}" + (f" {flag[0]}" if flag else "")
+
+    def force_plus_one(data: bytearray) -> None:
+        force = int.from_bytes(data[4:6], "little", signed=True) + 1
+        data[4:6] = force.to_bytes(2, "little", signed=True)
+
+    lines[idx] = edit_payload(lines[idx], force_plus_one)
     code, rep, _ = _run(capsys, write_lines(tmp_path, lines))
     assert code == 1 and rep["mismatches"] >= 1
     first = rep["first_mismatch"]
@@ -171,21 +172,19 @@ def test_cantools_decodes_and_plots_project_logs(tmp_path):
 
 
 def _set_byte(line: str, index: int, value: int) -> str:
-    head, rest = line.split("#", 1)
-    payload, *flag = rest.split(" ")
-    data = bytearray(bytes.fromhex(payload))
-    data[index] = value
-    return f"{head}#{data.hex().upper()}" + (f" {flag[0]}" if flag else "")
+    def put(data: bytearray) -> None:
+        data[index] = value
+
+    return edit_payload(line, put)
 
 
 def _refresh_crc(line: str, data_id: int) -> str:
     from firmware_model.e2e import frame_crc
 
-    head, rest = line.split("#", 1)
-    payload, *flag = rest.split(" ")
-    data = bytearray(bytes.fromhex(payload))
-    data[0] = frame_crc(data_id, data)
-    return f"{head}#{data.hex().upper()}" + (f" {flag[0]}" if flag else "")
+    def protect(data: bytearray) -> None:
+        data[0] = frame_crc(data_id, data)
+
+    return edit_payload(line, protect)
 
 
 @pytest.mark.parametrize("case", ["bad-crc-start", "stop-mid-log", "counter-15",
