@@ -37,11 +37,12 @@ import can
 from can_dbc import Frame, load_database
 from can_dbc.database import DBC_VERSION, e2e_data_id, message, version_numbers
 from firmware_model.calibration import Calibration
-from firmware_model.controller import Diag, fw_init, fw_mode, fw_reset, fw_step
+from firmware_model.controller import Mode, fw_init, fw_reset, fw_step_status
 from firmware_model.e2e import E2eReceiver, E2eStatus
 from firmware_model.supervisor import Action, EcuState, Supervisor, SupervisorLimits
 from hil.frames import LoopCodec, LoopReceiver, Rejection, loop_codec
 from hil.run_control import RunCommand, decode_raw
+from plant_sim.jit import entry_point
 
 STATUS_EVERY = 100
 """Sensor frames between two EcuStatus frames (10 ms at 10 kHz)."""
@@ -112,9 +113,8 @@ class EcuNode:
         self._ticks = 0
         self._ctl_rx = E2eReceiver(data_id=e2e_data_id(self._run_ctl) or 0, max_delta_counter=14)
         self._tx_counter = 0
-        scratch, _ = fw_init(self.calibration)  # compile (or load) the step before the run
-        fw_step(scratch, 2000, 3748, self._k)
-        fw_mode(scratch, self._k)
+        # compiled (or loaded) now, not in the first cycle; called without numba's dispatch
+        self._fw_step = entry_point(fw_step_status, self._fw, 0, 0, self._k)
 
     @property
     def state(self) -> EcuState:
@@ -193,10 +193,9 @@ class EcuNode:
         if action is Action.HOLD:
             return sup.last_command
         t0 = time.perf_counter()
-        force = int(fw_step(self._fw, acc, pot, self._k))
+        force, mode, store_saturations = self._fw_step(self._fw, acc, pot, self._k)
         self.stats.step_time_s += time.perf_counter() - t0
-        sup.stepped(force, running=fw_mode(self._fw, self._k) == 1,
-                    internal_saturations=int(self._fw.diag[Diag.STORE_SATURATIONS]))
+        sup.stepped(force, running=mode == Mode.RUN, internal_saturations=store_saturations)
         return force
 
     def _on_sensor(self, arbitration_id: int, data: bytes | bytearray) -> None:

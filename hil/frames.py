@@ -12,6 +12,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import NamedTuple
 
 from cantools.database.can import Database
 
@@ -46,9 +47,8 @@ _LAYOUTS = {
 }
 
 
-@dataclass(frozen=True)
-class SensorSample:
-    """A decoded sensor frame."""
+class SensorSample(NamedTuple):
+    """A decoded sensor frame (a NamedTuple: built once per frame on the loop's path)."""
 
     counter: int
     cycle: int
@@ -56,9 +56,8 @@ class SensorSample:
     pot_counts: int
 
 
-@dataclass(frozen=True)
-class ActuatorCommand:
-    """A decoded actuator frame."""
+class ActuatorCommand(NamedTuple):
+    """A decoded actuator frame (a NamedTuple: built once per frame on the loop's path)."""
 
     counter: int
     cycle_echo: int

@@ -35,6 +35,7 @@ from hil.frames import LoopCodec, LoopReceiver, Rejection, loop_codec
 from hil.plant_step import N_LOG, plant_advance, plant_init, plant_sense
 from hil.run_control import LoopMode
 from hil.simulation import SimConfig, SimResult, prepare_plant, result_from_log
+from plant_sim.jit import entry_point
 
 TRUTH_EVERY = 10
 """Cycles between two PlantTruth frames (1 ms)."""
@@ -84,8 +85,8 @@ class PlantNode:
         """Compile (or load) the plant functions before the run, not in its first cycle."""
         pc, sc = self.config.plant.constants(), self.config.sensors.constants(dt_s=1e-4)
         ps = plant_init(np.array([0.1, 0.0, 0.1, 0.0]), v0=0.0, c=pc)
-        plant_sense(ps, 0.0, 0.0, 0.0, pc, sc, np.empty((1, N_LOG)), 0)
-        plant_advance(ps, 0.0, 0.0, 0.0, 1e-4, pc)
+        entry_point(plant_sense, ps, 0.0, 0.0, 0.0, pc, sc, np.empty((1, N_LOG)), 0)
+        entry_point(plant_advance, ps, 0.0, 0.0, 0.0, 1e-4, pc)
 
     def _send(self, arbitration_id: int, data: bytes | bytearray) -> None:
         self.bus.send(can.Message(arbitration_id=arbitration_id, data=data,
@@ -138,6 +139,10 @@ class PlantNode:
         self._prep, self._mode = prep, mode
         self._ps = plant_init(prep.x0, v0=float(prep.v_half[0]), c=prep.plant)
         self._log = np.empty((n, N_LOG))
+        # resolved once for this run's objects: no numba dispatch in the cycle
+        self._sense = entry_point(plant_sense, self._ps, 0.0, 0.0, 0.0, prep.plant,
+                                  prep.sensors, self._log, 0)
+        self._advance = entry_point(plant_advance, self._ps, 0.0, 0.0, 0.0, 0.0, prep.plant)
         self._counts = np.empty((n, 2), dtype=np.int64)
         self._commands = np.zeros(n, dtype=np.int64)
         self._sent_at = np.zeros(n)
@@ -149,7 +154,7 @@ class PlantNode:
     def sense(self, k: int) -> None:
         """Cycle ``k``: read the sensors, send the SensorData frame."""
         prep = self._prep
-        a, p = plant_sense(self._ps, prep.v_half[2 * k], prep.noise[k, 0], prep.noise[k, 1],
+        a, p = self._sense(self._ps, prep.v_half[2 * k], prep.noise[k, 0], prep.noise[k, 1],
                            prep.plant, prep.sensors, self._log, k)
         self._send(self.codec.sensor_id,
                    self.codec.encode_sensor(counter=k % 15, cycle=k, acc=a, pot=p))
@@ -163,7 +168,7 @@ class PlantNode:
         self._ps.acting[0] = force
         self._log[k, 2] = force
         v = prep.v_half
-        plant_advance(self._ps, v[2 * k], v[2 * k + 1], v[2 * k + 2], self.config.dt_s,
+        self._advance(self._ps, v[2 * k], v[2 * k + 1], v[2 * k + 2], self.config.dt_s,
                       prep.plant)
         if k % TRUTH_EVERY == 0:
             self._send_truth(k, self._log[k], passive=self.monitor.passive)

@@ -83,6 +83,37 @@ def jit_inline(func: F) -> F:
     return cast("F", numba.njit(cache=True, nogil=True, inline="always")(func))
 
 
+def entry_point(func: F, *args: Any) -> F:
+    """The compiled code of ``func`` for the numba types of ``args``, without the dispatch.
+
+    A call through numba's dispatcher first computes the numba type of every argument, and
+    for the NamedTuples of constants and state that is most of the cost of a per-sample
+    call (about 3 us of 3.5 us on the host, measured for ``plant_advance`` and ``fw_mode``).
+    The node loops, which call the same function with the same state objects every cycle,
+    resolve it once with this function and call the result.
+
+    Parameters
+    ----------
+    func : callable
+        A function decorated with :func:`jit` or :func:`jit_inline`.
+    *args
+        Arguments of the types every later call will pass: the very state and constant
+        objects, and scalars of the kinds to come (``float`` for float, ``int`` for int).
+
+    Returns
+    -------
+    callable
+        The entry point (compiled, or loaded from the cache, now), or ``func`` itself when
+        ``NUMBA_DISABLE_JIT=1``. It converts scalars as numba does, but it does not check
+        array dtypes: an array of another dtype would be reinterpreted, not refused, so
+        arrays and NamedTuples passed later must be the ones given here.
+    """
+    if not isinstance(func, numba.core.dispatcher.Dispatcher):
+        return func
+    signature = tuple(func.typeof_pyval(a) for a in args)
+    return cast("F", func.compile(signature))
+
+
 def jit(func: F) -> F:
     """Compile ``func`` with numba in nopython mode, cached on disk.
 

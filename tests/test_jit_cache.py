@@ -30,3 +30,36 @@ def test_an_edit_to_a_compiled_module_changes_the_folder(tmp_path, monkeypatch):
     assert jit._source_digest() == before
     step.write_text(step.read_text() + "\n# edited\n")
     assert jit._source_digest() != before
+
+
+def _plant_state():
+    import numpy as np
+
+    from hil.plant_step import plant_init
+    from plant_sim.params import PlantParams
+
+    c = PlantParams().constants()
+    return plant_init(np.array([0.1, 0.0, 0.1, 0.0]), v0=60.0, c=c), c
+
+
+def test_an_entry_point_computes_what_the_dispatcher_does():
+    import numpy as np
+
+    from hil.plant_step import plant_advance
+
+    (ps_a, c), (ps_b, _) = _plant_state(), _plant_state()
+    step = jit.entry_point(plant_advance, ps_a, 0.0, 0.0, 0.0, 1e-4, c)
+    for k in range(50):
+        force = 300.0 * np.sin(k / 5)
+        ps_a.acting[0] = ps_b.acting[0] = force
+        step(ps_a, 60.0, 60.1, 60.2, 1e-4, c)
+        plant_advance(ps_b, 60.0, 60.1, 60.2, 1e-4, c)
+    assert np.array_equal(ps_a.x, ps_b.x) and ps_a.x[0] != 0.1
+    assert step(ps_a, 60, 60, 60, 1e-4, c) is None  # ints where floats are declared: converted
+
+
+def test_without_numba_an_entry_point_is_the_function_itself():
+    def plain(x: float) -> float:
+        return 2 * x
+
+    assert jit.entry_point(plain, 1.0) is plain
