@@ -15,11 +15,9 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
@@ -200,38 +198,3 @@ def summary_text(s: dict[str, Any]) -> str:
                      f"{_pct(v['stall_probability_high'])}")
     lines += [f"  failed sample {f['index']}: {f['error']}" for f in s["failures"][:5]]
     return "\n".join(lines)
-
-
-class ProgressBar:
-    """``done / total``, failures and ETA on stderr: redrawn in place on a terminal, a line
-    every 10 % otherwise."""
-
-    def __init__(self, stream: IO[str] | None = None, width: int = 30) -> None:
-        self.stream = stream or sys.stderr
-        self.width, self.t0 = width, time.perf_counter()
-        self.tty = self.stream.isatty()
-        self._first: tuple[int, float] | None = None
-        self._last_decile = -1
-
-    def _eta(self, done: int, total: int, now: float) -> str:
-        """Remaining time at the rate since the first sample (the warm-up excluded)."""
-        if self._first is None:
-            self._first = (done, now)
-        d0, t0 = self._first
-        if done == d0 or now <= t0:
-            return "?"
-        return f"{(total - done) * (now - t0) / (done - d0):.0f} s"
-
-    def __call__(self, done: int, total: int, failed: int) -> None:
-        """Report ``done`` of ``total`` samples finished, ``failed`` of them failed."""
-        now = time.perf_counter()
-        eta = self._eta(done, total, now)
-        fill = round(self.width * done / total)
-        line = (f"  .. campaign [{'#' * fill}{'.' * (self.width - fill)}] {done}/{total}"
-                f" ({failed} failed) {now - self.t0:.0f} s, ETA {eta}")
-        if self.tty:
-            self.stream.write("\r" + line + ("\n" if done == total else ""))
-        elif done * 10 // total > self._last_decile:
-            self._last_decile = done * 10 // total
-            self.stream.write(line + "\n")
-        self.stream.flush()

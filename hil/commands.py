@@ -362,15 +362,18 @@ def cmd_play(args: argparse.Namespace) -> int:
 def cmd_campaign(args: argparse.Namespace) -> int:
     """``porpoise campaign``: exit 0 whatever the stall probability (it is a report)."""
     from hil.campaign import run_campaign, spec_from_options, write_outputs
-    from hil.campaign_summary import ProgressBar, summary_text
+    from hil.campaign_summary import summary_text
+    from hil.progress import ProgressBar
 
     spec = spec_from_options(vary=args.vary, scenarios=args.scenario, seed=args.seed,
                              duration_s=args.duration, hold_s=args.hold,
                              noise_scale=args.noise_scale)
+    bar = ProgressBar("campaign", args.samples)
     try:
         run = run_campaign(spec, samples=args.samples, out=Path(args.out), workers=args.workers,
                            force=args.force, retry_failed=args.retry_failed,
-                           progress=ProgressBar())
+                           progress=lambda done, total, failed: bar.update(
+                               done, total=total, note=f"{failed} failed"))
     except KeyboardInterrupt:
         progress(f"finished samples are kept in {args.out}/results.jsonl; "
                  "the same command resumes")

@@ -21,7 +21,6 @@ from __future__ import annotations
 import datetime as dt
 import json
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Any, TextIO
@@ -30,6 +29,7 @@ from firmware_model.design import ControllerDesign, design
 from hil.errors import ReportError
 from hil.firmware_checks import COMPARISON_SCENARIOS, RunPairs, controller_bode_plot, run_check
 from hil.plots import FIA_ACCEL_GUIDELINE_G
+from hil.progress import ProgressBar
 from hil.report_figures import (
     Figure,
     fixed_float_figure,
@@ -59,63 +59,6 @@ STUDY_FIGURES = {
     "melbourne-lap": "3.62-3.68", "barcelona-straight": "2.6, 2.7, open loop only",
 }
 """Where the study shows each scenario."""
-
-
-class ProgressBar:
-    """A one-line text progress bar for one stage of the report.
-
-    Each call announces the item being started. On a terminal the line is redrawn in
-    place; otherwise (a log, a pipe) every call prints a line of its own.
-
-    Parameters
-    ----------
-    label : str
-        The stage.
-    total : int
-        How many items the stage has.
-    stream : TextIO, optional
-        Where to draw (default: stderr).
-    """
-
-    width = 24
-
-    def __init__(self, label: str, total: int, stream: TextIO | None = None) -> None:
-        self.label, self.total, self.done = label, max(total, 1), 0
-        self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty()
-        self.t0 = time.perf_counter()
-
-    def _line(self, count: int, message: str) -> str:
-        filled = round(self.width * min(count, self.total) / self.total)
-        bar = "#" * filled + "." * (self.width - filled)
-        return (f"{self.label:<15} [{bar}] {min(count, self.total):>2}/{self.total} "
-                f"{time.perf_counter() - self.t0:5.1f} s  {message}")
-
-    def _draw(self, text: str, *, final: bool = False) -> None:
-        if self.tty:
-            self.stream.write("\r\x1b[2K" + text + ("\n" if final else ""))
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def __call__(self, message: str) -> None:
-        """Start the next item, described by ``message``."""
-        self._draw(self._line(self.done, message))
-        self.done += 1
-
-    def close(self) -> None:
-        """Mark the stage complete."""
-        self.done = self.total
-        self._draw(self._line(self.total, "done"), final=True)
-
-    def __enter__(self) -> ProgressBar:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
-        if exc_type is None:
-            self.close()
-        elif self.tty:  # leave the interrupted line as it stands
-            self.stream.write("\n")
 
 
 def report_scenarios(*, quick: bool) -> list[str]:

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from hil.cli import main
-from hil.report import QUICK_SCENARIOS, ProgressBar
+from hil.progress import ProgressBar
+from hil.report import QUICK_SCENARIOS
 from hil.report_figures import porpoising_window
 from hil.report_html import all_checks, render_index
 from hil.reproduce import ROBUSTNESS, SWEEP, X3_FLOOR_CL_CHECK, robustness_check_name
@@ -231,3 +232,17 @@ def test_the_zoom_starts_before_the_first_burst_that_begins_in_the_trace():
     assert start == pytest.approx(2.2 - 0.3, abs=1e-3)
     # no stall at all: centred on the lowest floor height in the trace
     assert porpoising_window(_fake_run(12.0, 2.0, [], lowest_at=6.0)) == pytest.approx((5.0, 7.0))
+
+
+def test_progress_updates_without_a_terminal_print_a_line_per_tenth_and_the_end():
+    stream = io.StringIO()
+    bar = ProgressBar("campaign", 200, stream)
+    for done in range(1, 201):
+        bar.update(done, note=f"{done // 50} failed")
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 11  # the first, then 20, 40, ... 200 done
+    assert "]   1/200" in lines[0] and "]  20/200" in lines[1] and lines[1].endswith("0 failed")
+    assert "200/200" in lines[-1] and "ETA" not in lines[-1]
+    assert all("ETA" in line for line in lines[1:-1])  # a rate needs two reports
+    bar.update(150, total=300)
+    assert "] 150/300" in stream.getvalue().splitlines()[-1]
