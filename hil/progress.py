@@ -50,9 +50,10 @@ class ProgressBar:
     def _line(self, message: str) -> str:
         count = min(self.done, self.total)
         filled = round(self.width * count / self.total)
-        now = time.perf_counter()
+        now, digits = time.perf_counter(), len(str(self.total))
         return (f"{self.label:<15} [{'#' * filled}{'.' * (self.width - filled)}] "
-                f"{count:>{len(str(self.total))}}/{self.total} {now - self.t0:5.1f} s{self._eta(now)}  {message}")
+                f"{count:>{digits}}/{self.total} {now - self.t0:5.1f} s{self._eta(now)}  "
+                f"{message}")
 
     def _draw(self, text: str, *, final: bool = False) -> None:
         if self.tty:
