@@ -16,8 +16,9 @@
   ``EcuNode.handle`` on pre-built SensorData messages of a closed-loop run, on a bus whose
   ``send`` discards; after the warm-up, median of several runs (:func:`bench_ecu_cycle`);
 * ``hil_vs_pingpong``: lockstep HIL cycles per second against a bare python-can ping-pong
-  over the same vcan0 in the same VM run (:mod:`hil.bench_vcan`; minutes; not with
-  ``--quick``);
+  over the same vcan0 in the same VM run, the median of several interleaved pairs, and
+  ``hil_logged_vs_pingpong`` for a whole ``porpoise hil`` run with its logger
+  (:mod:`hil.bench_vcan`; about 10 minutes; not with ``--quick``);
 * ``peak_rss_mb``: this process's peak resident memory (the in-process runs), with the
   largest host subprocess and the largest process of the VM's HIL run beside it.
 
@@ -273,7 +274,7 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
     progress("python-control nlsys reference")
     pc = bench_python_control(duration_s=1.0 if quick else 10.0, repeats=1 if quick else 3)
     children_rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-    vcan = ({"ratio": None, "reason": "skipped by --quick (a VM run of several minutes)"}
+    vcan = ({"ratio": None, "reason": "skipped by --quick (a VM run of about 10 minutes)"}
             if quick else bench_hil_vs_pingpong(progress=progress))
     import control
     import numba
@@ -300,6 +301,7 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "ecu_cycle": ecu,
         "hil_vs_pingpong": vcan["ratio"],
         "hil_vs_pingpong_detail": vcan,
+        "hil_logged_vs_pingpong": vcan.get("logged_ratio"),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "peak_rss_mb_subprocesses": children_rss_mb,  # before the VM (qemu's own is not ours)
         "peak_rss_mb_vm_hil": vcan.get("peak_rss_mb"),
@@ -323,14 +325,34 @@ def _ecu_row(e: dict[str, float]) -> str:
             f"median of {int(e['runs'])} (best {e['min_us']:.1f} us) |")
 
 
-def _vcan_row(v: dict[str, Any]) -> str:
+def _rates(values: list[float | None], fmt: str = ".0f") -> str:
+    return ", ".join("-" if v is None else f"{v:{fmt}}" for v in values)
+
+
+def _vcan_rows(v: dict[str, Any]) -> list[str]:
     if v["ratio"] is None:
-        return f"| hil_vs_pingpong | not measured | >= 0.7 | {v['reason']} |"
-    runs = " and ".join(f"{r:.0f}" for r in v["pingpong_runs"])
-    return (f"| hil_vs_pingpong | {v['ratio']:.2f} | >= 0.7 | vcan0 in the VM, same boot: "
-            f"lockstep `porpoise hil` {v['hil_cycles_per_s']:.0f} cycles/s "
-            f"({v['hil_cycles']} cycles, bit-identical: {v['bit_identical']}) against "
-            f"`scripts/vcan_smoke.py` {runs} round trips/s (before and after) |")
+        return [f"| hil_vs_pingpong | not measured | >= 0.7 | {v['reason']} |"]
+    ratios = [r for r in v["ratios"] if r is not None]
+    logged = v["logged"]
+    rows = [
+        f"| hil_vs_pingpong | {v['ratio']:.2f} | >= 0.7 | vcan0 in the VM, one boot: median "
+        f"of {len(ratios)} lockstep HIL segments ({v['hil_cycles'][0]} cycles each, ECU and "
+        f"plant processes, no logger) each over the mean of the `scripts/vcan_smoke.py` "
+        f"ping-pongs just before and after it; ratios {_rates(v['ratios'], '.2f')}; HIL "
+        f"{_rates(v['hil_cycles_per_s'])} cycles/s; ping-pong "
+        f"{_rates(v['pingpong_round_trips_per_s'])} round trips/s |",
+    ]
+    if v["logged_ratio"] is None:
+        rows.append(f"| hil_logged_vs_pingpong | not measured | - | "
+                    f"{logged.get('error', 'the run failed')} |")
+    else:
+        rows.append(
+            f"| hil_logged_vs_pingpong | {v['logged_ratio']:.2f} | - | a whole `porpoise hil` "
+            f"run after the segments: {logged['cycles_per_s']:.0f} cycles/s "
+            f"({logged['cycles']} cycles, bit-identical to the co-simulation: "
+            f"{logged['bit_identical_to_cosim']}) with its candump logger, a third socket "
+            f"that every frame wakes |")
+    return rows
 
 
 def _rss_rows(results: dict[str, Any]) -> list[str]:
@@ -376,7 +398,7 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         f"height deviation {pc['max_floor_height_deviation_m'] * 1e6:.2f} um |",
         _replay_row(results["replay"]),
         _ecu_row(results["ecu_cycle"]),
-        _vcan_row(results["hil_vs_pingpong_detail"]),
+        *_vcan_rows(results["hil_vs_pingpong_detail"]),
         *_rss_rows(results), "",
         "Ratios are measured side by side in the same run on a shared, noisy machine.", "",
     ]

@@ -5,7 +5,7 @@ The VM part itself runs only in ``porpoise bench`` (minutes).
 
 import pytest
 
-from hil.bench import _ecu_row, _rss_rows, _vcan_row, bench_ecu_cycle
+from hil.bench import _ecu_row, _rss_rows, _vcan_rows, bench_ecu_cycle
 from hil.bench_vcan import summarise
 
 
@@ -16,24 +16,39 @@ def test_ecu_cycle_times_the_run_path_per_frame():
     assert "ecu_cycle_us" in _ecu_row(r)
 
 
-def _raw(pp_before=600.0, pp_after=400.0, hil_ok=True):
-    hil = ({"ok": True, "cycles": 10_000, "cycles_per_s": 350.0, "bit_identical_to_cosim": True,
-            "peak_rss_mb": 310.0} if hil_ok else {"ok": False, "error": "plant exited with 1"})
-    return {"pingpong_before": {"ok": True, "round_trips_per_s": pp_before},
-            "pingpong_after": {"ok": True, "round_trips_per_s": pp_after}, "hil": hil}
+def _raw(pingpongs=(600.0, 400.0, 500.0, 300.0), hils=(350.0, 360.0),
+         logged_rate=240.0, segment_ok=True):
+    segs = [{"ok": segment_ok, "cycles": 5000, "cycles_per_s": h, "missing_commands": 0}
+            for h in hils]
+    logged = {"ok": True, "cycles": 10_000, "cycles_per_s": logged_rate,
+              "bit_identical_to_cosim": True, "peak_rss_mb": 310.0}
+    return {"pingpongs": [{"ok": True, "round_trips_per_s": p} for p in pingpongs],
+            "segments": segs, "logged": logged}
 
 
-def test_hil_vs_pingpong_is_the_hil_rate_over_the_mean_pingpong_rate():
-    s = summarise(_raw())
-    assert s["ratio"] == pytest.approx(350.0 / 500.0)
-    assert s["pingpong_runs"] == [600.0, 400.0] and s["peak_rss_mb"] == 310.0
-    assert "| hil_vs_pingpong | 0.70 |" in _vcan_row(s)
+def test_each_hil_rate_is_over_the_mean_of_the_pingpongs_around_it_and_the_median_reported():
+    s = summarise(_raw(hils=(350.0, 360.0)))
+    # segment 1 between 600 and 400, segment 2 between 400 and 500
+    assert s["ratios"] == [pytest.approx(0.7), pytest.approx(0.8)]
+    assert s["ratio"] == pytest.approx(0.75)
+    assert s["logged_ratio"] == pytest.approx(240.0 / 400.0)  # between 500 and 300
+    assert s["peak_rss_mb"] == 310.0 and s["bit_identical"] is True
+    rows = _vcan_rows(s)
+    assert rows[0].startswith("| hil_vs_pingpong | 0.75 |") and "0.70, 0.80" in rows[0]
+    assert rows[1].startswith("| hil_logged_vs_pingpong | 0.60 |")
 
 
-def test_a_failed_vm_run_is_not_measured_with_its_reason():
-    s = summarise(_raw(hil_ok=False))
+def test_the_median_is_not_the_mean_one_outlier_segment_does_not_move_it():
+    s = summarise(_raw(pingpongs=(500.0,) * 4, hils=(350.0, 1500.0, 360.0)))
+    assert s["ratio"] == pytest.approx(360.0 / 500.0)
+
+
+def test_failed_segments_are_not_measured_with_their_reason():
+    raw = _raw(segment_ok=False)
+    raw["segments"][0]["error"] = "plant exited with 1"
+    s = summarise(raw)
     assert s["ratio"] is None and "plant exited with 1" in s["reason"]
-    assert "not measured" in _vcan_row(s)
+    assert "not measured" in _vcan_rows(s)[0]
     rows = _rss_rows({"peak_rss_mb": 300.0, "peak_rss_mb_subprocesses": 120.0,
                       "peak_rss_mb_vm_hil": None})
     assert len(rows) == 3 and "not measured" in rows[2]
