@@ -87,6 +87,17 @@ class DiscreteController(NamedTuple):
     bumpless: bool  # preset the integrator so that the first command after warm-up is 0 N
 
 
+def idle_controller() -> DiscreteController:
+    """All-zero tables for a loop in which the float controller does not run (the firmware
+    does): the compiled loop takes both sets of tables, of the same types as
+    :func:`realise`'s."""
+    return DiscreteController(
+        phi=np.zeros((4, 4)), g_in=np.zeros((4, 4)), bias=np.zeros(4), k_s=np.zeros(4),
+        k_i=0.0, u_star=0.0, ts_ce=np.zeros(4), eta_bias=0.0, force_limit=0.0, acc_max=0.0,
+        pot_max=0.0, warmup=0, delay=1, ts=SAMPLE_TIME_S, bumpless=False,
+    )
+
+
 def observer_matrices(design: ControllerDesign, *, ts: float, method: Discretisation) -> tuple[
     np.ndarray, np.ndarray
 ]:

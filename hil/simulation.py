@@ -36,6 +36,7 @@ from firmware_model.discretise import (
     WARMUP_S,
     ActuatorSpec,
     Discretisation,
+    idle_controller,
     realise,
 )
 from firmware_model.float_controller import float_init
@@ -261,22 +262,25 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
         from the design (it must belong to the same design, sensors and actuator).
     """
     n = config.n_steps
-    ctrl_design = controller or design(config.design_inputs)
-    study = config.startup is StartUp.STUDY
-    coeffs = realise(
-        ctrl_design, sensors=config.sensors, actuator=config.actuator, ts=config.dt_s,
-        method=config.discretisation, ref_raise_m=config.ref_raise_m,
-        delay=config.delay_samples, warmup_s=0.0 if study else config.warmup_s,
-        bumpless=not study,
-    )
     run = prepare_plant(config)
     state = float_init()
-    if study:
-        state.xhat[:] = run.x0 - ctrl_design.op.x_star
-    if config.controller is ControllerKind.FIXED and calibration is None:
-        calibration = build_calibration(
-            coeffs, sensors=config.sensors, actuator=config.actuator,
-            design_info=design_info(ctrl_design, method=config.discretisation))
+    if config.controller is ControllerKind.FIXED and calibration is not None:
+        coeffs = idle_controller()  # the firmware runs on its calibration alone
+    else:
+        ctrl_design = controller or design(config.design_inputs)
+        study = config.startup is StartUp.STUDY
+        coeffs = realise(
+            ctrl_design, sensors=config.sensors, actuator=config.actuator, ts=config.dt_s,
+            method=config.discretisation, ref_raise_m=config.ref_raise_m,
+            delay=config.delay_samples, warmup_s=0.0 if study else config.warmup_s,
+            bumpless=not study,
+        )
+        if study:
+            state.xhat[:] = run.x0 - ctrl_design.op.x_star
+        if config.controller is ControllerKind.FIXED:
+            calibration = build_calibration(
+                coeffs, sensors=config.sensors, actuator=config.actuator,
+                design_info=design_info(ctrl_design, method=config.discretisation))
     if calibration is not None:
         if config.controller is ControllerKind.FIXED and calibration.delay != config.delay_samples:
             raise SimulationError(

@@ -136,3 +136,29 @@ def test_open_loop_ground_impacts_keep_the_floor_above_the_tarmac():
 def test_invalid_configs_are_rejected(kwargs, match):
     with pytest.raises(SimulationError, match=match):
         SimConfig(profile=parse_scenario("const:100"), **kwargs)
+
+
+def test_a_fixed_point_run_on_a_given_calibration_needs_no_float_realisation(monkeypatch):
+    import numba
+
+    import hil.simulation as sim
+    from firmware_model.calibration import shipped_calibration
+    from firmware_model.design import design
+    from firmware_model.discretise import idle_controller
+    from hil.simulation import ControllerKind
+
+    cfg = SimConfig(profile=parse_scenario("const:250"), hold_s=0.0, duration_s=0.05,
+                    controller=ControllerKind.FIXED)
+    cal = shipped_calibration()
+    before = simulate(cfg, calibration=cal)
+
+    def no_realise(*_, **__):
+        raise AssertionError("realise() called")
+
+    monkeypatch.setattr(sim, "realise", no_realise)
+    after = simulate(cfg, calibration=cal)
+    np.testing.assert_array_equal(before.commands, after.commands)
+    monkeypatch.undo()
+    # the same numba types as realise()'s tables: the compiled loop is not specialised again
+    ref = sim.realise(design(cfg.design_inputs), sensors=cfg.sensors, actuator=cfg.actuator)
+    assert numba.typeof(idle_controller()) == numba.typeof(ref)
