@@ -351,7 +351,7 @@ def _vcan_rows(v: dict[str, Any]) -> list[str]:
             f"run after the segments: {logged['cycles_per_s']:.0f} cycles/s "
             f"({logged['cycles']} cycles, bit-identical to the co-simulation: "
             f"{logged['bit_identical_to_cosim']}) with its candump logger, a third socket "
-            f"that every frame wakes |")
+            f"on vcan0 (docs/hil.md) |")
     return rows
 
 

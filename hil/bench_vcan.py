@@ -14,8 +14,8 @@ median of the segments' ratios, reported with their range.
 * HIL segment: a ``porpoise ecu`` process and the plant node in another process
   (:func:`segment`), the very loop of ``porpoise hil``, without a logger, as the ping-pong
   has none: two sockets on vcan0 in both;
-* logged HIL: a whole ``porpoise hil`` run, with its candump logger (a third socket, which
-  every frame also wakes), its bit-identity check against the co-simulation and its peak
+* logged HIL: a whole ``porpoise hil`` run, with its candump logger (a third socket on
+  vcan0), its bit-identity check against the co-simulation and its peak
   memory; reported as ``hil_logged_vs_pingpong``.
 
 The guest side is ``python -m hil.bench_vcan --guest DIR``: it imports only the standard
@@ -39,8 +39,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "scripts" / "vcan_smoke.py"
 HIL_RUN = ("barcelona-straight", 0.8, 0.2)  # scenario, hold, duration: 10 000 cycles
-SEGMENT_RUN = ("barcelona-straight", 0.3, 0.2)  # 5 000 cycles
-SEGMENTS = 5
+SEGMENT_RUN = ("barcelona-straight", 0.1, 0.2)  # 3 000 cycles
+SEGMENTS = 7
 PINGPONG_ROUND_TRIPS = 2000
 GOAL = 0.7
 
