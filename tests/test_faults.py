@@ -53,24 +53,25 @@ def test_without_a_fault_the_harness_is_the_cosimulation():
     assert not run.trace.passive.any() and run.logged == run.on_wire
 
 
+def _judged_with_limits(kind, channel, **limits):
+    """The verdict on ``kind``'s default fault, run with the ECU's limits replaced."""
+    spec = default_spec(kind)
+    harness = FaultHarness(fault_config(spec, calibration=CAL), calibration=CAL, fault=spec,
+                           channel=channel)
+    harness.limits = SupervisorLimits(**limits)
+    return judge(spec, harness.run(), force_limit_n=20000.0, lsb_n=1.0)
+
+
 def test_a_blind_state_machine_fails_the_verdict():
     """With the stuck window longer than the run, the stuck sensor goes unnoticed."""
-    spec = default_spec(FaultKind.SENSOR_STUCK)
-    cfg = fault_config(spec, calibration=CAL)
-    harness = FaultHarness(cfg, calibration=CAL, fault=spec, channel="t-blind")
-    harness.limits = SupervisorLimits(stuck_cycles=10**9)
-    result = judge(spec, harness.run(), force_limit_n=20000.0, lsb_n=1.0)
+    result = _judged_with_limits(FaultKind.SENSOR_STUCK, "t-blind", stuck_cycles=10**9)
     assert not result.survived and result.detect_cycles is None
     assert any("expected SAFE" in p for p in result.problems)
 
 
 def test_an_over_reaction_fails_the_verdict():
     """A timeout of one cycle turns a 3-frame drop into SAFE: not what drop may cause."""
-    spec = default_spec(FaultKind.DROP)
-    harness = FaultHarness(fault_config(spec, calibration=CAL), calibration=CAL, fault=spec,
-                           channel="t-over")
-    harness.limits = SupervisorLimits(timeout_cycles=2)
-    result = judge(spec, harness.run(), force_limit_n=20000.0, lsb_n=1.0)
+    result = _judged_with_limits(FaultKind.DROP, "t-over", timeout_cycles=2)
     assert not result.survived and any("over-reaction" in p for p in result.problems)
 
 
@@ -86,11 +87,7 @@ def test_a_safe_state_that_does_not_ramp_fails_the_verdict(monkeypatch):
 
 
 def test_a_recovery_sooner_than_its_rule_fails_the_verdict():
-    spec = default_spec(FaultKind.DROP)
-    harness = FaultHarness(fault_config(spec, calibration=CAL), calibration=CAL, fault=spec,
-                           channel="t-dwell")
-    harness.limits = SupervisorLimits(recover_cycles=5)
-    result = judge(spec, harness.run(), force_limit_n=20000.0, lsb_n=1.0)
+    result = _judged_with_limits(FaultKind.DROP, "t-dwell", recover_cycles=5)
     assert not result.survived
     assert any("left for RUN after" in p and "needs 100" in p for p in result.problems)
 
