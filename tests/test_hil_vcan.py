@@ -19,7 +19,7 @@ import pytest
 from hil.runner import numba_vm_cache, vm_command
 
 ROOT = Path(__file__).resolve().parents[1]
-PLAYED_LINES = 6000  # the first ~2 800 cycles of the run: ~20 s at the VM's logged timing
+PLAYED_LINES = 6000  # the first ~2 800 cycles of the run; ~10 s at the emulated VM's timing
 
 pytestmark = pytest.mark.vcan
 
@@ -103,7 +103,12 @@ def test_the_log_plays_with_canplayer_against_a_live_ecu_process(vm):
     assert rep["commands_checked"] == commands > 2000
     assert rep["mismatches"] == 0 and rep["missing"] == 0 and rep["unexpected"] == 0
     assert rep["ecu"]["ecu"] == "porpoise ecu process"
-    assert rep["wall_s"] >= rep["log_span_s"] > 10  # at the logged timing of the VM run
+    # at speed 1 canplayer keeps the logged timing: the play lasts at least the span of the
+    # frames it sent, read here from the log itself (a property of the VM's speed, not fixed)
+    played = [float(ln.split(")")[0].lstrip("(")) for ln in lines
+              if " 020#" in ln or " 040#" in ln]
+    assert rep["log_span_s"] == pytest.approx(played[-1] - played[0], abs=1e-6)
+    assert rep["wall_s"] >= rep["log_span_s"] > 0
     seconds = [int((vm / f"{s}.s").read_text()) for s in ("hil", "play")]
     print(f"in the VM: HIL step {seconds[0]} s, play step {seconds[1] - seconds[0]} s; "
           f"play: {json.dumps(rep)}")
