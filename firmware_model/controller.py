@@ -90,26 +90,27 @@ def fw_mode(state: FirmwareState, k: FixedCoefficients) -> int:
 
 
 @jit_inline
-def _store(state: FirmwareState, x: int) -> int:
+def _store(diag: np.ndarray, x: int) -> int:
     y = sat32(x)
     if y != x:
-        state.diag[0] += 1
+        diag[0] += 1
     return y
 
 
 @jit_inline
-def _command(state: FirmwareState, k: FixedCoefficients) -> tuple[int, int]:
+def _command(s: np.ndarray, eta: np.ndarray, ticks: np.ndarray, diag: np.ndarray,
+             k: FixedCoefficients) -> tuple[int, int]:
     """Force command [counts] and the saturation direction (+1, -1, 0) in RUN mode."""
     acc = k.u0
     for i in range(4):
-        acc = mac(acc, k.ks[i], state.s[i])
-    if state.ticks[0] == k.warmup:  # bumpless transfer into RUN
+        acc = mac(acc, k.ks[i], s[i])
+    if ticks[0] == k.warmup:  # bumpless transfer into RUN
         preset = div_round(-acc, k.ki) << k.eta_extra
-        state.eta[0] = sat(preset, -k.eta_max, k.eta_max)
-    acc = mac(acc, k.ki, rshift_round(state.eta[0], k.eta_extra))
+        eta[0] = sat(preset, -k.eta_max, k.eta_max)
+    acc = mac(acc, k.ki, rshift_round(eta[0], k.eta_extra))
     u = rshift_round(acc, k.sh_u)
     if u > k.u_lim or u < -k.u_lim:
-        state.diag[2] += 1
+        diag[2] += 1
         return sat(u, -k.u_lim, k.u_lim), 1 if u > 0 else -1
     return u, 0
 
@@ -133,45 +134,61 @@ def fw_step(state: FirmwareState, acc_counts: int, pot_counts: int, k: FixedCoef
     -------
     int
         The force command in counts, within ``[-u_lim, u_lim]``.
+
+    Notes
+    -----
+    The state's arrays are handed to :func:`_step` one by one. Compiled, an array read
+    from a NamedTuple field inside the step's loops costs a reference-count pair each
+    time; as arguments of an inlined function they are read without it. That halves the
+    compiled step (``firmware_step_us`` in ``BENCHMARKS.md``); the arithmetic is the same.
     """
+    return _step(state.s, state.eta, state.u_hist, state.ticks, state.diag, state.work,
+                 acc_counts, pot_counts, k)
+
+
+@jit_inline
+def _step(s: np.ndarray, eta: np.ndarray, u_hist: np.ndarray, ticks: np.ndarray,
+          diag: np.ndarray, new: np.ndarray, acc_counts: int, pot_counts: int,
+          k: FixedCoefficients) -> int:
+    """:func:`fw_step` on the fields of its :class:`FirmwareState`."""
     acc_in = sat(acc_counts, -k.acc_max, k.acc_max)
     pot_in = sat(pot_counts, 0, k.pot_max)
     if acc_in != acc_counts or pot_in != pot_counts:
-        state.diag[1] += 1
-    running = state.ticks[0] >= k.warmup
+        diag[1] += 1
+    running = ticks[0] >= k.warmup
     u, sat_dir = 0, 0
     if running:
-        u, sat_dir = _command(state, k)
+        u, sat_dir = _command(s, eta, ticks, diag, k)
     if k.delay == 0:
-        u_act, u_meas = u, state.u_hist[0]
+        u_act, u_meas = u, u_hist[0]
     else:
-        u_act, u_meas = state.u_hist[0], state.u_hist[1]
+        u_act, u_meas = u_hist[0], u_hist[1]
     e = k.e0
     for i in range(4):
-        e = mac(e, k.ce[i], state.s[i])
-    new = state.work
+        e = mac(e, k.ce[i], s[i])
     for i in range(4):
         acc = k.bias[i]
         for j in range(4):
-            acc = mac(acc, k.a[i, j], state.s[j])
+            acc = mac(acc, k.a[i, j], s[j])
         acc = mac(acc, k.b[i, 0], u_act)
         acc = mac(acc, k.b[i, 1], u_meas)
         acc = mac(acc, k.b[i, 2], acc_in)
         acc = mac(acc, k.b[i, 3], pot_in)
-        new[i] = _store(state, rshift_round(acc, k.sh_x[i]))
-    state.s[:] = new
+        new[i] = _store(diag, rshift_round(acc, k.sh_x[i]))
+    for i in range(4):
+        s[i] = new[i]
     inc = rshift_round(e, k.sh_e)
     # anti-windup: while clamped, integrate only what moves the command back inside
     unwinds = (k.ki > 0) == (inc > 0) if sat_dir < 0 else (k.ki > 0) == (inc < 0)
     if running and inc != 0 and (sat_dir == 0 or unwinds):
-        eta = state.eta[0] + inc
-        clamped = sat(eta, -k.eta_max, k.eta_max)
-        if clamped != eta:
-            state.diag[0] += 1
-        state.eta[0] = clamped
-    state.u_hist[1] = state.u_hist[0]
-    state.u_hist[0] = u
-    state.ticks[0] += 1
+        total = eta[0] + inc
+        clamped = sat(total, -k.eta_max, k.eta_max)
+        if clamped != total:
+            diag[0] += 1
+        eta[0] = clamped
+    u_hist[1] = u_hist[0]
+    u_hist[0] = u
+    ticks[0] += 1
     return u
 
 

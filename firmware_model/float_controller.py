@@ -55,42 +55,54 @@ def float_init() -> FloatState:
 @jit_inline
 def float_step(state: FloatState, acc_counts: int, pot_counts: int, k: DiscreteController
                ) -> float:
-    """One controller sample: counts in, force [N] out (see the module docstring)."""
-    xh = state.xhat
+    """One controller sample: counts in, force [N] out (see the module docstring).
+
+    The state's arrays go to :func:`_step` as arguments: compiled, reading them from the
+    NamedTuple inside the loops would cost a reference-count pair per read (as in
+    :func:`firmware_model.controller.fw_step`).
+    """
+    return _step(state.xhat, state.eta, state.u_hist, state.ticks, state.work, acc_counts,
+                 pot_counts, k)
+
+
+@jit_inline
+def _step(xh: np.ndarray, eta: np.ndarray, u_hist: np.ndarray, ticks: np.ndarray,
+          new: np.ndarray, acc_counts: int, pot_counts: int, k: DiscreteController) -> float:
+    """:func:`float_step` on the fields of its :class:`FloatState`."""
     acc = min(max(float(acc_counts), -k.acc_max), k.acc_max)
     pot = min(max(float(pot_counts), 0.0), k.pot_max)
-    running = state.ticks[0] >= k.warmup
+    running = ticks[0] >= k.warmup
     sat_dir = 0.0  # +1 / -1 while the command is clamped at the upper / lower limit
     u = 0.0
     if running:
         u_fb = k.u_star
         for i in range(4):
             u_fb += k.k_s[i] * xh[i]
-        if k.bumpless and state.ticks[0] == k.warmup:  # bumpless: first command passive
-            state.eta[0] = -u_fb / k.k_i
-        u = u_fb + k.k_i * state.eta[0]
+        if k.bumpless and ticks[0] == k.warmup:  # bumpless: first command passive
+            eta[0] = -u_fb / k.k_i
+        u = u_fb + k.k_i * eta[0]
         if u > k.force_limit:
             u, sat_dir = k.force_limit, 1.0
         elif u < -k.force_limit:
             u, sat_dir = -k.force_limit, -1.0
     if k.delay == 0:
-        u_act, u_meas = u, state.u_hist[0]
+        u_act, u_meas = u, u_hist[0]
     else:
-        u_act, u_meas = state.u_hist[0], state.u_hist[1]
+        u_act, u_meas = u_hist[0], u_hist[1]
     e = k.eta_bias
     for i in range(4):
         e += k.ts_ce[i] * xh[i]
-    new = state.work
     for i in range(4):
         acc_i = (k.bias[i] + k.g_in[i, 0] * u_act + k.g_in[i, 1] * u_meas
                  + k.g_in[i, 2] * acc + k.g_in[i, 3] * pot)
         for j in range(4):
             acc_i += k.phi[i, j] * xh[j]
         new[i] = acc_i
-    xh[:] = new
+    for i in range(4):
+        xh[i] = new[i]
     if running and (sat_dir == 0.0 or k.k_i * e * sat_dir < 0.0):
-        state.eta[0] += e
-    state.u_hist[1] = state.u_hist[0]
-    state.u_hist[0] = u
-    state.ticks[0] += 1
+        eta[0] += e
+    u_hist[1] = u_hist[0]
+    u_hist[0] = u
+    ticks[0] += 1
     return u

@@ -53,13 +53,20 @@ def plant_init(x0: np.ndarray, *, v0: float, c: PlantConstants) -> PlantState:
 def plant_sense(ps: PlantState, v: float, n_acc: float, n_pot: float, c: PlantConstants,
                 s: SensorConstants, log: np.ndarray, k: int) -> tuple[int, int]:
     """Sensor counts at ``t_k``; fills row ``k`` of ``log`` (all but the force column)."""
-    x1, x2, x3, x4 = ps.x[0], ps.x[1], ps.x[2], ps.x[3]
-    stalled = ps.stalled[0] != 0
-    acc_true = sprung_acceleration(x1, x2, x3, x4, ps.acting[0], v, stalled, c)
+    return _sense(ps.x, ps.stalled, ps.acc_filter, ps.acting, v, n_acc, n_pot, c, s, log, k)
+
+
+@jit_inline
+def _sense(x: np.ndarray, stalled_flag: np.ndarray, acc_filter: np.ndarray,
+           acting: np.ndarray, v: float, n_acc: float, n_pot: float, c: PlantConstants,
+           s: SensorConstants, log: np.ndarray, k: int) -> tuple[int, int]:
+    x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
+    stalled = stalled_flag[0] != 0
+    acc_true = sprung_acceleration(x1, x2, x3, x4, acting[0], v, stalled, c)
     specific = acc_true + c.g
     if s.acc_alpha > 0.0:
-        ps.acc_filter[0] = accelerometer_filter(ps.acc_filter[0], specific, s)
-        specific = ps.acc_filter[0]
+        acc_filter[0] = accelerometer_filter(acc_filter[0], specific, s)
+        specific = acc_filter[0]
     a_cnt = accelerometer_counts(specific, n_acc, s)
     p_cnt = potentiometer_counts(x1 - c.ls, n_pot, s)
     z = x1 + x3 - c.h
@@ -76,11 +83,18 @@ def plant_sense(ps: PlantState, v: float, n_acc: float, n_pot: float, c: PlantCo
 def plant_advance(ps: PlantState, v0: float, v_mid: float, v1: float, dt: float,
                   c: PlantConstants) -> None:
     """One RK4 step with the acting force, then the ground impact and the flag update."""
-    stalled = ps.stalled[0] != 0
-    x1, x2, x3, x4 = rk4_step(ps.x[0], ps.x[1], ps.x[2], ps.x[3], ps.acting[0], v0, v_mid,
-                              v1, stalled, dt, c)
+    _advance(ps.x, ps.stalled, ps.acting, ps.impacts, v0, v_mid, v1, dt, c)
+
+
+@jit_inline
+def _advance(x: np.ndarray, stalled_flag: np.ndarray, acting: np.ndarray,
+             impacts: np.ndarray, v0: float, v_mid: float, v1: float, dt: float,
+             c: PlantConstants) -> None:
+    stalled = stalled_flag[0] != 0
+    x1, x2, x3, x4 = rk4_step(x[0], x[1], x[2], x[3], acting[0], v0, v_mid, v1, stalled,
+                              dt, c)
     x1, x2, x3, x4, hit = ground_impact(x1, x2, x3, x4, c)
     if hit:
-        ps.impacts[0] += 1
-    ps.x[0], ps.x[1], ps.x[2], ps.x[3] = x1, x2, x3, x4
-    ps.stalled[0] = 1 if update_stall_flag(x1 + x3 - c.h, stalled, c) else 0
+        impacts[0] += 1
+    x[0], x[1], x[2], x[3] = x1, x2, x3, x4
+    stalled_flag[0] = 1 if update_stall_flag(x1 + x3 - c.h, stalled, c) else 0
