@@ -42,6 +42,14 @@ class NodeFailedError(HilError):
     """The ECU or the plant process failed."""
 
 
+class InProcessBusError(HilError):
+    """The interface asked for cannot carry frames between two processes."""
+
+
+IN_PROCESS_INTERFACES = frozenset({"virtual"})
+"""python-can interfaces whose channels exist only inside one process."""
+
+
 def _run(cmd: list[str]) -> subprocess.CompletedProcess[str]:
     return subprocess.run(cmd, capture_output=True, text=True, check=False)
 
@@ -195,6 +203,11 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
 
 def run_hil(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[str, Any] | int:
     """The whole ``make hil`` job; an ``int`` is the exit code of a run done in the VM."""
+    if args.interface in IN_PROCESS_INTERFACES:
+        raise InProcessBusError(
+            f"--interface {args.interface}: expected a bus shared between processes (the ECU "
+            f"and the plant run as two), got python-can's in-process {args.interface!r} bus; "
+            "use socketcan (vcan0, or --vm auto), or `porpoise cosim` for an in-process run")
     if args.vm == "always":
         return _in_vm(args, progress)
     if args.interface == "socketcan":

@@ -112,6 +112,7 @@ def test_cosim_writes_a_run_folder(capsys, tmp_path):
         (["sim", "--scenario", "const:250", "--seed", "-1"], "seed"),
         (["plant", "--scenario", "const:250", "--interface", "virtual", "--channel", "p",
           "--delay", "0"], "one sample of actuation delay"),
+        (["hil", "--interface", "virtual", "--channel", "p"], "shared between processes"),
     ],
 )
 def test_bus_and_option_errors_are_one_line(capsys, argv, needle):
