@@ -14,7 +14,9 @@
 * ``ecu_cycle_us``: the ECU node's whole work per sensor frame without a bus (decode, E2E
   check, firmware step, encode the answer; the EcuStatus frame every 100 frames):
   ``EcuNode.handle`` on pre-built SensorData messages of a closed-loop run, on a bus whose
-  ``send`` discards; after the warm-up, median of several runs (:func:`bench_ecu_cycle`);
+  ``send`` discards; after the warm-up, median of several runs; ``plant_cycle_us``: the
+  plant node's work per cycle the same way, split into what the loop waits for and what
+  overlaps the ECU's step (:mod:`hil.bench_nodes`);
 * ``hil_vs_pingpong``: lockstep HIL cycles per second against a bare python-can ping-pong
   over the same vcan0 in the same VM run, the median of several interleaved pairs, and
   ``hil_logged_vs_pingpong`` for a whole ``porpoise hil`` run with its logger
@@ -41,10 +43,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import can
 import numpy as np
 
 from firmware_model.design import design
+from hil.bench_nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
 from hil.bench_vcan import bench_hil_vs_pingpong
 from hil.simulation import SimConfig, simulate
 from plant_sim.scenarios import parse_scenario
@@ -206,57 +208,6 @@ def bench_replay(*, repeats: int) -> dict[str, float] | None:
             "ratio": read["median_wall_s"] / rep["median_wall_s"]}
 
 
-class NullBus(can.BusABC):
-    """A bus that discards what is sent and never receives."""
-
-    def __init__(self) -> None:
-        super().__init__(channel="null")
-
-    def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        """Discard ``msg``."""
-
-    def _recv_internal(self, timeout: float | None) -> tuple[None, bool]:
-        return None, False
-
-
-def _sensor_frames(n: int) -> list[can.Message]:
-    """``n`` SensorData frames of a closed-loop run (fixed-point firmware), as a plant sends."""
-    from hil.frames import loop_codec
-    from hil.simulation import ControllerKind
-
-    codec = loop_codec()
-    cfg = SimConfig(profile=parse_scenario("const:250"), hold_s=0.0, duration_s=n * 1e-4,
-                    controller=ControllerKind.FIXED)
-    r = simulate(cfg)
-    return [can.Message(arbitration_id=codec.sensor_id, is_extended_id=False,
-                        data=codec.encode_sensor(counter=k % 15, cycle=k, acc=int(a), pot=int(p)))
-            for k, (a, p) in enumerate(zip(r.acc_counts[:n], r.pot_counts[:n], strict=True))]
-
-
-def bench_ecu_cycle(*, n: int, repeats: int) -> dict[str, float]:
-    """``EcuNode.handle`` per SensorData frame [us], after the firmware's warm-up."""
-    from firmware_model.calibration import shipped_calibration
-    from hil.ecu import EcuNode
-
-    cal = shipped_calibration()
-    warm = cal.warmup + 1
-    frames = _sensor_frames(warm + n)
-    bus = NullBus()
-    ecu = EcuNode(bus=bus, calibration=cal)
-    per_frame = []
-    for _ in range(repeats):
-        ecu.reset()
-        for m in frames[:warm]:
-            ecu.handle(m)
-        t0 = time.perf_counter()
-        for m in frames[warm:]:
-            ecu.handle(m)
-        per_frame.append((time.perf_counter() - t0) / n * 1e6)
-    bus.shutdown()
-    return {"median_us": statistics.median(per_frame), "min_us": min(per_frame),
-            "frames": float(n), "runs": float(repeats)}
-
-
 def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> dict[str, Any]:
     """All benchmarks; ``quick`` shortens the slow references."""
     progress("offline closed loop (numba)")
@@ -271,6 +222,8 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
     replay_bench = bench_replay(repeats=3 if quick else 7)
     progress("ECU node per frame")
     ecu = bench_ecu_cycle(n=5_000 if quick else 20_000, repeats=3 if quick else 7)
+    progress("plant node per cycle")
+    plant = bench_plant_cycle(n=5_000 if quick else 20_000, repeats=3 if quick else 7)
     progress("python-control nlsys reference")
     pc = bench_python_control(duration_s=1.0 if quick else 10.0, repeats=1 if quick else 3)
     children_rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
@@ -299,6 +252,8 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "replay": replay_bench,
         "ecu_cycle_us": ecu["median_us"],
         "ecu_cycle": ecu,
+        "plant_cycle_us": plant["reply_to_send_us"] + plant["overlapped_us"],
+        "plant_cycle": plant,
         "hil_vs_pingpong": vcan["ratio"],
         "hil_vs_pingpong_detail": vcan,
         "hil_logged_vs_pingpong": vcan.get("logged_ratio"),
@@ -316,13 +271,6 @@ def _replay_row(r: dict[str, float] | None) -> str:
     return (f"| replay_vs_logreader | {r['ratio']:.2f} | >= 0.5 | golden log, "
             f"{int(r['frames'])} frames: LogReader {r['logreader_s']:.3f} s, "
             f"`porpoise replay` {r['replay_s']:.3f} s |")
-
-
-def _ecu_row(e: dict[str, float]) -> str:
-    return (f"| ecu_cycle_us | {e['median_us']:.1f} us | <= 25 us | `EcuNode.handle` per "
-            f"SensorData frame (decode, E2E, firmware step, encode; EcuStatus every 100), "
-            f"null bus, {int(e['frames'])} frames of a closed-loop run after the warm-up, "
-            f"median of {int(e['runs'])} (best {e['min_us']:.1f} us) |")
 
 
 def _rates(values: list[float | None], fmt: str = ".0f") -> str:
@@ -397,7 +345,8 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         f"{pc['python_control_wall_s']:.2f} s vs ours {pc['ours_wall_s']:.4f} s; floor "
         f"height deviation {pc['max_floor_height_deviation_m'] * 1e6:.2f} um |",
         _replay_row(results["replay"]),
-        _ecu_row(results["ecu_cycle"]),
+        ecu_row(results["ecu_cycle"]),
+        plant_row(results["plant_cycle"]),
         *_vcan_rows(results["hil_vs_pingpong_detail"]),
         *_rss_rows(results), "",
         "Ratios are measured side by side in the same run on a shared, noisy machine.", "",

@@ -1,11 +1,13 @@
-"""The benchmark helpers that need no VM: ``ecu_cycle_us`` and the ``hil_vs_pingpong`` summary.
+"""The benchmark helpers that need no VM: the nodes' per-cycle work and the ``hil_vs_pingpong``
+summary.
 
 The VM part itself runs only in ``porpoise bench`` (minutes).
 """
 
 import pytest
 
-from hil.bench import _ecu_row, _rss_rows, _vcan_rows, bench_ecu_cycle
+from hil.bench import _rss_rows, _vcan_rows
+from hil.bench_nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
 from hil.bench_vcan import summarise
 
 
@@ -13,7 +15,14 @@ def test_ecu_cycle_times_the_run_path_per_frame():
     r = bench_ecu_cycle(n=300, repeats=2)
     assert r["frames"] == 300 and r["runs"] == 2
     assert 0 < r["min_us"] <= r["median_us"] < 10_000
-    assert "ecu_cycle_us" in _ecu_row(r)
+    assert "ecu_cycle_us" in ecu_row(r)
+
+
+def test_plant_cycle_times_both_parts_and_every_reply_is_applied():
+    r = bench_plant_cycle(n=300, repeats=2)
+    assert r["cycles"] == 300 and r["runs"] == 2 and r["missing_commands"] == 0
+    assert 0 < r["reply_to_send_us"] < 10_000 and 0 < r["overlapped_us"] < 10_000
+    assert plant_row(r).startswith("| plant_cycle_us |")
 
 
 def _raw(pingpongs=(600.0, 400.0, 500.0, 300.0), hils=(350.0, 360.0),
