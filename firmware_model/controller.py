@@ -137,10 +137,11 @@ def fw_step(state: FirmwareState, acc_counts: int, pot_counts: int, k: FixedCoef
 
     Notes
     -----
-    The state's arrays are handed to :func:`_step` one by one. Compiled, an array read
-    from a NamedTuple field inside the step's loops costs a reference-count pair each
-    time; as arguments of an inlined function they are read without it. That halves the
-    compiled step (``firmware_step_us`` in ``BENCHMARKS.md``); the arithmetic is the same.
+    The state's arrays are handed to :func:`_step` one by one. Compiled, reading them
+    from the NamedTuple inside the step's loops made the step twice as slow (0.24 against
+    0.13 us in a compiled loop, ``firmware_step_us`` in ``BENCHMARKS.md``): numba's IR then
+    holds hundreds of reference-count calls. Binding them to locals did not help; passing
+    them as arguments of an inlined function did. The arithmetic is the same.
     """
     return _step(state.s, state.eta, state.u_hist, state.ticks, state.diag, state.work,
                  acc_counts, pot_counts, k)

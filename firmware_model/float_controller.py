@@ -58,8 +58,8 @@ def float_step(state: FloatState, acc_counts: int, pot_counts: int, k: DiscreteC
     """One controller sample: counts in, force [N] out (see the module docstring).
 
     The state's arrays go to :func:`_step` as arguments: compiled, reading them from the
-    NamedTuple inside the loops would cost a reference-count pair per read (as in
-    :func:`firmware_model.controller.fw_step`).
+    NamedTuple inside the loops is slower (measured for
+    :func:`firmware_model.controller.fw_step`, see its notes).
     """
     return _step(state.xhat, state.eta, state.u_hist, state.ticks, state.work, acc_counts,
                  pot_counts, k)
