@@ -217,8 +217,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
 
     p = sub.add_parser("bench", help="speed benchmarks, written to BENCHMARKS.md")
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--out", default="BENCHMARKS.md")
+    p.add_argument("--quick", action="store_true",
+                   help="shorter references, no VM (hil_vs_pingpong not measured): ~15 s")
+    p.add_argument("--out", default="BENCHMARKS.md",
+                   help="the Markdown file to write (default: BENCHMARKS.md here)")
     p.add_argument("--json", action="store_true")
     return parser
 

@@ -60,6 +60,8 @@ def plant_sense(ps: PlantState, v: float, n_acc: float, n_pot: float, c: PlantCo
 def _sense(x: np.ndarray, stalled_flag: np.ndarray, acc_filter: np.ndarray,
            acting: np.ndarray, v: float, n_acc: float, n_pot: float, c: PlantConstants,
            s: SensorConstants, log: np.ndarray, k: int) -> tuple[int, int]:
+    """:func:`plant_sense` on the fields of its :class:`PlantState` (passed one by one, as
+    :func:`firmware_model.controller.fw_step` does: compiled, it is faster)."""
     x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
     stalled = stalled_flag[0] != 0
     acc_true = sprung_acceleration(x1, x2, x3, x4, acting[0], v, stalled, c)
@@ -90,6 +92,7 @@ def plant_advance(ps: PlantState, v0: float, v_mid: float, v1: float, dt: float,
 def _advance(x: np.ndarray, stalled_flag: np.ndarray, acting: np.ndarray,
              impacts: np.ndarray, v0: float, v_mid: float, v1: float, dt: float,
              c: PlantConstants) -> None:
+    """:func:`plant_advance` on the fields of its :class:`PlantState` (as :func:`_sense`)."""
     stalled = stalled_flag[0] != 0
     x1, x2, x3, x4 = rk4_step(x[0], x[1], x[2], x[3], acting[0], v0, v_mid, v1, stalled,
                               dt, c)
