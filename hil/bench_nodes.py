@@ -109,7 +109,6 @@ def bench_plant_cycle(*, n: int, repeats: int) -> dict[str, float]:
     missing = 0
     for _ in range(repeats):
         node.begin()
-        node.actuator_rx.reset()
         node.sense(0)
         overlapped.append(_per_item_us(integrate, n))
         critical.append(_per_item_us(reply_to_send, n - 1))

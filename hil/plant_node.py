@@ -149,6 +149,7 @@ class PlantNode:
         self._latencies: list[float] = []
         self._misses = 0
         self.monitor = ActuatorMonitor()
+        self.actuator_rx.reset()  # a new run: the ECU's counter restarts (rejections kept)
         self._t_start = time.perf_counter()
 
     def sense(self, k: int) -> None:

@@ -19,8 +19,10 @@ def test_ecu_cycle_times_the_run_path_per_frame():
 
 
 def test_plant_cycle_times_both_parts_and_every_reply_is_applied():
-    r = bench_plant_cycle(n=300, repeats=2)
-    assert r["cycles"] == 300 and r["runs"] == 2 and r["missing_commands"] == 0
+    # 302 cycles: the first run's last reply carries counter 0, as the second run's first
+    # does, so a receiver not reset by begin() would refuse it as repeated
+    r = bench_plant_cycle(n=302, repeats=2)
+    assert r["cycles"] == 302 and r["runs"] == 2 and r["missing_commands"] == 0
     assert 0 < r["reply_to_send_us"] < 10_000 and 0 < r["overlapped_us"] < 10_000
     assert plant_row(r).startswith("| plant_cycle_us |")
 
