@@ -193,25 +193,6 @@ def _step(s: np.ndarray, eta: np.ndarray, u_hist: np.ndarray, ticks: np.ndarray,
     return u
 
 
-_STORE_SATURATIONS = int(Diag.STORE_SATURATIONS)
-
-
-@jit
-def fw_step_status(state: FirmwareState, acc_counts: int, pot_counts: int,
-                   k: FixedCoefficients) -> tuple[int, int, int]:
-    """:func:`fw_step`, then what a supervisor reads after it, in one call (the ECU's
-    per-frame path: one compiled call instead of three reads).
-
-    Returns
-    -------
-    tuple of int
-        The force command [counts], the :class:`Mode` after the step (as :func:`fw_mode`)
-        and the ``Diag.STORE_SATURATIONS`` counter.
-    """
-    u = fw_step(state, acc_counts, pot_counts, k)
-    return u, fw_mode(state, k), state.diag[_STORE_SATURATIONS]
-
-
 @jit
 def fw_step_many(state: FirmwareState, acc_counts: np.ndarray, pot_counts: np.ndarray,
                  k: FixedCoefficients, out: np.ndarray) -> None:

@@ -31,14 +31,21 @@ Transitions (``SupervisorLimits`` holds the numbers; cycles are 100 us loop cycl
 
 SAFE is never left while its cause persists: a stuck or saturated sensor keeps resetting
 the count of usable samples.
+
+As ECU code, the machine is integer state and functions on it (``sup_*``, compiled: the
+ECU's per-frame task :mod:`hil.ecu_task` calls them inside one compiled call);
+:class:`Supervisor` is their Python face, for tests, harnesses and reports.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from enum import Enum, IntEnum
+from dataclasses import dataclass, field, fields
+from enum import IntEnum
+
+import numpy as np
 
 from firmware_model.errors import FirmwareError
+from plant_sim.jit import jit, jit_inline
 
 
 class EcuState(IntEnum):
@@ -63,12 +70,12 @@ class Fault(IntEnum):
     INTERNAL = 7
 
 
-class Action(Enum):
+class Action(IntEnum):
     """What the ECU does with a received sample."""
 
-    STEP = "step"  # step the firmware on it and send its command
-    HOLD = "hold"  # do not step; send the last command again
-    RAMP = "ramp"  # do not step; send the safe ramp towards 0 N
+    STEP = 0  # step the firmware on it and send its command
+    HOLD = 1  # do not step; send the last command again
+    RAMP = 2  # do not step; send the safe ramp towards 0 N
 
 
 @dataclass(frozen=True)
@@ -97,58 +104,243 @@ class SupervisorLimits:
                 raise FirmwareError(f"SupervisorLimits.{name} must be an integer >= 1, "
                                     f"got {value!r}")
 
+    def as_array(self) -> np.ndarray:
+        """The limits as the compiled machine reads them (int64, indexed by :class:`Limit`)."""
+        return np.array([getattr(self, f.name) for f in fields(self)], dtype=np.int64)
 
-@dataclass
-class _Runs:
-    """Consecutive-cycle counters."""
 
-    missing: int = 0
-    good: int = 0
-    stuck_acc: int = 0
-    stuck_pot: int = 0
-    saturated: int = 0
-    force_saturated: int = 0
-    last_sample: tuple[int, int] | None = None
+class Limit(IntEnum):
+    """Indices of :meth:`SupervisorLimits.as_array` (the dataclass's field order)."""
+
+    TIMEOUT = 0
+    STUCK = 1
+    SATURATED = 2
+    FORCE_SATURATED = 3
+    RECOVER = 4
+    SAFE_RECOVER = 5
+    SAFE_RAMP = 6
+    ACC_MAX = 7
+    POT_MAX = 8
+    FORCE_MAX = 9
+
+
+class Sup(IntEnum):
+    """Indices of the machine's integer state (:func:`sup_state`); all 0 after reset."""
+
+    STATE = 0  # an EcuState
+    LAST_FAULT = 1  # a Fault
+    FAULT_COUNT = 2
+    RESET_REQUESTED = 3  # 1: SAFE recovered, the ECU must reset the firmware
+    LAST_COMMAND = 4  # [N counts]
+    # consecutive-cycle counters, cleared by a firmware reset after SAFE
+    MISSING = 5
+    GOOD = 6
+    STUCK_ACC = 7
+    STUCK_POT = 8
+    SATURATED = 9
+    FORCE_SATURATED = 10
+    HAS_LAST = 11  # 1: LAST_ACC and LAST_POT hold the previous usable sample
+    LAST_ACC = 12
+    LAST_POT = 13
+
+
+def sup_state() -> np.ndarray:
+    """A machine after power-on (INIT, no fault, counters cleared)."""
+    return np.zeros(len(Sup), dtype=np.int64)
+
+
+# -- the machine (compiled; ``st`` indexed by Sup, ``lim`` by Limit) -------------------------
+@jit_inline
+def _detect(st: np.ndarray, fault: int, target: int) -> None:
+    st[Sup.GOOD] = 0  # recovery counts good samples after the last detection
+    state = st[Sup.STATE]
+    if state == EcuState.SAFE or state == target:
+        return
+    if target == EcuState.DEGRADED and state == EcuState.INIT:
+        st[Sup.LAST_FAULT] = fault  # INIT already commands 0 N: stays INIT, fault noted
+        return
+    st[Sup.STATE], st[Sup.LAST_FAULT] = target, fault
+    st[Sup.FAULT_COUNT] += 1
+
+
+@jit_inline
+def sup_missed(st: np.ndarray, lim: np.ndarray, cycles: int, fault: int) -> None:
+    """``cycles`` loop cycles passed without a usable sample (see :meth:`Supervisor.missed`)."""
+    st[Sup.GOOD] = 0
+    st[Sup.MISSING] += cycles
+    if st[Sup.MISSING] >= lim[Limit.TIMEOUT]:
+        _detect(st, Fault.SENSOR_TIMEOUT, EcuState.SAFE)
+    elif cycles > 0:
+        _detect(st, fault, EcuState.DEGRADED)
+
+
+@jit_inline
+def sup_silent(st: np.ndarray, lim: np.ndarray, cycles: int) -> None:
+    """The ECU's timer saw ``cycles`` silent ticks in a row (see :meth:`Supervisor.silent`)."""
+    st[Sup.GOOD] = 0
+    if cycles == lim[Limit.TIMEOUT]:
+        _detect(st, Fault.SENSOR_TIMEOUT, EcuState.SAFE)
+    elif cycles == 1:
+        _detect(st, Fault.LOST_SAMPLE, EcuState.DEGRADED)
+
+
+@jit_inline
+def sup_frame_error(st: np.ndarray) -> None:
+    """A sensor frame was rejected (CRC, DLC, repeated or wrong sequence)."""
+    st[Sup.GOOD] = 0
+    _detect(st, Fault.LOST_SAMPLE, EcuState.DEGRADED)
+
+
+@jit_inline
+def sup_sample(st: np.ndarray, lim: np.ndarray, acc: int, pot: int) -> int:
+    """A received sample (raw counts): the :class:`Action` to take."""
+    if not (-lim[Limit.ACC_MAX] <= acc <= lim[Limit.ACC_MAX] and 0 <= pot <= lim[Limit.POT_MAX]):
+        sup_missed(st, lim, 1, Fault.IMPLAUSIBLE)
+        return Action.RAMP if st[Sup.STATE] == EcuState.SAFE else Action.HOLD
+    st[Sup.MISSING] = 0
+    seen = st[Sup.HAS_LAST] == 1
+    st[Sup.STUCK_ACC] = st[Sup.STUCK_ACC] + 1 if seen and acc == st[Sup.LAST_ACC] else 0
+    st[Sup.STUCK_POT] = st[Sup.STUCK_POT] + 1 if seen and pot == st[Sup.LAST_POT] else 0
+    stuck = max(st[Sup.STUCK_ACC], st[Sup.STUCK_POT]) + 1  # samples of one value in a row
+    at_limit = abs(acc) == lim[Limit.ACC_MAX] or pot == 0 or pot == lim[Limit.POT_MAX]
+    st[Sup.SATURATED] = st[Sup.SATURATED] + 1 if at_limit else 0
+    st[Sup.HAS_LAST], st[Sup.LAST_ACC], st[Sup.LAST_POT] = 1, acc, pot
+    if stuck >= lim[Limit.STUCK]:
+        _detect(st, Fault.STUCK, EcuState.SAFE)
+    elif st[Sup.SATURATED] >= lim[Limit.SATURATED]:
+        _detect(st, Fault.SENSOR_SATURATED, EcuState.SAFE)
+    plausible = stuck < lim[Limit.STUCK] and st[Sup.SATURATED] < lim[Limit.SATURATED]
+    st[Sup.GOOD] = st[Sup.GOOD] + 1 if plausible else 0
+    return _recover(st, lim)
+
+
+@jit_inline
+def _recover(st: np.ndarray, lim: np.ndarray) -> int:
+    good = st[Sup.GOOD]
+    if st[Sup.STATE] == EcuState.DEGRADED and good >= lim[Limit.RECOVER]:
+        st[Sup.STATE] = EcuState.RUN
+    elif st[Sup.STATE] == EcuState.SAFE:
+        if good < lim[Limit.SAFE_RECOVER]:
+            return Action.RAMP
+        st[Sup.STATE], st[Sup.RESET_REQUESTED] = EcuState.INIT, 1
+    return Action.STEP
+
+
+@jit_inline
+def sup_stepped(st: np.ndarray, lim: np.ndarray, command: int, running: bool,
+                internal_saturations: int) -> None:
+    """After a firmware step (see :meth:`Supervisor.stepped`)."""
+    st[Sup.LAST_COMMAND] = command
+    if internal_saturations > 0:
+        _detect(st, Fault.INTERNAL, EcuState.SAFE)
+    at_limit = abs(command) >= lim[Limit.FORCE_MAX]
+    st[Sup.FORCE_SATURATED] = st[Sup.FORCE_SATURATED] + 1 if at_limit else 0
+    if st[Sup.FORCE_SATURATED] >= lim[Limit.FORCE_SATURATED]:
+        _detect(st, Fault.FORCE_SATURATED, EcuState.SAFE)
+    if st[Sup.STATE] == EcuState.INIT and running:
+        st[Sup.STATE] = EcuState.RUN
+
+
+@jit_inline
+def sup_ramp(st: np.ndarray, lim: np.ndarray) -> int:
+    """The next command of the safe ramp: ``safe_ramp_n`` closer to 0 N."""
+    step = lim[Limit.SAFE_RAMP]
+    u = st[Sup.LAST_COMMAND]
+    st[Sup.LAST_COMMAND] = u - step if u > step else u + step if u < -step else 0
+    return st[Sup.LAST_COMMAND]
+
+
+@jit_inline
+def sup_firmware_reset_done(st: np.ndarray) -> None:
+    """The ECU has reset the firmware after a SAFE recovery: the counters start afresh."""
+    st[Sup.RESET_REQUESTED] = 0
+    st[Sup.MISSING:] = 0
+
+
+# entry points for Python callers (the inlined functions above are for compiled callers)
+@jit
+def _missed(st: np.ndarray, lim: np.ndarray, cycles: int, fault: int) -> None:
+    sup_missed(st, lim, cycles, fault)
+
+
+@jit
+def _silent(st: np.ndarray, lim: np.ndarray, cycles: int) -> None:
+    sup_silent(st, lim, cycles)
+
+
+@jit
+def _frame_error(st: np.ndarray) -> None:
+    sup_frame_error(st)
+
+
+@jit
+def _sample(st: np.ndarray, lim: np.ndarray, acc: int, pot: int) -> int:
+    return sup_sample(st, lim, acc, pot)
+
+
+@jit
+def _stepped(st: np.ndarray, lim: np.ndarray, command: int, running: bool,
+             internal_saturations: int) -> None:
+    sup_stepped(st, lim, command, running, internal_saturations)
+
+
+@jit
+def _ramp(st: np.ndarray, lim: np.ndarray) -> int:
+    return sup_ramp(st, lim)
+
+
+@jit
+def _firmware_reset_done(st: np.ndarray) -> None:
+    sup_firmware_reset_done(st)
 
 
 @dataclass
 class Supervisor:
-    """State machine of the ECU (see the module docstring)."""
+    """State machine of the ECU (see the module docstring): the compiled ``sup_*`` functions
+    on the integer state :attr:`st`."""
 
     limits: SupervisorLimits = field(default_factory=SupervisorLimits)
-    state: EcuState = EcuState.INIT
-    last_fault: Fault = Fault.NONE
-    fault_count: int = 0
-    reset_requested: bool = False
-    last_command: int = 0
-    _runs: _Runs = field(default_factory=_Runs)
+    st: np.ndarray = field(default_factory=sup_state, repr=False)  # indexed by Sup
+
+    def __post_init__(self) -> None:
+        self.lim = self.limits.as_array()
+
+    @property
+    def state(self) -> EcuState:
+        """The current state."""
+        return EcuState(int(self.st[Sup.STATE]))
+
+    @property
+    def last_fault(self) -> Fault:
+        """The last fault detected."""
+        return Fault(int(self.st[Sup.LAST_FAULT]))
+
+    @property
+    def fault_count(self) -> int:
+        """Faults that changed the state since the reset."""
+        return int(self.st[Sup.FAULT_COUNT])
+
+    @property
+    def reset_requested(self) -> bool:
+        """SAFE recovered: the ECU must reset the firmware (then :meth:`firmware_reset_done`)."""
+        return bool(self.st[Sup.RESET_REQUESTED])
+
+    @property
+    def last_command(self) -> int:
+        """The last command sent [N counts]."""
+        return int(self.st[Sup.LAST_COMMAND])
+
+    @last_command.setter
+    def last_command(self, value: int) -> None:
+        self.st[Sup.LAST_COMMAND] = value
 
     def reset(self) -> None:
         """Power-on / run reset: INIT, counters cleared."""
-        self.state, self.last_fault, self.fault_count = EcuState.INIT, Fault.NONE, 0
-        self.reset_requested, self.last_command = False, 0
-        self._runs = _Runs()
-
-    # -- detections --------------------------------------------------------------------------
-    def _detect(self, fault: Fault, target: EcuState) -> None:
-        self._runs.good = 0  # recovery counts good samples after the last detection
-        if self.state is EcuState.SAFE or self.state is target:
-            return
-        if target is EcuState.DEGRADED and self.state is EcuState.INIT:
-            self.last_fault = fault  # INIT already commands 0 N: stays INIT, fault noted
-            return
-        self.state, self.last_fault = target, fault
-        self.fault_count += 1
+        self.st[:] = 0
 
     def missed(self, cycles: int = 1, *, fault: Fault = Fault.LOST_SAMPLE) -> None:
         """``cycles`` loop cycles passed without a usable sample."""
-        runs = self._runs
-        runs.good = 0
-        runs.missing += cycles
-        if runs.missing >= self.limits.timeout_cycles:
-            self._detect(Fault.SENSOR_TIMEOUT, EcuState.SAFE)
-        elif cycles > 0:
-            self._detect(fault, EcuState.DEGRADED)
+        _missed(self.st, self.lim, cycles, int(fault))
 
     def silent(self, cycles: int) -> None:
         """The ECU's own timer: ``cycles`` timer ticks in a row without an accepted sensor
@@ -157,70 +349,25 @@ class Supervisor:
         Called every tick by a timer-driven ECU; acts on the edges only (1 silent cycle:
         DEGRADED, ``timeout_cycles``: SAFE). The missing samples themselves are counted
         when the next frame arrives (:meth:`missed`, from its cycle index)."""
-        self._runs.good = 0
-        if cycles == self.limits.timeout_cycles:
-            self._detect(Fault.SENSOR_TIMEOUT, EcuState.SAFE)
-        elif cycles == 1:
-            self._detect(Fault.LOST_SAMPLE, EcuState.DEGRADED)
+        _silent(self.st, self.lim, cycles)
 
     def frame_error(self) -> None:
         """A sensor frame was rejected (CRC, DLC, repeated or wrong sequence)."""
-        self._runs.good = 0
-        self._detect(Fault.LOST_SAMPLE, EcuState.DEGRADED)
+        _frame_error(self.st)
 
     def sample(self, acc: int, pot: int) -> Action:
         """A received sample (raw counts): what to do with it."""
-        lim, runs = self.limits, self._runs
-        if not (-lim.acc_max <= acc <= lim.acc_max and 0 <= pot <= lim.pot_max):
-            self.missed(1, fault=Fault.IMPLAUSIBLE)
-            return Action.RAMP if self.state is EcuState.SAFE else Action.HOLD
-        runs.missing = 0
-        last = runs.last_sample
-        runs.stuck_acc = runs.stuck_acc + 1 if last is not None and acc == last[0] else 0
-        runs.stuck_pot = runs.stuck_pot + 1 if last is not None and pot == last[1] else 0
-        stuck = max(runs.stuck_acc, runs.stuck_pot) + 1  # samples of one value in a row
-        at_limit = abs(acc) == lim.acc_max or pot in (0, lim.pot_max)
-        runs.saturated = runs.saturated + 1 if at_limit else 0
-        runs.last_sample = (acc, pot)
-        if stuck >= lim.stuck_cycles:
-            self._detect(Fault.STUCK, EcuState.SAFE)
-        elif runs.saturated >= lim.saturated_cycles:
-            self._detect(Fault.SENSOR_SATURATED, EcuState.SAFE)
-        plausible = stuck < lim.stuck_cycles and runs.saturated < lim.saturated_cycles
-        runs.good = runs.good + 1 if plausible else 0
-        return self._recover()
-
-    def _recover(self) -> Action:
-        lim, good = self.limits, self._runs.good
-        if self.state is EcuState.DEGRADED and good >= lim.recover_cycles:
-            self.state = EcuState.RUN
-        elif self.state is EcuState.SAFE:
-            if good < lim.safe_recover_cycles:
-                return Action.RAMP
-            self.state, self.reset_requested = EcuState.INIT, True
-        return Action.STEP
+        return Action(_sample(self.st, self.lim, acc, pot))
 
     def stepped(self, command: int, *, running: bool, internal_saturations: int) -> None:
         """After a firmware step: its command, whether the firmware is out of warm-up, and
         its store-saturation counter (``Diag.STORE_SATURATIONS``)."""
-        runs, lim = self._runs, self.limits
-        self.last_command = command
-        if internal_saturations > 0:
-            self._detect(Fault.INTERNAL, EcuState.SAFE)
-        runs.force_saturated = runs.force_saturated + 1 if abs(command) >= lim.force_max else 0
-        if runs.force_saturated >= lim.force_saturated_cycles:
-            self._detect(Fault.FORCE_SATURATED, EcuState.SAFE)
-        if self.state is EcuState.INIT and running:
-            self.state = EcuState.RUN
+        _stepped(self.st, self.lim, command, running, internal_saturations)
 
     def ramp(self) -> int:
         """The next command of the safe ramp: ``safe_ramp_n`` closer to 0 N."""
-        step = self.limits.safe_ramp_n
-        u = self.last_command
-        self.last_command = u - step if u > step else u + step if u < -step else 0
-        return self.last_command
+        return int(_ramp(self.st, self.lim))
 
     def firmware_reset_done(self) -> None:
         """The ECU has reset the firmware after a SAFE recovery."""
-        self.reset_requested = False
-        self._runs = _Runs()
+        _firmware_reset_done(self.st)

@@ -6,13 +6,15 @@ It talks only to a :class:`can.BusABC`, so the same code runs on python-can's vi
 * ``RunControl`` START or RESET: firmware reset, E2E receivers reset, a ``CalibrationId``
   frame sent (calibration hash and DBC version), state RUN; STOP: state INIT, and the
   node returns from :meth:`EcuNode.serve` if asked to stop on STOP;
-* ``SensorData``: ID, DLC, CRC and counter checked (:class:`hil.frames.LoopReceiver`,
-  up to 3 lost frames in a row accepted as ``OK_SOME_LOST``); an invalid one is counted
-  and reported to the state machine, never a crash. A valid frame goes to the
-  :class:`~firmware_model.supervisor.Supervisor` (the cycles lost since the previous one
-  first, from its CRC-protected cycle index), which says whether the firmware steps on it,
-  holds the last command or ramps to the safe 0 N; the answer is an ``ActuatorCmd``
-  echoing the frame's cycle index;
+* ``SensorData`` during a run: one call of the compiled sensor-frame task
+  (:func:`hil.ecu_task.sensor_task`), as firmware would run it. DLC, CRC and counter are
+  checked (up to 3 lost frames in a row accepted as ``OK_SOME_LOST``); an invalid frame is
+  counted (the receiver's ``rejected``) and reported to the state machine, never a crash.
+  A valid frame goes to the state machine (:mod:`firmware_model.supervisor`; the cycles
+  lost since the previous one first, from its CRC-protected cycle index), which says
+  whether the firmware steps on it, holds the last command or ramps to the safe 0 N; the
+  answer is an ``ActuatorCmd`` echoing the frame's cycle index. Outside a run a sensor
+  frame is checked (:class:`hil.frames.LoopReceiver`) and ignored;
 * frames of the DBC addressed to other nodes (PlantTruth): ignored, as an acceptance filter
   would; any other identifier: counted as unknown.
 
@@ -33,14 +35,16 @@ import time
 from dataclasses import dataclass, field, replace
 
 import can
+import numpy as np
 
 from can_dbc import Frame, load_database
 from can_dbc.database import DBC_VERSION, e2e_data_id, message, version_numbers
 from firmware_model.calibration import Calibration
-from firmware_model.controller import Mode, fw_init, fw_reset, fw_step_status
+from firmware_model.controller import fw_init, fw_reset
 from firmware_model.e2e import E2eReceiver, E2eStatus
-from firmware_model.supervisor import Action, EcuState, Supervisor, SupervisorLimits
-from hil.frames import LoopCodec, LoopReceiver, Rejection, loop_codec
+from firmware_model.supervisor import EcuState, Supervisor, SupervisorLimits
+from hil.ecu_task import Node, Outcome, node_state, sensor_task
+from hil.frames import ACTUATOR_SIZE, LoopCodec, LoopReceiver, Rejection, loop_codec
 from hil.run_control import RunCommand, decode_raw
 from plant_sim.jit import entry_point
 
@@ -52,6 +56,9 @@ MAX_LOST_IN_A_ROW = 3
 
 __all__ = ["EcuNode", "EcuState", "EcuStats"]
 
+_REJECTION = {Outcome.BAD_DLC: Rejection.BAD_DLC, Outcome.BAD_CRC: Rejection.BAD_CRC,
+              Outcome.WRONG_SEQUENCE: Rejection.WRONG_SEQUENCE}
+
 
 @dataclass
 class EcuStats:
@@ -62,8 +69,7 @@ class EcuStats:
     run_control_rejected: int = 0
     frames_received: int = 0
     ignored: int = 0  # error, remote and other nodes' frames; sensor frames outside a run
-    saturated_since_status: bool = False
-    step_time_s: float = 0.0
+    task_time_s: float = 0.0  # in the compiled sensor-frame task (hil.ecu_task)
 
     @property
     def commands_sent(self) -> int:
@@ -106,15 +112,18 @@ class EcuNode:
                                       data_id=c.sensor_data_id,
                                       max_delta_counter=MAX_LOST_IN_A_ROW + 1)
         self.supervisor = Supervisor(limits=self.limits)
-        self._last_cycle: int | None = None
+        self._node = node_state()  # indexed by hil.ecu_task.Node
         self._silent_ticks = 0
-        self._frame_since_tick = False
         self._timer_driven = False  # once timer_tick runs, it paces the status frames
         self._ticks = 0
         self._ctl_rx = E2eReceiver(data_id=e2e_data_id(self._run_ctl) or 0, max_delta_counter=14)
-        self._tx_counter = 0
-        # compiled (or loaded) now, not in the first cycle; called without numba's dispatch
-        self._fw_step = entry_point(fw_step_status, self._fw, 0, 0, self._k)
+        self._ids = np.array([c.sensor_data_id, MAX_LOST_IN_A_ROW + 1, c.actuator_data_id],
+                             dtype=np.int64)
+        self._task_args = (self.sensor_rx.e2e.state, self.supervisor.st, self.supervisor.lim,
+                           self._node, self._fw, self._k, self._ids)
+        # compiled (or loaded) now, not in the first cycle; called without numba's dispatch,
+        # for the payload type python-can hands over
+        self._task = entry_point(sensor_task, *self._task_args, bytearray(8), bytearray(6))
 
     @property
     def state(self) -> EcuState:
@@ -140,7 +149,7 @@ class EcuNode:
         r = self.sensor_rx.rejected
         data = self._status.encode({
             "EcuStatus_State": int(self.state),
-            "EcuStatus_Saturated": int(self.stats.saturated_since_status),
+            "EcuStatus_Saturated": int(self._node[Node.SATURATED]),
             "EcuStatus_LastFault": int(self.supervisor.last_fault),
             "EcuStatus_FaultCount": self.supervisor.fault_count % 256,
             "EcuStatus_RejBadCrc": r[Rejection.BAD_CRC] % 4096,
@@ -148,7 +157,7 @@ class EcuNode:
             "EcuStatus_RejUnknownId": r[Rejection.UNKNOWN_ID] % 4096,
             "EcuStatus_RejWrongSeq": r[Rejection.WRONG_SEQUENCE] % 4096,
         })
-        self.stats.saturated_since_status = False
+        self._node[Node.SATURATED] = 0
         self._send(self._status.frame_id, data)
 
     # -- frames in --------------------------------------------------------------------------
@@ -157,8 +166,8 @@ class EcuNode:
         fw_reset(self._fw)
         self.sensor_rx.reset()
         self.supervisor.reset()
-        self._tx_counter = 0
-        self._last_cycle, self._silent_ticks, self._frame_since_tick = None, 0, False
+        self._node[:] = node_state()
+        self._silent_ticks = 0
         self.active = True
         self.send_calibration_id()
 
@@ -181,46 +190,21 @@ class EcuNode:
             self.active = False
         return command
 
-    def _command(self, acc: int, pot: int) -> int:
-        """The state machine's verdict on a sample, and the command it leads to."""
-        sup = self.supervisor
-        action = sup.sample(acc, pot)
-        if sup.reset_requested:  # SAFE recovered: restart through the warm-up
-            fw_reset(self._fw)
-            sup.firmware_reset_done()
-        if action is Action.RAMP:
-            return sup.ramp()
-        if action is Action.HOLD:
-            return sup.last_command
-        t0 = time.perf_counter()
-        force, mode, store_saturations = self._fw_step(self._fw, acc, pot, self._k)
-        self.stats.step_time_s += time.perf_counter() - t0
-        sup.stepped(force, running=mode == Mode.RUN, internal_saturations=store_saturations)
-        return force
-
     def _on_sensor(self, arbitration_id: int, data: bytes | bytearray) -> None:
-        status = self.sensor_rx.accept(arbitration_id, data)
-        if not self.active:
+        if arbitration_id != self.codec.sensor_id or not self.active:
+            status = self.sensor_rx.accept(arbitration_id, data)
             if not isinstance(status, Rejection):
-                self.stats.ignored += 1
+                self.stats.ignored += 1  # a valid sensor frame outside a run
             return
-        if isinstance(status, Rejection):
-            if status is not Rejection.UNKNOWN_ID:
-                self.supervisor.frame_error()
+        if type(data) is not bytearray:  # the entry point's type (python-can's Message.data)
+            data = bytearray(data)
+        out = bytearray(ACTUATOR_SIZE)
+        t0 = time.perf_counter()
+        outcome = self._task(*self._task_args, data, out)
+        self.stats.task_time_s += time.perf_counter() - t0
+        if outcome != Outcome.ANSWERED:
+            self.sensor_rx.rejected[_REJECTION[Outcome(outcome)]] += 1
             return
-        sample = self.codec.decode_sensor(data)
-        self._frame_since_tick = True
-        if self._last_cycle is not None:
-            lost = (sample.cycle - self._last_cycle - 1) & 0xFFFF
-            if lost:
-                self.supervisor.missed(min(lost, self.limits.timeout_cycles))
-        self._last_cycle = sample.cycle
-        force = self._command(sample.acc_counts, sample.pot_counts)
-        if abs(force) >= self.calibration.u_lim:
-            self.stats.saturated_since_status = True
-        out = self.codec.encode_actuator(counter=self._tx_counter, cycle_echo=sample.cycle,
-                                         force=int(force))
-        self._tx_counter = (self._tx_counter + 1) % 15
         self._send(self.codec.actuator_id, out)
         self.stats.cycles += 1
         if not self._timer_driven and self.stats.cycles % STATUS_EVERY == 0:
@@ -234,8 +218,8 @@ class EcuNode:
         self._ticks += 1
         if self._ticks % STATUS_EVERY == 0:  # every 10 ms of the ECU's clock, faults or not
             self.send_status()
-        self._silent_ticks = 0 if self._frame_since_tick else self._silent_ticks + 1
-        self._frame_since_tick = False
+        self._silent_ticks = 0 if self._node[Node.FRAME_SINCE_TICK] else self._silent_ticks + 1
+        self._node[Node.FRAME_SINCE_TICK] = 0
         if self._silent_ticks:
             self.supervisor.silent(self._silent_ticks)
 

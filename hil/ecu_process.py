@@ -39,6 +39,6 @@ def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
         bus.shutdown()
     return {"cycles": ecu.stats.cycles, "commands_sent": ecu.stats.commands_sent,
             "rejected_frames": {r.value: n for r, n in ecu.sensor_rx.rejected.items()},
-            "firmware_step_us": (ecu.stats.step_time_s / ecu.stats.cycles * 1e6
-                                 if ecu.stats.cycles else None),
+            "sensor_task_us": (ecu.stats.task_time_s / ecu.stats.cycles * 1e6
+                               if ecu.stats.cycles else None),
             "calibration_hash": ecu.calibration.content_hash}

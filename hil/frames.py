@@ -2,14 +2,15 @@
 
 The layouts come from ``can_dbc/porpoise.dbc``; :func:`loop_codec` checks at start-up that
 the DBC still has the byte layout these packers assume (and fails with what it expected and
-what it found), so the DBC stays the single source of truth. The packers use :mod:`struct`
-(as ECU code packs bytes by hand) and the E2E functions of :mod:`firmware_model.e2e`; the
-tests cross-check them against cantools' encoder and decoder.
+what it found), so the DBC stays the single source of truth. The packers work byte by byte
+(as ECU code packs frames by hand) with the E2E functions of :mod:`firmware_model.e2e`, and
+are compiled: the ECU's per-frame task (:mod:`hil.ecu_task`) inlines them, and
+:class:`LoopCodec` calls them from Python. The tests cross-check them against cantools'
+encoder and decoder.
 """
 
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import NamedTuple
@@ -20,10 +21,15 @@ from can_dbc import Frame, load_database
 from can_dbc.database import e2e_data_id, message
 from firmware_model.e2e import E2eReceiver, E2eStatus, protect
 from hil.errors import HilError
+from plant_sim.jit import jit, jit_inline
 
 
 class FrameLayoutError(HilError):
     """The DBC no longer has the layout the frame packers implement."""
+
+
+class FrameLengthError(HilError):
+    """A payload handed to a decoder does not have its frame's length."""
 
 
 class Rejection(Enum):
@@ -35,16 +41,103 @@ class Rejection(Enum):
     WRONG_SEQUENCE = "wrong_sequence"
 
 
-# frame: (struct format of the whole payload, expected (signal, start, length, signed))
-_SENSOR = struct.Struct("<BBHhH")
-_ACTUATOR = struct.Struct("<BBHh")
+SENSOR_SIZE = 8
+ACTUATOR_SIZE = 6
+# frame: (payload bytes, expected (signal, start, length, signed)), as the packers below
 _LAYOUTS = {
-    Frame.SENSOR_DATA: (_SENSOR, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
-                                  ("CycleIndex", 16, 16, False), ("AccelZ", 32, 16, True),
-                                  ("PotPosition", 48, 16, False)]),
-    Frame.ACTUATOR_CMD: (_ACTUATOR, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
-                                     ("CycleEcho", 16, 16, False), ("Force", 32, 16, True)]),
+    Frame.SENSOR_DATA: (SENSOR_SIZE, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
+                                      ("CycleIndex", 16, 16, False), ("AccelZ", 32, 16, True),
+                                      ("PotPosition", 48, 16, False)]),
+    Frame.ACTUATOR_CMD: (ACTUATOR_SIZE, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
+                                         ("CycleEcho", 16, 16, False), ("Force", 32, 16, True)]),
 }
+
+
+# -- the packers (little-endian 16-bit fields after the CRC and counter bytes) ---------------
+@jit_inline
+def _u16(data: bytes | bytearray, i: int) -> int:
+    # as sums, not shifts: numba shifts a byte to uint64, and uint64 with int64 gives float
+    return data[i] + 256 * data[i + 1]
+
+
+@jit_inline
+def _i16(data: bytes | bytearray, i: int) -> int:
+    v = data[i] + 256 * data[i + 1]
+    return v - 0x10000 if v >= 0x8000 else v
+
+
+@jit_inline
+def _put16(out: bytearray, i: int, value: int) -> None:
+    out[i] = value & 0xFF
+    out[i + 1] = (value >> 8) & 0xFF
+
+
+@jit_inline
+def unpack_sensor(data: bytes | bytearray) -> tuple[int, int, int, int]:
+    """Counter, cycle index, acceleration and potentiometer counts of an 8-byte payload."""
+    return data[1] & 0x0F, _u16(data, 2), _i16(data, 4), _u16(data, 6)
+
+
+@jit_inline
+def unpack_actuator(data: bytes | bytearray) -> tuple[int, int, int]:
+    """Counter, cycle echo and force counts of a 6-byte payload."""
+    return data[1] & 0x0F, _u16(data, 2), _i16(data, 4)
+
+
+@jit_inline
+def pack_sensor(out: bytearray, data_id: int, counter: int, cycle: int, acc: int,
+                pot: int) -> None:
+    """Fill the 8-byte ``out``: fields, counter (mod 15) and CRC; the cycle index is taken
+    mod 2**16. Raises ``ValueError`` for a reading outside its signal (int16, uint16)."""
+    if not (-0x8000 <= acc <= 0x7FFF and 0 <= pot <= 0xFFFF):
+        raise ValueError("SensorData: AccelZ must fit int16 and PotPosition uint16")
+    out[1] = 0
+    _put16(out, 2, cycle & 0xFFFF)
+    _put16(out, 4, acc)
+    _put16(out, 6, pot)
+    protect(data_id, out, counter)
+
+
+@jit_inline
+def pack_actuator(out: bytearray, data_id: int, counter: int, cycle_echo: int,
+                  force: int) -> None:
+    """Fill the 6-byte ``out``: fields, counter (mod 15) and CRC; the echo is taken mod
+    2**16. Raises ``ValueError`` for a force outside its signal (int16)."""
+    if not -0x8000 <= force <= 0x7FFF:
+        raise ValueError("ActuatorCmd: Force must fit int16")
+    out[1] = 0
+    _put16(out, 2, cycle_echo & 0xFFFF)
+    _put16(out, 4, force)
+    protect(data_id, out, counter)
+
+
+@jit
+def _encode_sensor(out: bytearray, data_id: int, counter: int, cycle: int, acc: int,
+                   pot: int) -> None:
+    pack_sensor(out, data_id, counter, cycle, acc, pot)
+
+
+@jit
+def _encode_actuator(out: bytearray, data_id: int, counter: int, cycle_echo: int,
+                     force: int) -> None:
+    pack_actuator(out, data_id, counter, cycle_echo, force)
+
+
+@jit
+def _decode_sensor(data: bytes | bytearray) -> tuple[int, int, int, int]:
+    return unpack_sensor(data)
+
+
+@jit
+def _decode_actuator(data: bytes | bytearray) -> tuple[int, int, int]:
+    return unpack_actuator(data)
+
+
+def _length(data: bytes | bytearray, size: int, frame: Frame) -> bytes | bytearray:
+    if len(data) != size:
+        raise FrameLengthError(f"{frame.value}: expected a {size}-byte payload, "
+                               f"got {len(data)} bytes")
+    return data
 
 
 class SensorSample(NamedTuple):
@@ -76,38 +169,39 @@ class LoopCodec:
     actuator_data_id: int
 
     def encode_sensor(self, *, counter: int, cycle: int, acc: int, pot: int) -> bytearray:
-        """Sensor frame payload with counter and CRC."""
-        data = bytearray(_SENSOR.pack(0, 0, cycle & 0xFFFF, acc, pot))
-        protect(self.sensor_data_id, data, counter)
+        """Sensor frame payload with counter and CRC (see :func:`pack_sensor`)."""
+        data = bytearray(SENSOR_SIZE)
+        _encode_sensor(data, self.sensor_data_id, counter, cycle, acc, pot)
         return data
 
     def encode_actuator(self, *, counter: int, cycle_echo: int, force: int) -> bytearray:
-        """Actuator frame payload with counter and CRC."""
-        data = bytearray(_ACTUATOR.pack(0, 0, cycle_echo & 0xFFFF, force))
-        protect(self.actuator_data_id, data, counter)
+        """Actuator frame payload with counter and CRC (see :func:`pack_actuator`)."""
+        data = bytearray(ACTUATOR_SIZE)
+        _encode_actuator(data, self.actuator_data_id, counter, cycle_echo, force)
         return data
 
     @staticmethod
     def decode_sensor(data: bytes | bytearray) -> SensorSample:
-        """Fields of a sensor payload (no checks: see :class:`LoopReceiver`)."""
-        _, ctr, cycle, acc, pot = _SENSOR.unpack(data)
-        return SensorSample(ctr & 0x0F, cycle, acc, pot)
+        """Fields of a sensor payload (no E2E check: see :class:`LoopReceiver`); raises
+        :class:`FrameLengthError` for a payload that is not 8 bytes."""
+        return SensorSample(*_decode_sensor(_length(data, SENSOR_SIZE, Frame.SENSOR_DATA)))
 
     @staticmethod
     def decode_actuator(data: bytes | bytearray) -> ActuatorCommand:
-        """Fields of an actuator payload (no checks)."""
-        _, ctr, echo, force = _ACTUATOR.unpack(data)
-        return ActuatorCommand(ctr & 0x0F, echo, force)
+        """Fields of an actuator payload (no E2E check); raises :class:`FrameLengthError`
+        for a payload that is not 6 bytes."""
+        return ActuatorCommand(*_decode_actuator(_length(data, ACTUATOR_SIZE,
+                                                         Frame.ACTUATOR_CMD)))
 
 
 def _check_layout(db: Database, frame: Frame) -> None:
-    st, expected = _LAYOUTS[frame]
+    size, expected = _LAYOUTS[frame]
     msg = message(db, frame)
     found = sorted((s.name.split("_", 1)[1], s.start, s.length, s.is_signed)
                    for s in msg.signals)
-    if sorted(expected) != found or msg.length != st.size:
+    if sorted(expected) != found or msg.length != size:
         raise FrameLayoutError(
-            f"{frame.value}: the packers implement {st.size} bytes with {sorted(expected)}; "
+            f"{frame.value}: the packers implement {size} bytes with {sorted(expected)}; "
             f"the DBC has {msg.length} bytes with {found}"
         )
     if any(s.byte_order != "little_endian" for s in msg.signals):

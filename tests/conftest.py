@@ -1,6 +1,12 @@
 import os
 
 import pytest
+from hypothesis import settings
+
+# A property's first example may compile numba code (a clean clone has a cold cache), so
+# no per-example deadline: speed is checked by `make bench`, never by a timed test.
+settings.register_profile("porpoise", deadline=None)
+settings.load_profile("porpoise")
 
 # tests/pure runs only through tests/test_controller.py, in a subprocess with numba disabled
 collect_ignore = [] if os.environ.get("NUMBA_DISABLE_JIT") == "1" else ["pure"]

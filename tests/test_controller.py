@@ -17,7 +17,6 @@ from firmware_model.controller import (
     fw_mode,
     fw_reset,
     fw_step,
-    fw_step_status,
 )
 from firmware_model.design import design
 from firmware_model.discretise import ActuatorSpec, realise
@@ -66,15 +65,13 @@ def test_step_is_deterministic_and_reset_equals_init():
     np.testing.assert_array_equal(a, c)
 
 
-def test_step_status_reports_what_step_mode_and_diag_say_across_the_warm_up():
+def test_the_mode_turns_run_after_exactly_the_warm_up():
     seq = _random_seq(CAL.warmup + 300, 5)
-    (a, k), (b, _) = fw_init(CAL), fw_init(CAL)
+    state, k = fw_init(CAL)
     for i, (acc, pot) in enumerate(seq):
-        u, mode, store_sat = fw_step_status(a, acc, pot, k)
-        assert u == fw_step(b, acc, pot, k), i
-        assert mode == fw_mode(b, k) and store_sat == b.diag[Diag.STORE_SATURATIONS]
-        assert mode == (Mode.RUN if i + 1 >= CAL.warmup else Mode.WARMUP)
-    np.testing.assert_array_equal(a.diag, b.diag)
+        fw_step(state, acc, pot, k)
+        assert fw_mode(state, k) == (Mode.RUN if i + 1 >= CAL.warmup else Mode.WARMUP), i
+    assert state.diag[Diag.STORE_SATURATIONS] == 0
 
 
 @pytest.mark.parametrize(

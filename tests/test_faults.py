@@ -75,14 +75,10 @@ def test_an_over_reaction_fails_the_verdict():
     assert not result.survived and any("over-reaction" in p for p in result.problems)
 
 
-def test_a_safe_state_that_does_not_ramp_fails_the_verdict(monkeypatch):
-    """A SAFE that keeps the last command instead of ramping to 0 N is not safe."""
-    from firmware_model.supervisor import Supervisor
-
-    monkeypatch.setattr(Supervisor, "ramp", lambda self: self.last_command)
-    spec = default_spec(FaultKind.SENSOR_SATURATED)
-    result = run_fault(spec, calibration=CAL, interface="virtual", channel="t-noramp",
-                       log_dir=None)
+def test_a_safe_state_that_barely_ramps_fails_the_verdict():
+    """A SAFE that creeps (1 N per cycle) instead of ramping to 0 N at the rule's 400 N per
+    cycle is not safe: the verdict checks the commands against the shipped rule."""
+    result = _judged_with_limits(FaultKind.SENSOR_SATURATED, "t-noramp", safe_ramp_n=1)
     assert not result.survived and any("the ramp from" in p for p in result.problems)
 
 
@@ -113,7 +109,7 @@ def test_a_crash_is_a_verdict_not_an_exception():
     spec = replace(default_spec(FaultKind.SENSOR_SATURATED), value=40000)  # not an int16
     result = run_suite([spec], calibration=CAL, channel="t-crash")[0]
     assert not result.survived and result.reached_state == "CRASH"
-    assert "error" in result.problems[0] or "argument" in result.problems[0]
+    assert "AccelZ must fit int16" in result.problems[0]
 
 
 @pytest.mark.parametrize("text,kind,value,start,duration", [

@@ -65,3 +65,52 @@ def test_receiver_classifies_and_counts():
 def test_receiver_never_raises(frame_id, data):
     status = _rx().accept(frame_id, data)
     assert isinstance(status, E2eStatus | Rejection)
+
+
+INT16_EDGES = [-32768, -32767, -1, 0, 1, 32766, 32767]
+
+
+@pytest.mark.parametrize("acc", INT16_EDGES)
+@pytest.mark.parametrize("pot", [0, 1, 32767, 32768, 65534, 65535])
+def test_sensor_fields_at_their_word_limits_match_cantools(acc, pot):
+    data = CODEC.encode_sensor(counter=14, cycle=65535, acc=acc, pot=pot)
+    raw = message(DB, Frame.SENSOR_DATA).decode(bytes(data), scaling=False)
+    assert (raw["SensorData_AccelZ"], raw["SensorData_PotPosition"]) == (acc, pot)
+    s = CODEC.decode_sensor(bytes(data))
+    assert (s.acc_counts, s.pot_counts, s.cycle, s.counter) == (acc, pot, 65535, 14)
+
+
+@pytest.mark.parametrize("force", INT16_EDGES)
+def test_actuator_force_at_its_word_limits_matches_cantools(force):
+    data = CODEC.encode_actuator(counter=0, cycle_echo=0, force=force)
+    raw = message(DB, Frame.ACTUATOR_CMD).decode(bytes(data), scaling=False)
+    assert raw["ActuatorCmd_Force"] == force == CODEC.decode_actuator(data).force_counts
+
+
+@pytest.mark.parametrize(("acc", "pot"), [(-32769, 0), (32768, 0), (0, -1), (0, 65536)])
+def test_a_reading_outside_its_signal_is_refused_not_wrapped(acc, pot):
+    with pytest.raises(ValueError, match="AccelZ must fit int16"):
+        CODEC.encode_sensor(counter=0, cycle=0, acc=acc, pot=pot)
+
+
+@pytest.mark.parametrize("force", [-32769, 32768, 40000])
+def test_a_force_outside_its_signal_is_refused_not_wrapped(force):
+    with pytest.raises(ValueError, match="Force must fit int16"):
+        CODEC.encode_actuator(counter=0, cycle_echo=0, force=force)
+
+
+@pytest.mark.parametrize("cycle", [65536, 65537, 2**20 + 5])
+def test_the_cycle_index_is_taken_modulo_its_16_bits(cycle):
+    data = CODEC.encode_sensor(counter=0, cycle=cycle, acc=0, pot=0)
+    assert CODEC.decode_sensor(data).cycle == cycle % 65536
+
+
+@pytest.mark.parametrize("size", [0, 5, 7, 9])
+def test_a_payload_of_another_length_is_refused_with_both_lengths(size):
+    from hil.frames import FrameLengthError
+
+    with pytest.raises(FrameLengthError, match=f"expected a 8-byte payload, got {size} bytes"):
+        CODEC.decode_sensor(bytes(size))
+    if size != 6:
+        with pytest.raises(FrameLengthError, match=f"expected a 6-byte payload, got {size}"):
+            CODEC.decode_actuator(bytearray(size))

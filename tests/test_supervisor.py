@@ -230,3 +230,22 @@ def test_degraded_by_the_timer_lasts_its_recovery_window():
     assert sup.state is EcuState.DEGRADED
     _feed(sup, 1, start=6000)
     assert sup.state is EcuState.RUN
+
+
+def test_the_compiled_machine_reads_each_limit_where_the_dataclass_has_it():
+    from dataclasses import fields
+
+    from firmware_model.supervisor import Limit
+
+    meant = {Limit.TIMEOUT: "timeout_cycles", Limit.STUCK: "stuck_cycles",
+             Limit.SATURATED: "saturated_cycles",
+             Limit.FORCE_SATURATED: "force_saturated_cycles",
+             Limit.RECOVER: "recover_cycles", Limit.SAFE_RECOVER: "safe_recover_cycles",
+             Limit.SAFE_RAMP: "safe_ramp_n", Limit.ACC_MAX: "acc_max",
+             Limit.POT_MAX: "pot_max", Limit.FORCE_MAX: "force_max"}
+    names = [f.name for f in fields(SupervisorLimits)]
+    assert sorted(meant.values()) == sorted(names) and len(meant) == len(Limit)
+    distinct = SupervisorLimits(**{n: 1000 + i for i, n in enumerate(names)})
+    arr = distinct.as_array()
+    for member, name in meant.items():
+        assert arr[member] == getattr(distinct, name), (member, name)
