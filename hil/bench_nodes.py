@@ -110,8 +110,8 @@ def bench_plant_cycle(*, n: int, repeats: int) -> dict[str, float]:
     for _ in range(repeats):
         node.begin()
         node.sense(0)
-        overlapped.append(_per_item_us(integrate, n))
         critical.append(_per_item_us(reply_to_send, n - 1))
+        overlapped.append(_per_item_us(integrate, n))  # after: the PlantTruth rows are filled
         missing += node.monitor.missing  # replies the node refused: the timing would be wrong
     bus.shutdown()
     return {"reply_to_send_us": statistics.median(critical),

@@ -31,14 +31,18 @@ from can_dbc import Frame, load_database
 from can_dbc.database import message
 from hil.actuator_monitor import ActuatorMonitor
 from hil.errors import HilError
-from hil.frames import LoopCodec, LoopReceiver, Rejection, loop_codec
-from hil.plant_step import N_LOG, plant_advance, plant_init, plant_sense
+from hil.frames import SENSOR_SIZE, LoopCodec, LoopReceiver, Rejection, loop_codec
+from hil.plant_step import N_LOG, plant_advance, plant_init
+from hil.plant_task import Reply, check_reply, sense_frame
 from hil.run_control import LoopMode
 from hil.simulation import SimConfig, SimResult, prepare_plant, result_from_log
 from plant_sim.jit import entry_point
 
 TRUTH_EVERY = 10
 """Cycles between two PlantTruth frames (1 ms)."""
+
+_REJECTION = {Reply.BAD_DLC: Rejection.BAD_DLC, Reply.BAD_CRC: Rejection.BAD_CRC,
+              Reply.WRONG_SEQUENCE: Rejection.WRONG_SEQUENCE}
 
 
 class ReplyTimeoutError(HilError):
@@ -79,13 +83,19 @@ class PlantNode:
         c = self.codec
         self.actuator_rx = LoopReceiver(frame_id=c.actuator_id, dlc=c.actuator_dlc,
                                         data_id=c.actuator_data_id, max_delta_counter=14)
+        rx = self.actuator_rx
+        # resolved once: no numba dispatch per reply (python-can's Message.data: bytearray)
+        self._check = entry_point(check_reply, rx.e2e.state, 0, 0, bytearray(6))
+        self._check_args = (rx.e2e.state, rx.data_id, rx.max_delta_counter)
         self._warm_up()
 
     def _warm_up(self) -> None:
         """Compile (or load) the plant functions before the run, not in its first cycle."""
         pc, sc = self.config.plant.constants(), self.config.sensors.constants(dt_s=1e-4)
         ps = plant_init(np.array([0.1, 0.0, 0.1, 0.0]), v0=0.0, c=pc)
-        entry_point(plant_sense, ps, 0.0, 0.0, 0.0, pc, sc, np.empty((1, N_LOG)), 0)
+        entry_point(sense_frame, ps, np.zeros(2), np.zeros((1, 2)), pc, sc,
+                    np.empty((1, N_LOG)), np.empty((1, 2), np.int64), 0, 0,
+                    bytearray(SENSOR_SIZE))
         entry_point(plant_advance, ps, 0.0, 0.0, 0.0, 1e-4, pc)
 
     def _send(self, arbitration_id: int, data: bytes | bytearray) -> None:
@@ -103,13 +113,17 @@ class PlantNode:
         self._send(self._truth.frame_id, data)
 
     def _command(self, msg: can.Message | None) -> tuple[int, int] | None:
-        """(cycle echo, force counts) of a valid actuator frame, else None."""
-        if msg is None or msg.arbitration_id != self.codec.actuator_id:
+        """(cycle echo, force counts) of a valid actuator frame, else None (a rejection is
+        counted in ``actuator_rx.rejected``)."""
+        if (msg is None or msg.arbitration_id != self.codec.actuator_id or msg.is_extended_id
+                or msg.is_error_frame or msg.is_remote_frame):
             return None
-        if isinstance(self.actuator_rx.accept(msg.arbitration_id, msg.data), Rejection):
+        data = msg.data if type(msg.data) is bytearray else bytearray(msg.data)
+        code, echo, force = self._check(*self._check_args, data)
+        if code != Reply.VALID:
+            self.actuator_rx.rejected[_REJECTION[Reply(code)]] += 1
             return None
-        cmd = self.codec.decode_actuator(msg.data)
-        return cmd.cycle_echo, cmd.force_counts
+        return echo, force
 
     def command_for(self, k: int, msg: can.Message) -> int | None:
         """The force of ``msg`` if it is a valid ActuatorCmd answering cycle ``k``."""
@@ -140,10 +154,11 @@ class PlantNode:
         self._ps = plant_init(prep.x0, v0=float(prep.v_half[0]), c=prep.plant)
         self._log = np.empty((n, N_LOG))
         # resolved once for this run's objects: no numba dispatch in the cycle
-        self._sense = entry_point(plant_sense, self._ps, 0.0, 0.0, 0.0, prep.plant,
-                                  prep.sensors, self._log, 0)
-        self._advance = entry_point(plant_advance, self._ps, 0.0, 0.0, 0.0, 0.0, prep.plant)
         self._counts = np.empty((n, 2), dtype=np.int64)
+        self._sense_args = (self._ps, prep.v_half, prep.noise, prep.plant, prep.sensors,
+                            self._log, self._counts)
+        self._sense = entry_point(sense_frame, *self._sense_args, 0, 0, bytearray(SENSOR_SIZE))
+        self._advance = entry_point(plant_advance, self._ps, 0.0, 0.0, 0.0, 0.0, prep.plant)
         self._commands = np.zeros(n, dtype=np.int64)
         self._sent_at = np.zeros(n)
         self._latencies: list[float] = []
@@ -154,13 +169,10 @@ class PlantNode:
 
     def sense(self, k: int) -> None:
         """Cycle ``k``: read the sensors, send the SensorData frame."""
-        prep = self._prep
-        a, p = self._sense(self._ps, prep.v_half[2 * k], prep.noise[k, 0], prep.noise[k, 1],
-                           prep.plant, prep.sensors, self._log, k)
-        self._send(self.codec.sensor_id,
-                   self.codec.encode_sensor(counter=k % 15, cycle=k, acc=a, pot=p))
+        out = bytearray(SENSOR_SIZE)
+        self._sense(*self._sense_args, k, self.codec.sensor_data_id, out)
+        self._send(self.codec.sensor_id, out)
         self._sent_at[k] = time.perf_counter()
-        self._counts[k] = (a, p)
 
     def advance(self, k: int) -> None:
         """Integrate step ``k`` with the force of the last :meth:`apply` (one-sample delay);
