@@ -193,15 +193,16 @@ def test_the_sensor_frame_carries_the_counts_the_plant_logged():
     bus = CaptureBus()
     node = PlantNode(bus=bus, config=cfg)
     node.begin()
-    for k in range(40):
+    n = cfg.n_steps  # all of them: finish() reads the whole log
+    for k in range(n):
         node.sense(k)
         node.advance(k)
         node.apply(k, 0)
     sensors = [CODEC.decode_sensor(m.data) for m in bus.sent
                if m.arbitration_id == CODEC.sensor_id]
     result = node.finish().result
-    assert [s.acc_counts for s in sensors] == result.acc_counts[:40].tolist()
-    assert [s.pot_counts for s in sensors] == result.pot_counts[:40].tolist()
-    assert len(set(result.acc_counts[:40].tolist())) > 2  # the readings do move (noise)
-    assert [s.cycle for s in sensors] == list(range(40))
-    assert [s.counter for s in sensors] == [k % 15 for k in range(40)]
+    assert [s.acc_counts for s in sensors] == result.acc_counts.tolist()
+    assert [s.pot_counts for s in sensors] == result.pot_counts.tolist()
+    assert len(set(result.acc_counts.tolist())) > 2  # the readings do move (noise)
+    assert [s.cycle for s in sensors] == list(range(n))
+    assert [s.counter for s in sensors] == [k % 15 for k in range(n)]
