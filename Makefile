@@ -7,8 +7,8 @@ STAMP     := $(VENV)/.installed
 # The default run is short and telling: a run-up from 200 km/h (the ECU's 1 s warm-up and
 # its switch-on happen there), 0.6 s at 220 km/h, then 2.2 s up to 320 km/h across the
 # ~288 km/h porpoising onset: the open loop porpoises (4 stalls at 5.5 Hz), the closed loop
-# stays 2 mm above z_stall. 39 000 cycles: seconds on a kernel with vcan, 6 to 11 minutes
-# inside the emulated VM.
+# stays 2 mm above z_stall. 39 000 cycles: seconds on a kernel with vcan, about 6 minutes
+# inside the emulated VM (more when the guest must recompile after a source change).
 SCENARIO  ?= ramp:220:320:2.2
 DURATION  ?= 2.2
 HOLD      ?= 0.6
