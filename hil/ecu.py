@@ -43,8 +43,8 @@ from firmware_model.calibration import Calibration
 from firmware_model.controller import fw_init, fw_reset
 from firmware_model.e2e import E2eReceiver, E2eStatus
 from firmware_model.supervisor import EcuState, Supervisor, SupervisorLimits
-from hil.ecu_task import Node, Outcome, node_state, sensor_task
-from hil.frames import ACTUATOR_SIZE, LoopCodec, LoopReceiver, Rejection, loop_codec
+from hil.ecu_task import Node, node_state, sensor_task
+from hil.frames import ACTUATOR_SIZE, LoopCodec, LoopReceiver, Rejection, RxCode, loop_codec
 from hil.run_control import RunCommand, decode_raw
 from plant_sim.jit import entry_point
 
@@ -55,9 +55,6 @@ MAX_LOST_IN_A_ROW = 3
 """Sensor frames that may be lost between two accepted ones (E2E ``OK_SOME_LOST``)."""
 
 __all__ = ["EcuNode", "EcuState", "EcuStats"]
-
-_REJECTION = {Outcome.BAD_DLC: Rejection.BAD_DLC, Outcome.BAD_CRC: Rejection.BAD_CRC,
-              Outcome.WRONG_SEQUENCE: Rejection.WRONG_SEQUENCE}
 
 
 @dataclass
@@ -200,10 +197,10 @@ class EcuNode:
             data = bytearray(data)
         out = bytearray(ACTUATOR_SIZE)
         t0 = time.perf_counter()
-        outcome = self._task(*self._task_args, data, out)
+        code = self._task(*self._task_args, data, out)
         self.stats.task_time_s += time.perf_counter() - t0
-        if outcome != Outcome.ANSWERED:
-            self.sensor_rx.rejected[_REJECTION[Outcome(outcome)]] += 1
+        if code > RxCode.OK_SOME_LOST:
+            self.sensor_rx.record(code)
             return
         self._send(self.codec.actuator_id, out)
         self.stats.cycles += 1

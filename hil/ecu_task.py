@@ -21,7 +21,7 @@ import numpy as np
 
 from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import Diag, FirmwareState, Mode, fw_mode, fw_reset, fw_step
-from firmware_model.e2e import COUNTER_MODULO, E2eCode, e2e_check
+from firmware_model.e2e import COUNTER_MODULO
 from firmware_model.supervisor import (
     Action,
     Fault,
@@ -34,7 +34,7 @@ from firmware_model.supervisor import (
     sup_sample,
     sup_stepped,
 )
-from hil.frames import SENSOR_SIZE, pack_actuator, unpack_sensor
+from hil.frames import SENSOR_SIZE, RxCode, check_loop_frame, pack_actuator, unpack_sensor
 from plant_sim.jit import jit, jit_inline
 
 
@@ -45,15 +45,6 @@ class Node(IntEnum):
     FRAME_SINCE_TICK = 1  # 1: a frame was accepted since the last timer tick
     TX_COUNTER = 2  # the next ActuatorCmd's E2E counter
     SATURATED = 3  # 1: a command at the force limit since the last EcuStatus
-
-
-class Outcome(IntEnum):
-    """What :func:`sensor_task` did with a frame."""
-
-    ANSWERED = 0  # accepted; the answer is in ``out``
-    BAD_DLC = 1
-    BAD_CRC = 2
-    WRONG_SEQUENCE = 3  # repeated, or a counter jump the receiver refuses
 
 
 def node_state() -> np.ndarray:
@@ -84,7 +75,8 @@ def _command(sup: np.ndarray, lim: np.ndarray, fw: FirmwareState, k: FixedCoeffi
 def sensor_task(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np.ndarray,
                 fw: FirmwareState, k: FixedCoefficients, ids: np.ndarray,
                 data: bytes | bytearray, out: bytearray) -> int:
-    """One received SensorData payload ``data``; returns an :class:`Outcome`.
+    """One received SensorData payload ``data``; returns its
+    :class:`~hil.frames.RxCode` (``OK`` or ``OK_SOME_LOST``: answered in ``out``).
 
     Parameters
     ----------
@@ -97,6 +89,12 @@ def sensor_task(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np.ndarr
     ids : numpy.ndarray
         The sensor frame's E2E data ID, its accepted counter jump, the actuator frame's
         data ID (int64).
+
+    Returns
+    -------
+    int
+        An int, not an IntEnum member: returning a member would box it through
+        ``enum.__call__`` on every call (0.8 us on the host).
     data : bytes or bytearray
         The received payload.
     out : bytearray
@@ -109,16 +107,10 @@ def sensor_task(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np.ndarr
     gets the state machine's command: the firmware's step, the held command or the safe
     ramp. The command is echoed with the frame's cycle index.
     """
-    if len(data) != SENSOR_SIZE:
+    code = check_loop_frame(rx, ids[0], ids[1], SENSOR_SIZE, data)
+    if code > RxCode.OK_SOME_LOST:
         sup_frame_error(sup)
-        return Outcome.BAD_DLC.value  # an int: an IntEnum member would be boxed
-    status = e2e_check(rx, ids[0], ids[1], data)
-    if status == E2eCode.WRONG_CRC:
-        sup_frame_error(sup)
-        return Outcome.BAD_CRC.value
-    if status == E2eCode.REPEATED or status == E2eCode.WRONG_SEQUENCE:
-        sup_frame_error(sup)
-        return Outcome.WRONG_SEQUENCE.value
+        return code
     _, cycle, acc, pot = unpack_sensor(data)
     node[Node.FRAME_SINCE_TICK] = 1
     last = node[Node.LAST_CYCLE]
@@ -132,4 +124,4 @@ def sensor_task(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np.ndarr
         node[Node.SATURATED] = 1
     pack_actuator(out, ids[2], node[Node.TX_COUNTER], cycle, force)
     node[Node.TX_COUNTER] = (node[Node.TX_COUNTER] + 1) % COUNTER_MODULO
-    return Outcome.ANSWERED.value
+    return code

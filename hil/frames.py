@@ -12,14 +12,15 @@ encoder and decoder.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import Enum, IntEnum
 from typing import NamedTuple
 
+import numpy as np
 from cantools.database.can import Database
 
 from can_dbc import Frame, load_database
 from can_dbc.database import e2e_data_id, message
-from firmware_model.e2e import E2eReceiver, E2eStatus, protect
+from firmware_model.e2e import E2eCode, E2eReceiver, E2eStatus, e2e_check, protect
 from hil.errors import HilError
 from plant_sim.jit import jit, jit_inline
 
@@ -133,6 +134,44 @@ def _decode_actuator(data: bytes | bytearray) -> tuple[int, int, int]:
     return unpack_actuator(data)
 
 
+class RxCode(IntEnum):
+    """:func:`check_loop_frame`'s result: accepted (two kinds), or why the frame is not."""
+
+    OK = 0
+    OK_SOME_LOST = 1  # accepted after a counter jump within the receiver's limit
+    BAD_DLC = 2
+    BAD_CRC = 3
+    WRONG_SEQUENCE = 4  # repeated, or a counter jump the receiver refuses
+
+
+@jit_inline
+def check_loop_frame(rx: np.ndarray, data_id: int, max_delta_counter: int, size: int,
+                     data: bytes | bytearray) -> int:
+    """DLC, CRC and counter check of a received loop-frame payload on the receiver state
+    ``rx`` (:func:`firmware_model.e2e.e2e_check`; not touched for a wrong DLC); returns an
+    :class:`RxCode` value. Both nodes' compiled tasks start with it."""
+    if len(data) != size:
+        return RxCode.BAD_DLC.value
+    status = e2e_check(rx, data_id, max_delta_counter, data)
+    if status == E2eCode.WRONG_CRC:
+        return RxCode.BAD_CRC.value
+    if status == E2eCode.REPEATED or status == E2eCode.WRONG_SEQUENCE:
+        return RxCode.WRONG_SEQUENCE.value
+    return RxCode.OK.value if status == E2eCode.OK else RxCode.OK_SOME_LOST.value
+
+
+@jit
+def _check_loop_frame(rx: np.ndarray, data_id: int, max_delta_counter: int, size: int,
+                      data: bytes | bytearray) -> int:
+    return check_loop_frame(rx, data_id, max_delta_counter, size, data)
+
+
+_OUTCOME: dict[int, E2eStatus | Rejection] = {
+    RxCode.OK: E2eStatus.OK, RxCode.OK_SOME_LOST: E2eStatus.OK_SOME_LOST,
+    RxCode.BAD_DLC: Rejection.BAD_DLC, RxCode.BAD_CRC: Rejection.BAD_CRC,
+    RxCode.WRONG_SEQUENCE: Rejection.WRONG_SEQUENCE}
+
+
 def _length(data: bytes | bytearray, size: int, frame: Frame) -> bytes | bytearray:
     if len(data) != size:
         raise FrameLengthError(f"{frame.value}: expected a {size}-byte payload, "
@@ -238,19 +277,18 @@ class LoopReceiver:
     def accept(self, arbitration_id: int, data: bytes | bytearray) -> E2eStatus | Rejection:
         """Classify a received frame; only ``OK`` and ``OK_SOME_LOST`` are to be used."""
         if arbitration_id != self.frame_id:
-            return self._reject(Rejection.UNKNOWN_ID)
-        if len(data) != self.dlc:
-            return self._reject(Rejection.BAD_DLC)
-        status = self.e2e.check(data)
-        if status is E2eStatus.WRONG_CRC:
-            return self._reject(Rejection.BAD_CRC)
-        if status in (E2eStatus.WRONG_SEQUENCE, E2eStatus.REPEATED):
-            return self._reject(Rejection.WRONG_SEQUENCE)
-        return status
+            self.rejected[Rejection.UNKNOWN_ID] += 1
+            return Rejection.UNKNOWN_ID
+        return self.record(_check_loop_frame(self.e2e.state, self.data_id,
+                                             self.max_delta_counter, self.dlc, data))
 
-    def _reject(self, why: Rejection) -> Rejection:
-        self.rejected[why] += 1
-        return why
+    def record(self, code: int) -> E2eStatus | Rejection:
+        """What an :class:`RxCode` of :func:`check_loop_frame` on this receiver's state
+        (``e2e.state``) means; a rejection is counted."""
+        outcome = _OUTCOME[code]
+        if isinstance(outcome, Rejection):
+            self.rejected[outcome] += 1
+        return outcome
 
     def reset(self) -> None:
         """Forget the counter history (a run reset); rejection counts are kept."""

@@ -31,18 +31,15 @@ from can_dbc import Frame, load_database
 from can_dbc.database import message
 from hil.actuator_monitor import ActuatorMonitor
 from hil.errors import HilError
-from hil.frames import SENSOR_SIZE, LoopCodec, LoopReceiver, Rejection, loop_codec
+from hil.frames import SENSOR_SIZE, LoopCodec, LoopReceiver, RxCode, loop_codec
 from hil.plant_step import N_LOG, plant_advance, plant_init
-from hil.plant_task import Reply, check_reply, sense_frame
+from hil.plant_task import check_reply, sense_frame
 from hil.run_control import LoopMode
 from hil.simulation import SimConfig, SimResult, prepare_plant, result_from_log
 from plant_sim.jit import entry_point
 
 TRUTH_EVERY = 10
 """Cycles between two PlantTruth frames (1 ms)."""
-
-_REJECTION = {Reply.BAD_DLC: Rejection.BAD_DLC, Reply.BAD_CRC: Rejection.BAD_CRC,
-              Reply.WRONG_SEQUENCE: Rejection.WRONG_SEQUENCE}
 
 
 class ReplyTimeoutError(HilError):
@@ -120,8 +117,8 @@ class PlantNode:
             return None
         data = msg.data if type(msg.data) is bytearray else bytearray(msg.data)
         code, echo, force = self._check(*self._check_args, data)
-        if code != Reply.VALID:
-            self.actuator_rx.rejected[_REJECTION[Reply(code)]] += 1
+        if code > RxCode.OK_SOME_LOST:
+            self.actuator_rx.record(code)
             return None
         return echo, force
 

@@ -10,41 +10,26 @@ so the lockstep HIL run stays bit-identical to it.
 
 from __future__ import annotations
 
-from enum import IntEnum
-
 import numpy as np
 
-from firmware_model.e2e import E2eCode, e2e_check
-from hil.frames import ACTUATOR_SIZE, pack_sensor, unpack_actuator
+from hil.frames import ACTUATOR_SIZE, RxCode, check_loop_frame, pack_sensor, unpack_actuator
 from hil.plant_step import PlantState, plant_sense
 from plant_sim.jit import jit
 from plant_sim.params import PlantConstants
 from plant_sim.sensors import SensorConstants
 
 
-class Reply(IntEnum):
-    """What :func:`check_reply` found in a received ActuatorCmd payload."""
-
-    VALID = 0  # its cycle echo and force are returned
-    BAD_DLC = 1
-    BAD_CRC = 2
-    WRONG_SEQUENCE = 3  # repeated, or a counter jump the receiver refuses
-
-
 @jit
 def check_reply(rx: np.ndarray, data_id: int, max_delta_counter: int,
                 data: bytes | bytearray) -> tuple[int, int, int]:
-    """The :class:`Reply` code, cycle echo and force counts of an ActuatorCmd payload
-    (echo and force 0 unless ``VALID``); ``rx``, the receiver's state, is updated in place."""
-    if len(data) != ACTUATOR_SIZE:
-        return Reply.BAD_DLC.value, 0, 0
-    status = e2e_check(rx, data_id, max_delta_counter, data)
-    if status == E2eCode.WRONG_CRC:
-        return Reply.BAD_CRC.value, 0, 0
-    if status == E2eCode.REPEATED or status == E2eCode.WRONG_SEQUENCE:
-        return Reply.WRONG_SEQUENCE.value, 0, 0
+    """The :class:`~hil.frames.RxCode`, cycle echo and force counts of an ActuatorCmd
+    payload (echo and force 0 for a rejected one); ``rx``, the receiver's state, is updated
+    in place."""
+    code = check_loop_frame(rx, data_id, max_delta_counter, ACTUATOR_SIZE, data)
+    if code > RxCode.OK_SOME_LOST:
+        return code, 0, 0
     _, echo, force = unpack_actuator(data)
-    return Reply.VALID.value, echo, force
+    return code, echo, force
 
 
 @jit
