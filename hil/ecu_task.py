@@ -1,7 +1,7 @@
 """The ECU's sensor-frame task: one SensorData frame in, one ActuatorCmd payload out.
 
 This is what ECU firmware runs in its CAN receive task, compiled as one function: the DLC,
-CRC and counter checks (:func:`firmware_model.e2e.e2e_check`), the decode, the cycles lost
+CRC and counter checks (:func:`hil.frames.check_loop_frame`), the decode, the cycles lost
 since the previous frame, the state machine (:mod:`firmware_model.supervisor`), the
 firmware step (:func:`firmware_model.controller.fw_step`) and the encoding of the answer
 (:func:`hil.frames.pack_actuator`). :class:`hil.ecu.EcuNode` calls it once per received
