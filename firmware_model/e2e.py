@@ -167,12 +167,6 @@ class E2eReceiver:
     max_delta_counter: int = 1
     state: np.ndarray = field(default_factory=rx_state, repr=False)  # indexed by RxField
 
-    @property
-    def last_counter(self) -> int | None:
-        """The last accepted counter (``None`` before the first)."""
-        v = int(self.state[RxField.LAST_COUNTER])
-        return None if v < 0 else v
-
     def check(self, frame: bytes | bytearray | memoryview | None) -> E2eStatus:
         """Check a received frame (``None``: nothing arrived this cycle)."""
         if frame is None:
