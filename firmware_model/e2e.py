@@ -20,7 +20,7 @@ from enum import Enum, IntEnum
 
 import numpy as np
 
-from plant_sim.jit import jit, jit_inline
+from plant_sim.jit import jit_inline
 
 CRC8_POLY = 0x1D
 CRC8_INIT = 0xFF
@@ -137,12 +137,6 @@ def e2e_check(rx: np.ndarray, data_id: int, max_delta_counter: int,
     return E2eCode.OK if last < 0 or delta == 1 else E2eCode.OK_SOME_LOST
 
 
-@jit
-def _check(rx: np.ndarray, data_id: int, max_delta_counter: int,
-           frame: bytes | bytearray | memoryview) -> int:
-    return e2e_check(rx, data_id, max_delta_counter, frame)
-
-
 @dataclass
 class E2eReceiver:
     """Counter and CRC check of one receive channel.
@@ -171,7 +165,7 @@ class E2eReceiver:
         """Check a received frame (``None``: nothing arrived this cycle)."""
         if frame is None:
             return E2eStatus.NO_NEW_DATA
-        return STATUS_OF_CODE[_check(self.state, self.data_id, self.max_delta_counter, frame)]
+        return STATUS_OF_CODE[e2e_check(self.state, self.data_id, self.max_delta_counter, frame)]
 
     def reset(self) -> None:
         """Forget the counters (after a run reset)."""

@@ -45,7 +45,7 @@ from enum import IntEnum
 import numpy as np
 
 from firmware_model.errors import FirmwareError
-from plant_sim.jit import jit, jit_inline
+from plant_sim.jit import jit_inline
 
 
 class EcuState(IntEnum):
@@ -257,47 +257,10 @@ def sup_firmware_reset_done(st: np.ndarray) -> None:
     st[Sup.MISSING:] = 0
 
 
-# entry points for Python callers (the inlined functions above are for compiled callers)
-@jit
-def _missed(st: np.ndarray, lim: np.ndarray, cycles: int, fault: int) -> None:
-    sup_missed(st, lim, cycles, fault)
-
-
-@jit
-def _silent(st: np.ndarray, lim: np.ndarray, cycles: int) -> None:
-    sup_silent(st, lim, cycles)
-
-
-@jit
-def _frame_error(st: np.ndarray) -> None:
-    sup_frame_error(st)
-
-
-@jit
-def _sample(st: np.ndarray, lim: np.ndarray, acc: int, pot: int) -> int:
-    return sup_sample(st, lim, acc, pot)
-
-
-@jit
-def _stepped(st: np.ndarray, lim: np.ndarray, command: int, running: bool,
-             internal_saturations: int) -> None:
-    sup_stepped(st, lim, command, running, internal_saturations)
-
-
-@jit
-def _ramp(st: np.ndarray, lim: np.ndarray) -> int:
-    return sup_ramp(st, lim)
-
-
-@jit
-def _firmware_reset_done(st: np.ndarray) -> None:
-    sup_firmware_reset_done(st)
-
-
 @dataclass
 class Supervisor:
     """State machine of the ECU (see the module docstring): the compiled ``sup_*`` functions
-    on the integer state :attr:`st`."""
+    on the integer state :attr:`st` (called from Python, each is compiled on its own)."""
 
     limits: SupervisorLimits = field(default_factory=SupervisorLimits)
     st: np.ndarray = field(default_factory=sup_state, repr=False)  # indexed by Sup
@@ -340,7 +303,7 @@ class Supervisor:
 
     def missed(self, cycles: int = 1, *, fault: Fault = Fault.LOST_SAMPLE) -> None:
         """``cycles`` loop cycles passed without a usable sample."""
-        _missed(self.st, self.lim, cycles, int(fault))
+        sup_missed(self.st, self.lim, cycles, int(fault))
 
     def silent(self, cycles: int) -> None:
         """The ECU's own timer: ``cycles`` timer ticks in a row without an accepted sensor
@@ -349,25 +312,25 @@ class Supervisor:
         Called every tick by a timer-driven ECU; acts on the edges only (1 silent cycle:
         DEGRADED, ``timeout_cycles``: SAFE). The missing samples themselves are counted
         when the next frame arrives (:meth:`missed`, from its cycle index)."""
-        _silent(self.st, self.lim, cycles)
+        sup_silent(self.st, self.lim, cycles)
 
     def frame_error(self) -> None:
         """A sensor frame was rejected (CRC, DLC, repeated or wrong sequence)."""
-        _frame_error(self.st)
+        sup_frame_error(self.st)
 
     def sample(self, acc: int, pot: int) -> Action:
         """A received sample (raw counts): what to do with it."""
-        return Action(_sample(self.st, self.lim, acc, pot))
+        return Action(sup_sample(self.st, self.lim, acc, pot))
 
     def stepped(self, command: int, *, running: bool, internal_saturations: int) -> None:
         """After a firmware step: its command, whether the firmware is out of warm-up, and
         its store-saturation counter (``Diag.STORE_SATURATIONS``)."""
-        _stepped(self.st, self.lim, command, running, internal_saturations)
+        sup_stepped(self.st, self.lim, command, running, internal_saturations)
 
     def ramp(self) -> int:
         """The next command of the safe ramp: ``safe_ramp_n`` closer to 0 N."""
-        return int(_ramp(self.st, self.lim))
+        return int(sup_ramp(self.st, self.lim))
 
     def firmware_reset_done(self) -> None:
         """The ECU has reset the firmware after a SAFE recovery."""
-        _firmware_reset_done(self.st)
+        sup_firmware_reset_done(self.st)

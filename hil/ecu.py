@@ -44,7 +44,15 @@ from firmware_model.controller import fw_init, fw_reset
 from firmware_model.e2e import E2eReceiver, E2eStatus
 from firmware_model.supervisor import EcuState, Supervisor, SupervisorLimits
 from hil.ecu_task import Node, node_state, sensor_task
-from hil.frames import ACTUATOR_SIZE, LoopCodec, LoopReceiver, Rejection, RxCode, loop_codec
+from hil.frames import (
+    ACTUATOR_SIZE,
+    SENSOR_SIZE,
+    LoopCodec,
+    LoopReceiver,
+    Rejection,
+    RxCode,
+    loop_codec,
+)
 from hil.run_control import RunCommand, decode_raw
 from plant_sim.jit import entry_point
 
@@ -120,7 +128,8 @@ class EcuNode:
                            self._node, self._fw, self._k, self._ids)
         # compiled (or loaded) now, not in the first cycle; called without numba's dispatch,
         # for the payload type python-can hands over
-        self._task = entry_point(sensor_task, *self._task_args, bytearray(8), bytearray(6))
+        self._task = entry_point(sensor_task, *self._task_args, bytearray(SENSOR_SIZE),
+                                 bytearray(ACTUATOR_SIZE))
 
     @property
     def state(self) -> EcuState:

@@ -89,16 +89,16 @@ def sensor_task(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np.ndarr
     ids : numpy.ndarray
         The sensor frame's E2E data ID, its accepted counter jump, the actuator frame's
         data ID (int64).
+    data : bytes or bytearray
+        The received payload.
+    out : bytearray
+        The ActuatorCmd payload (6 bytes), written when the frame is accepted.
 
     Returns
     -------
     int
-        An int, not an IntEnum member: returning a member would box it through
-        ``enum.__call__`` on every call (0.8 us on the host).
-    data : bytes or bytearray
-        The received payload.
-    out : bytearray
-        The ActuatorCmd payload (6 bytes), written when the outcome is ``ANSWERED``.
+        The :class:`~hil.frames.RxCode` as an int, not an IntEnum member: returning a
+        member would box it through ``enum.__call__`` on every call (0.8 us on the host).
 
     Notes
     -----

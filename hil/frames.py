@@ -4,9 +4,9 @@ The layouts come from ``can_dbc/porpoise.dbc``; :func:`loop_codec` checks at sta
 the DBC still has the byte layout these packers assume (and fails with what it expected and
 what it found), so the DBC stays the single source of truth. The packers work byte by byte
 (as ECU code packs frames by hand) with the E2E functions of :mod:`firmware_model.e2e`, and
-are compiled: the ECU's per-frame task (:mod:`hil.ecu_task`) inlines them, and
-:class:`LoopCodec` calls them from Python. The tests cross-check them against cantools'
-encoder and decoder.
+are compiled: the nodes' per-frame tasks (:mod:`hil.ecu_task`, :mod:`hil.plant_task`)
+inline them, and :class:`LoopCodec` calls them from Python. The tests cross-check them
+against cantools' encoder and decoder.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from can_dbc import Frame, load_database
 from can_dbc.database import e2e_data_id, message
 from firmware_model.e2e import E2eCode, E2eReceiver, E2eStatus, e2e_check, protect
 from hil.errors import HilError
-from plant_sim.jit import jit, jit_inline
+from plant_sim.jit import jit_inline
 
 
 class FrameLayoutError(HilError):
@@ -63,7 +63,7 @@ def _u16(data: bytes | bytearray, i: int) -> int:
 
 @jit_inline
 def _i16(data: bytes | bytearray, i: int) -> int:
-    v = data[i] + 256 * data[i + 1]
+    v = _u16(data, i)
     return v - 0x10000 if v >= 0x8000 else v
 
 
@@ -112,28 +112,6 @@ def pack_actuator(out: bytearray, data_id: int, counter: int, cycle_echo: int,
     protect(data_id, out, counter)
 
 
-@jit
-def _encode_sensor(out: bytearray, data_id: int, counter: int, cycle: int, acc: int,
-                   pot: int) -> None:
-    pack_sensor(out, data_id, counter, cycle, acc, pot)
-
-
-@jit
-def _encode_actuator(out: bytearray, data_id: int, counter: int, cycle_echo: int,
-                     force: int) -> None:
-    pack_actuator(out, data_id, counter, cycle_echo, force)
-
-
-@jit
-def _decode_sensor(data: bytes | bytearray) -> tuple[int, int, int, int]:
-    return unpack_sensor(data)
-
-
-@jit
-def _decode_actuator(data: bytes | bytearray) -> tuple[int, int, int]:
-    return unpack_actuator(data)
-
-
 class RxCode(IntEnum):
     """:func:`check_loop_frame`'s result: accepted (two kinds), or why the frame is not."""
 
@@ -158,12 +136,6 @@ def check_loop_frame(rx: np.ndarray, data_id: int, max_delta_counter: int, size:
     if status == E2eCode.REPEATED or status == E2eCode.WRONG_SEQUENCE:
         return RxCode.WRONG_SEQUENCE.value
     return RxCode.OK.value if status == E2eCode.OK else RxCode.OK_SOME_LOST.value
-
-
-@jit
-def _check_loop_frame(rx: np.ndarray, data_id: int, max_delta_counter: int, size: int,
-                      data: bytes | bytearray) -> int:
-    return check_loop_frame(rx, data_id, max_delta_counter, size, data)
 
 
 _OUTCOME: dict[int, E2eStatus | Rejection] = {
@@ -210,26 +182,26 @@ class LoopCodec:
     def encode_sensor(self, *, counter: int, cycle: int, acc: int, pot: int) -> bytearray:
         """Sensor frame payload with counter and CRC (see :func:`pack_sensor`)."""
         data = bytearray(SENSOR_SIZE)
-        _encode_sensor(data, self.sensor_data_id, counter, cycle, acc, pot)
+        pack_sensor(data, self.sensor_data_id, counter, cycle, acc, pot)
         return data
 
     def encode_actuator(self, *, counter: int, cycle_echo: int, force: int) -> bytearray:
         """Actuator frame payload with counter and CRC (see :func:`pack_actuator`)."""
         data = bytearray(ACTUATOR_SIZE)
-        _encode_actuator(data, self.actuator_data_id, counter, cycle_echo, force)
+        pack_actuator(data, self.actuator_data_id, counter, cycle_echo, force)
         return data
 
     @staticmethod
     def decode_sensor(data: bytes | bytearray) -> SensorSample:
         """Fields of a sensor payload (no E2E check: see :class:`LoopReceiver`); raises
         :class:`FrameLengthError` for a payload that is not 8 bytes."""
-        return SensorSample(*_decode_sensor(_length(data, SENSOR_SIZE, Frame.SENSOR_DATA)))
+        return SensorSample(*unpack_sensor(_length(data, SENSOR_SIZE, Frame.SENSOR_DATA)))
 
     @staticmethod
     def decode_actuator(data: bytes | bytearray) -> ActuatorCommand:
         """Fields of an actuator payload (no E2E check); raises :class:`FrameLengthError`
         for a payload that is not 6 bytes."""
-        return ActuatorCommand(*_decode_actuator(_length(data, ACTUATOR_SIZE,
+        return ActuatorCommand(*unpack_actuator(_length(data, ACTUATOR_SIZE,
                                                          Frame.ACTUATOR_CMD)))
 
 
@@ -279,7 +251,7 @@ class LoopReceiver:
         if arbitration_id != self.frame_id:
             self.rejected[Rejection.UNKNOWN_ID] += 1
             return Rejection.UNKNOWN_ID
-        return self.record(_check_loop_frame(self.e2e.state, self.data_id,
+        return self.record(check_loop_frame(self.e2e.state, self.data_id,
                                              self.max_delta_counter, self.dlc, data))
 
     def record(self, code: int) -> E2eStatus | Rejection:

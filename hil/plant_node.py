@@ -31,7 +31,7 @@ from can_dbc import Frame, load_database
 from can_dbc.database import message
 from hil.actuator_monitor import ActuatorMonitor
 from hil.errors import HilError
-from hil.frames import SENSOR_SIZE, LoopCodec, LoopReceiver, RxCode, loop_codec
+from hil.frames import ACTUATOR_SIZE, SENSOR_SIZE, LoopCodec, LoopReceiver, RxCode, loop_codec
 from hil.plant_step import N_LOG, plant_advance, plant_init
 from hil.plant_task import check_reply, sense_frame
 from hil.run_control import LoopMode
@@ -82,7 +82,7 @@ class PlantNode:
                                         data_id=c.actuator_data_id, max_delta_counter=14)
         rx = self.actuator_rx
         # resolved once: no numba dispatch per reply (python-can's Message.data: bytearray)
-        self._check = entry_point(check_reply, rx.e2e.state, 0, 0, bytearray(6))
+        self._check = entry_point(check_reply, rx.e2e.state, 0, 0, bytearray(ACTUATOR_SIZE))
         self._check_args = (rx.e2e.state, rx.data_id, rx.max_delta_counter)
         self._warm_up()
 
