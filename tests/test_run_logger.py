@@ -110,3 +110,43 @@ def test_porpoise_hil_exits_1_with_the_reason_when_its_log_is_incomplete(monkeyp
         "log_incomplete_reason": check.reason()})
     assert main(["hil", "--json"]) == 1
     assert "dropped 10 frame(s)" in capsys.readouterr().err
+
+
+@given(st.lists(messages(), min_size=0, max_size=30), st.integers(0, 400))
+def test_a_capture_gives_back_every_frame_in_order_spooled_or_not(tmp_path_factory, msgs,
+                                                                  spool_bytes):
+    from hil.run.logger import Capture
+
+    folder = tmp_path_factory.mktemp("capture")
+    capture = Capture(spool=folder / "can.logger-spool", spool_bytes=spool_bytes)
+    frames = [(build_can_frame(m), 100.0 + i * 1e-4) for i, m in enumerate(msgs)]
+    for raw, stamp in frames:
+        capture.add(raw, stamp)
+    assert capture.frames == len(msgs)
+    assert list(capture.records()) == frames
+    capture.write(folder / "can.log", "vcan0")
+    assert not (folder / "can.logger-spool").exists()
+    back = list(can.LogReader(folder / "can.log"))
+    assert all(_same(b, m, logged=True) for b, m in zip(back, msgs, strict=True))
+    assert [b.timestamp for b in back] == pytest.approx([s for _, s in frames], abs=1e-6)
+
+
+def test_a_drain_takes_every_queued_frame_and_returns_when_none_is_left(tmp_path):
+    import socket
+
+    from hil.run.logger import SO_TIMESTAMP, Capture, _drain
+
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    with a, b:
+        b.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMP, 1)
+        b.setblocking(False)
+        capture = Capture(spool=tmp_path / "spool")
+        assert _drain(b, capture) == (0, None)
+        wires = [build_can_frame(can.Message(arbitration_id=i, data=bytes([i]) * (i % 9),
+                                             is_extended_id=False)) for i in range(50)]
+        for w in wires:
+            a.send(w)
+        assert _drain(b, capture)[0] == 50
+        assert [raw for raw, _ in capture.records()] == wires
+        stamps = [t for _, t in capture.records()]
+        assert stamps == sorted(stamps) and stamps[0] > 1e9  # the kernel's receive time

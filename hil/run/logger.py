@@ -32,8 +32,8 @@ import struct
 import subprocess
 import sys
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
@@ -178,35 +178,109 @@ class _Stop:
         self.requested = True
 
 
+DRAIN_PERIOD_S = 0.05
+"""The logger sleeps this long between two drains of its socket: asleep, not waiting on the
+socket, it is not woken per frame (a wake-up per frame of a third process cost the loop two
+thirds of its rate in the VM); the receive buffer holds a whole second meanwhile."""
+
+_RECORD = struct.Struct("=dB")  # a captured frame: receive timestamp, frame size (16 or 72)
+
+
+@dataclass
+class Capture:
+    """Frames as the socket gave them, with their timestamps, kept compact until the run's
+    end (then :meth:`write` formats them): during the loop the logger only copies bytes.
+
+    Past ``spool_bytes`` the records go to ``spool`` (a file beside the log), so that a lap
+    of millions of frames does not stay in memory.
+    """
+
+    spool: Path
+    spool_bytes: int = 4 << 20
+    frames: int = 0
+    _buf: bytearray = field(default_factory=bytearray)
+    _spooled: bool = False
+
+    def add(self, raw: bytes, stamp: float) -> None:
+        """One frame (``raw``: the kernel's ``can_frame`` or ``canfd_frame``)."""
+        self._buf += _RECORD.pack(stamp, len(raw))
+        self._buf += raw
+        self.frames += 1
+        if len(self._buf) > self.spool_bytes:
+            with self.spool.open("ab") as f:
+                f.write(self._buf)
+            self._buf.clear()
+            self._spooled = True
+
+    def records(self) -> Iterator[tuple[bytes, float]]:
+        """Every frame, in the order received: (raw frame, timestamp)."""
+        if self._spooled:
+            with self.spool.open("rb") as f:
+                while head := f.read(_RECORD.size):
+                    stamp, size = _RECORD.unpack(head)
+                    yield f.read(size), stamp
+        yield from _records(bytes(self._buf))
+
+    def write(self, path: Path, channel: str) -> None:
+        """The candump ``-L`` log of every frame (python-can's writer), then no spool."""
+        import can
+
+        with can.CanutilsLogWriter(path, channel=channel) as writer:
+            for raw, stamp in self.records():
+                writer.on_message_received(_message(raw, stamp, channel))
+        self.spool.unlink(missing_ok=True)
+
+
+def _records(buf: bytes) -> Iterator[tuple[bytes, float]]:
+    at, n = 0, len(buf)
+    while at < n:
+        stamp, size = _RECORD.unpack_from(buf, at)
+        at += _RECORD.size
+        yield buf[at:at + size], stamp
+        at += size
+
+
+def _drain(sock: socket.socket, capture: Capture) -> tuple[int, int | None]:
+    """Every frame queued on ``sock`` (non-blocking) into ``capture``: how many, and the
+    kernel's drop counter of the last one (``None``: no frame)."""
+    got, dropped = 0, None
+    while True:
+        try:
+            raw, ancdata, _, _ = sock.recvmsg(CANFD_MTU, _ANCILLARY)
+        except BlockingIOError:
+            return got, dropped
+        stamp, ovfl = _ancillary(ancdata)
+        dropped = ovfl if ovfl is not None else dropped
+        capture.add(raw, stamp or time.time())
+        got += 1
+
+
 def log(channel: str, path: Path, *, ready: Path, rcvbuf: int) -> LoggerStats:
     """Record ``channel`` into ``path`` until signalled; what was recorded and dropped.
 
-    Ready as soon as the socket is bound: python-can (seconds to import in the VM) comes
-    after, while the kernel queues the first frames in the receive buffer.
+    Ready as soon as the socket is bound. Every :data:`DRAIN_PERIOD_S` it takes what the
+    kernel queued; once signalled, it drains until nothing came for a whole period, then
+    writes the log (python-can, seconds to import in the VM, is imported only then).
     """
     stop = _Stop()
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     sock, got = open_socket(channel, rcvbuf=rcvbuf)
     ready.write_text(f"{got}\n")
-    import can
-
-    sock.settimeout(0.1)
-    frames = dropped = 0
-    with can.CanutilsLogWriter(path, channel=channel) as writer:
-        while True:
-            try:
-                raw, ancdata, _, _ = sock.recvmsg(CANFD_MTU, _ANCILLARY)
-            except TimeoutError:
-                if stop.requested:
-                    break  # the queue is drained: nothing came for 0.1 s after the signal
-                continue
-            stamp, ovfl = _ancillary(ancdata)
-            dropped = ovfl if ovfl is not None else dropped
-            writer.on_message_received(_message(raw, stamp or time.time(), channel))
-            frames += 1
+    sock.setblocking(False)
+    capture = Capture(spool=path.with_suffix(".logger-spool"))
+    dropped = 0
+    while True:
+        stopping = stop.requested  # read before the drain: a frame queued after it is seen
+        n, ovfl = _drain(sock, capture)
+        dropped = ovfl if ovfl is not None else dropped
+        if stopping and n == 0:
+            break  # signalled, and a whole period passed with nothing new
+        time.sleep(DRAIN_PERIOD_S)
     sock.close()
-    return LoggerStats(frames=frames, dropped=dropped, rcvbuf_asked=rcvbuf, rcvbuf_got=got)
+    capture.write(path, channel)
+    return LoggerStats(frames=capture.frames, dropped=dropped, rcvbuf_asked=rcvbuf,
+                       rcvbuf_got=got)
 
 
 class LoggerError(HilError):
