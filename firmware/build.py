@@ -52,6 +52,7 @@ class Artefact(Enum):
     LIBRARY = ("libporpoise_sil.so", ("-O2", "-fPIC"))
     DRIVER = ("porpoise_driver", ("-O2",))
     SANITIZED_DRIVER = ("porpoise_driver_sanitized", ("-O1", *SANITIZE))
+    PINGPONG = ("porpoise_pingpong", ("-O2",))  # the bus's reference (hil.bench.c_pingpong)
 
     @property
     def file_name(self) -> str:
@@ -138,8 +139,11 @@ def firmware_sources() -> list[Path]:
 
 
 def sources(artefact: Artefact) -> list[Path]:
-    """The C files of ``artefact``: the firmware, the SIL access, and the driver's main."""
+    """The C files of ``artefact``: the firmware, the SIL access, and the driver's main; the
+    ping-pong is a host tool of its own."""
     host = package_dir("host")
+    if artefact is Artefact.PINGPONG:
+        return [host / "porpoise_pingpong.c"]
     files = [*firmware_sources(), host / "porpoise_sil.c"]
     if artefact is not Artefact.LIBRARY:
         files.append(host / "porpoise_driver.c")

@@ -2,6 +2,7 @@
 the command), every warning is an error, the cache is keyed by the sources, cppcheck's
 MISRA run is clean apart from the documented deviations."""
 
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -86,3 +87,14 @@ def test_the_package_data_ships_every_c_file():
     shipped = {p for pattern in patterns for p in (ROOT / "firmware").glob(pattern)}
     sources = {p for p in (ROOT / "firmware").rglob("*") if p.suffix in (".c", ".h")}
     assert sources and sources == shipped
+
+
+def test_the_c_ping_pong_builds_with_the_firmware_flags_and_refuses_bad_arguments():
+    from hil.bench.c_pingpong import build_c_pingpong, run_c_pingpong
+
+    exe = build_c_pingpong()
+    assert exe.name == "porpoise_pingpong" and exe.is_file()
+    done = subprocess.run([str(exe), "vcan0", "0"], capture_output=True, text=True, check=False)
+    assert done.returncode == 2 and "usage: porpoise_pingpong CHANNEL COUNT" in done.stderr
+    bad = run_c_pingpong(exe, channel="no-such-can9", round_trips=10)
+    assert bad["ok"] is False and bad["exit_code"] == 2 and "porpoise_pingpong" in bad["error"]
