@@ -12,6 +12,7 @@ status frames). ``porpoise replay LOG --firmware c`` replays a log through it
 from __future__ import annotations
 
 from enum import StrEnum
+from typing import ClassVar
 
 from firmware.binding import CSensorTask
 from hil.nodes.ecu import EcuNode
@@ -26,6 +27,8 @@ class Firmware(StrEnum):
 
 class CEcuNode(EcuNode):
     """:class:`~hil.nodes.ecu.EcuNode` with the C receive path (see the module docstring)."""
+
+    wire_task: ClassVar[bool] = False  # its task is C: never the compiled model's wire loop
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -87,7 +87,8 @@ CRC8_TABLE = _make_table()
 _TABLE = np.asarray(CRC8_TABLE, dtype=np.uint8)  # the same table, frozen into compiled code
 
 
-def crc8_sae_j1850(data: bytes | bytearray | memoryview, *, initial: int = CRC8_INIT) -> int:
+def crc8_sae_j1850(data: bytes | bytearray | memoryview | np.ndarray, *,
+                   initial: int = CRC8_INIT) -> int:
     """CRC-8 SAE J1850 of ``data`` (start value ``initial``, final XOR 0xFF), the raw
     polynomial of ``Crc_CalculateCRC8``.
 
@@ -102,7 +103,7 @@ def crc8_sae_j1850(data: bytes | bytearray | memoryview, *, initial: int = CRC8_
 
 
 @jit_inline
-def frame_crc(data_id: int, frame: bytes | bytearray | memoryview) -> int:
+def frame_crc(data_id: int, frame: bytes | bytearray | memoryview | np.ndarray) -> int:
     """The Profile 1 CRC of a frame ([PRS_E2E_00070], ``DATAID_BOTH``): start 0x00, the data
     ID's low byte, its high byte, bytes 1..n-1, no final XOR.
 
@@ -117,7 +118,7 @@ def frame_crc(data_id: int, frame: bytes | bytearray | memoryview) -> int:
 
 
 @jit_inline
-def protect(data_id: int, frame: bytearray, counter: int) -> None:
+def protect(data_id: int, frame: bytearray | np.ndarray, counter: int) -> None:
     """``E2E_P01Protect`` ([SWS_E2E_00195]) with the sender's counter passed in: ``counter``
     (taken mod 15) into byte 1's low nibble (its high nibble kept), then the CRC into byte 0,
     in place. The caller counts 0..14 ([SWS_E2E_00075]).
@@ -300,7 +301,7 @@ def _widen(rx: np.ndarray) -> None:
 
 @jit_inline
 def e2e_check(rx: np.ndarray, data_id: int, max_delta_counter: int,
-              frame: bytes | bytearray | memoryview) -> int:
+              frame: bytes | bytearray | memoryview | np.ndarray) -> int:
     """``E2E_P01Check`` ([PRS_E2E_00196], [SWS_E2E_00076]) of a received frame on the
     receiver state ``rx`` (:class:`RxField`, updated in place); returns an
     :class:`E2eCode`.
@@ -395,7 +396,7 @@ class E2eReceiver:
         return rx_state(max_no_new_or_repeated_data=self.max_no_new_or_repeated_data,
                         sync_counter_init=self.sync_counter_init)
 
-    def check(self, frame: bytes | bytearray | memoryview | None) -> E2eStatus:
+    def check(self, frame: bytes | bytearray | memoryview | np.ndarray | None) -> E2eStatus:
         """Check a received frame (``None``: nothing arrived this cycle)."""
         if frame is None:
             return STATUS_OF_CODE[e2e_no_new_data(self.state)]

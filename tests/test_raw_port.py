@@ -9,10 +9,12 @@ path runs in the vcan session.
 from __future__ import annotations
 
 import socket
+import struct
 
 import can
 import pytest
-from can.interfaces.socketcan.socketcan import build_can_frame, dissect_can_frame
+from can.interfaces.socketcan.constants import SO_TIMESTAMPNS
+from can.interfaces.socketcan.socketcan import build_can_frame, capture_message, dissect_can_frame
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -56,25 +58,58 @@ def messages(draw) -> can.Message:
                        is_error_frame=kind == "error", data=draw(st.binary(max_size=8)))
 
 
-@given(msg=messages())
-def test_a_received_frame_has_the_fields_python_can_gives_it(msg):
+FIELDS = ("arbitration_id", "is_extended_id", "is_remote_frame", "is_error_frame", "is_fd",
+          "bitrate_switch", "dlc")
+
+
+def captured_by_python_can(wire: bytes) -> can.Message:
+    """python-can's own SocketCAN receive (``capture_message``) of ``wire``."""
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    with a, b:
+        b.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)  # capture_message expects one
+        a.send(wire)
+        msg = capture_message(b)
+    assert msg is not None
+    return msg
+
+
+def raw_received(wire: bytes):
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
     with a, b:
         port = RawPort(sock=a)
-        b.send(build_can_frame(msg))
-        assert port.recv(timeout=1.0)
-        f = port.frame
-        assert (f.ident, f.extended, f.remote, f.error, f.fd) == (
-            msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame, msg.is_error_frame,
-            msg.is_fd)
-        assert f.bitrate_switch == msg.bitrate_switch
-        if not msg.is_remote_frame:
-            assert bytes(f.data) == bytes(msg.data) and f.length == len(msg.data)
+        b.send(wire)
+        f = port.recv(timeout=1.0)
+    assert f is port.frame
+    return f
+
+
+def assert_same_frame(f, msg: can.Message) -> None:
+    assert {k: getattr(f, k) for k in FIELDS} == {k: getattr(msg, k) for k in FIELDS}
+    assert type(f.data) is bytearray and f.data == msg.data
+
+
+@given(msg=messages())
+def test_a_received_frame_has_the_fields_python_can_gives_it(msg):
+    wire = build_can_frame(msg)
+    assert_same_frame(raw_received(wire), captured_by_python_can(wire))
+
+
+@given(can_id=st.integers(0, 0xFFFFFFFF), fd=st.booleans(), data=st.data(),
+       flags=st.integers(0, 255), len8_dlc=st.integers(0, 255), fill=st.integers(0, 255))
+def test_any_header_is_read_as_python_can_reads_it(can_id, fd, data, flags, len8_dlc, fill):
+    """Any header with a length the kernel passes (at most 8, or 64 on an FD frame):
+    raw DLCs 9..15 of LEN8_DLC mode, lengths between two CAN FD sizes, flags on classical
+    frames."""
+    length = data.draw(st.integers(0, 64 if fd else 8))
+    wire = (struct.pack("=IBBBB", can_id, length, flags, 0, len8_dlc)
+            + bytes([fill]) * (64 if fd else 8))
+    assert_same_frame(raw_received(wire), captured_by_python_can(wire))
 
 
 def test_nothing_within_the_timeout_is_false(pair):
     port, _ = pair
-    assert port.recv(timeout=0.01) is False
+    assert port.recv(timeout=0.01) is None
+    assert port.recv(timeout=0.0) is None
 
 
 @pytest.mark.parametrize(("ident", "n"), [(-1, 0), (0x800, 0), (0x7FF, 9), (0, 64)])

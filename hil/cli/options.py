@@ -75,10 +75,24 @@ def add_tuning(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--alpha-d", type=float, default=o.alpha_d, help="observer shift [1/s]")
 
 
+FRAME_PATHS = ("auto", "python-can")
+"""The values of ``--frame-path`` (:class:`hil.frames.port.FramePath`, not imported here: the
+node processes import this module before python-can)."""
+
+
 def add_bus(parser: argparse.ArgumentParser) -> None:
     """``--interface`` and ``--channel`` of a python-can bus (default socketcan vcan0)."""
     parser.add_argument("--interface", default="socketcan", help="python-can interface")
     parser.add_argument("--channel", default="vcan0", help="python-can channel")
+    parser.add_argument("--frame-path", choices=FRAME_PATHS, default=FRAME_PATHS[0],
+                        help="the nodes' frames: auto (raw SocketCAN socket on a socketcan "
+                        "bus, python-can's messages on any other) or python-can (always)")
+
+
+def bus_argv(args: argparse.Namespace) -> list[str]:
+    """The :func:`add_bus` options of ``args`` as a node's command line takes them."""
+    return ["--interface", args.interface, "--channel", args.channel,
+            "--frame-path", args.frame_path]
 
 
 def add_calibration(parser: argparse.ArgumentParser, *,

@@ -40,6 +40,7 @@ from can_dbc.database import Node, e2e_data_id, message
 from firmware_model.e2e import E2eReceiver
 from hil.errors import HilError
 from hil.frames.codec import Rejection, RxCode, check_loop_frame
+from hil.frames.port import ReceivedFrame
 from hil.frames.run_control import RunCommand, decode_raw
 from plant_sim.jit import jit
 
@@ -188,7 +189,7 @@ class Acceptance:
             raise AcceptanceError("expected a SensorData receiver, got none")
         return self.sensor_rx
 
-    def screen(self, msg: can.Message) -> Verdict | Frame:
+    def screen(self, msg: ReceivedFrame) -> Verdict | Frame:
         """Steps 1 and 2 (flags, identifier): the verdict when they decide it, else the
         frame (SensorData or RunControl) whose payload is to be checked."""
         if msg.is_error_frame:
@@ -227,7 +228,7 @@ class Acceptance:
             return Judgement(Verdict.UNKNOWN_COMMAND, Frame.RUN_CONTROL)
         return Judgement(Verdict.ACCEPTED, Frame.RUN_CONTROL, command)
 
-    def judge(self, msg: can.Message) -> Judgement:
+    def judge(self, msg: ReceivedFrame) -> Judgement:
         """The whole decision on ``msg`` (steps 1 to 3); the receivers' states move as the
         ECU's do. It does not reset them on START: that is the ECU's :meth:`reset`."""
         kind = self.screen(msg)

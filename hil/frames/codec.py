@@ -24,6 +24,12 @@ from firmware_model.e2e import E2eCode, E2eReceiver, E2eStatus, e2e_check, e2e_u
 from hil.errors import HilError
 from plant_sim.jit import jit_inline
 
+Payload = bytes | bytearray | np.ndarray
+"""A frame's payload as the packers and checks take it: python-can's ``Message.data``, or a
+``uint8`` view of a raw frame buffer (the compiled wire loops)."""
+MutablePayload = bytearray | np.ndarray
+"""A payload the packers write into."""
+
 
 class FrameLayoutError(HilError):
     """The DBC no longer has the layout the frame packers implement."""
@@ -56,37 +62,37 @@ _LAYOUTS = {
 
 # -- the packers (little-endian 16-bit fields after the CRC and counter bytes) ---------------
 @jit_inline
-def _u16(data: bytes | bytearray, i: int) -> int:
+def _u16(data: Payload, i: int) -> int:
     # as sums, not shifts: numba shifts a byte to uint64, and uint64 with int64 gives float
     return data[i] + 256 * data[i + 1]
 
 
 @jit_inline
-def _i16(data: bytes | bytearray, i: int) -> int:
+def _i16(data: Payload, i: int) -> int:
     v = _u16(data, i)
     return v - 0x10000 if v >= 0x8000 else v
 
 
 @jit_inline
-def _put16(out: bytearray, i: int, value: int) -> None:
+def _put16(out: MutablePayload, i: int, value: int) -> None:
     out[i] = value & 0xFF
     out[i + 1] = (value >> 8) & 0xFF
 
 
 @jit_inline
-def unpack_sensor(data: bytes | bytearray) -> tuple[int, int, int, int]:
+def unpack_sensor(data: Payload) -> tuple[int, int, int, int]:
     """Counter, cycle index, acceleration and potentiometer counts of an 8-byte payload."""
     return data[1] & 0x0F, _u16(data, 2), _i16(data, 4), _u16(data, 6)
 
 
 @jit_inline
-def unpack_actuator(data: bytes | bytearray) -> tuple[int, int, int]:
+def unpack_actuator(data: Payload) -> tuple[int, int, int]:
     """Counter, cycle echo and force counts of a 6-byte payload."""
     return data[1] & 0x0F, _u16(data, 2), _i16(data, 4)
 
 
 @jit_inline
-def pack_sensor(out: bytearray, data_id: int, counter: int, cycle: int, acc: int,
+def pack_sensor(out: MutablePayload, data_id: int, counter: int, cycle: int, acc: int,
                 pot: int) -> None:
     """Fill the 8-byte ``out``: fields, counter (mod 15) and CRC; the cycle index is taken
     mod 2**16. Raises ``ValueError`` for a reading outside its signal (int16, uint16)."""
@@ -100,7 +106,7 @@ def pack_sensor(out: bytearray, data_id: int, counter: int, cycle: int, acc: int
 
 
 @jit_inline
-def pack_actuator(out: bytearray, data_id: int, counter: int, cycle_echo: int,
+def pack_actuator(out: MutablePayload, data_id: int, counter: int, cycle_echo: int,
                   force: int) -> None:
     """Fill the 6-byte ``out``: fields, counter (mod 15) and CRC; the echo is taken mod
     2**16. Raises ``ValueError`` for a force outside its signal (int16)."""
@@ -124,7 +130,7 @@ class RxCode(IntEnum):
 
 @jit_inline
 def check_loop_frame(rx: np.ndarray, data_id: int, max_delta_counter: int, size: int,
-                     data: bytes | bytearray) -> int:
+                     data: Payload) -> int:
     """DLC, CRC and counter check of a received loop-frame payload on the receiver state
     ``rx`` (:func:`firmware_model.e2e.e2e_check`; not touched for a wrong DLC); returns an
     :class:`RxCode` value. Both nodes' compiled tasks start with it."""
@@ -144,7 +150,7 @@ _OUTCOME: dict[int, E2eStatus | Rejection] = {
     RxCode.WRONG_SEQUENCE: Rejection.WRONG_SEQUENCE}
 
 
-def _length(data: bytes | bytearray, size: int, frame: Frame) -> bytes | bytearray:
+def _length(data: Payload, size: int, frame: Frame) -> Payload:
     if len(data) != size:
         raise FrameLengthError(f"{frame.value}: expected a {size}-byte payload, "
                                f"got {len(data)} bytes")
@@ -192,13 +198,13 @@ class LoopCodec:
         return data
 
     @staticmethod
-    def decode_sensor(data: bytes | bytearray) -> SensorSample:
+    def decode_sensor(data: Payload) -> SensorSample:
         """Fields of a sensor payload (no E2E check: see :class:`LoopReceiver`); raises
         :class:`FrameLengthError` for a payload that is not 8 bytes."""
         return SensorSample(*unpack_sensor(_length(data, SENSOR_SIZE, Frame.SENSOR_DATA)))
 
     @staticmethod
-    def decode_actuator(data: bytes | bytearray) -> ActuatorCommand:
+    def decode_actuator(data: Payload) -> ActuatorCommand:
         """Fields of an actuator payload (no E2E check); raises :class:`FrameLengthError`
         for a payload that is not 6 bytes."""
         return ActuatorCommand(*unpack_actuator(_length(data, ACTUATOR_SIZE,
@@ -246,7 +252,7 @@ class LoopReceiver:
     def __post_init__(self) -> None:
         self.e2e = E2eReceiver(data_id=self.data_id, max_delta_counter=self.max_delta_counter)
 
-    def accept(self, arbitration_id: int, data: bytes | bytearray) -> E2eStatus | Rejection:
+    def accept(self, arbitration_id: int, data: Payload) -> E2eStatus | Rejection:
         """Classify a received frame; only ``OK`` and ``OK_SOME_LOST`` are to be used."""
         if arbitration_id != self.frame_id:
             self.rejected[Rejection.UNKNOWN_ID] += 1

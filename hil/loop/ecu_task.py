@@ -34,7 +34,15 @@ from firmware_model.supervisor import (
     sup_sample,
     sup_stepped,
 )
-from hil.frames.codec import SENSOR_SIZE, RxCode, check_loop_frame, pack_actuator, unpack_sensor
+from hil.frames.codec import (
+    SENSOR_SIZE,
+    MutablePayload,
+    Payload,
+    RxCode,
+    check_loop_frame,
+    pack_actuator,
+    unpack_sensor,
+)
 from plant_sim.jit import jit, jit_inline
 
 
@@ -75,7 +83,7 @@ def _command(sup: np.ndarray, lim: np.ndarray, fw: FirmwareState, k: FixedCoeffi
 @jit
 def sensor_task(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np.ndarray,
                 fw: FirmwareState, k: FixedCoefficients, ids: np.ndarray,
-                data: bytes | bytearray, out: bytearray) -> int:
+                data: Payload, out: MutablePayload) -> int:
     """One received SensorData payload ``data``; returns its
     :class:`~hil.frames.codec.RxCode` (``OK`` or ``OK_SOME_LOST``: answered in ``out``).
 

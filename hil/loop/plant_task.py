@@ -12,7 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from hil.frames.codec import ACTUATOR_SIZE, RxCode, check_loop_frame, pack_sensor, unpack_actuator
+from hil.frames.codec import (
+    ACTUATOR_SIZE,
+    Payload,
+    RxCode,
+    check_loop_frame,
+    pack_sensor,
+    unpack_actuator,
+)
+from hil.frames.truth_codec import TruthSignal, pack_truth
 from hil.loop.plant_step import PlantState, plant_sense
 from plant_sim.jit import jit
 from plant_sim.params import PlantConstants
@@ -21,7 +29,7 @@ from plant_sim.sensors import SensorConstants
 
 @jit
 def check_reply(rx: np.ndarray, data_id: int, max_delta_counter: int,
-                data: bytes | bytearray) -> tuple[int, int, int]:
+                data: Payload) -> tuple[int, int, int]:
     """The :class:`~hil.frames.codec.RxCode`, cycle echo and force counts of an ActuatorCmd
     payload (echo and force 0 for a rejected one); ``rx``, the receiver's state, is updated
     in place."""
@@ -43,3 +51,19 @@ def sense_frame(ps: PlantState, v_half: np.ndarray, noise: np.ndarray, c: PlantC
     counts[k, 0] = a
     counts[k, 1] = p
     pack_sensor(out, data_id, k, k, a, p)
+
+
+@jit
+def truth_frame(out: np.ndarray, layout: np.ndarray, row: np.ndarray, passive: int,
+                k: int) -> None:
+    """The 8-byte PlantTruth payload of log ``row`` (speed, stall flag, floor height and
+    C_L, each clamped to its DBC range) at cycle ``k`` (mod 2**16) into ``out``
+    (:func:`~hil.frames.truth_codec.pack_truth`)."""
+    values = np.empty(6)
+    values[TruthSignal.SPEED] = min(max(row[5], 0.0), 120.0)
+    values[TruthSignal.HYSTERESIS] = 1.0 if row[4] > 0.5 else 0.0
+    values[TruthSignal.PASSIVE] = 1.0 if passive else 0.0
+    values[TruthSignal.FLOOR_HEIGHT] = min(max(row[0], -0.3), 0.3)
+    values[TruthSignal.FLOOR_CL] = min(max(row[3], -3.0), 3.0)
+    values[TruthSignal.CYCLE_INDEX] = k & 0xFFFF
+    pack_truth(out, layout, values)

@@ -37,7 +37,9 @@ emulated VM runs far below 10 kHz.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 import can
 import numpy as np
@@ -47,6 +49,7 @@ from can_dbc.database import DBC_VERSION, message, version_numbers
 from firmware_model.calibration import Calibration
 from firmware_model.controller import fw_init, fw_reset
 from firmware_model.supervisor import EcuState, Supervisor, SupervisorLimits
+from hil.errors import HilError
 from hil.frames.acceptance import (
     MAX_LOST_IN_A_ROW,
     Acceptance,
@@ -62,8 +65,12 @@ from hil.frames.codec import (
     Rejection,
     loop_codec,
 )
+from hil.frames.port import FramePath, FramePort, ReceivedFrame, open_port
+from hil.frames.raw_port import CANFD_MTU, RawPort
 from hil.frames.run_control import RunCommand
+from hil.frames.wire import frame_buffer
 from hil.loop.ecu_task import EcuSlot, node_state, sensor_task
+from hil.loop.ecu_wire import EcuWireStatus, serve_sensor_frames
 from plant_sim.jit import entry_point
 
 STATUS_EVERY = 100
@@ -104,6 +111,7 @@ class EcuStats:
     frames_received: int = 0
     ignored: int = 0  # error, remote and other nodes' frames; sensor frames outside a run
     task_time_s: float = 0.0  # in the compiled sensor-frame task (hil.loop.ecu_task)
+    timed_cycles: int = 0  # the frames task_time_s is of (not those of the wire loop)
 
     @property
     def commands_sent(self) -> int:
@@ -128,10 +136,14 @@ class EcuNode:
     # limits are replaced by the calibration's (u_lim, acc_max, pot_max) at construction
     stats: EcuStats = field(default_factory=EcuStats)
     active: bool = False  # a run was started (START or RESET) and not stopped
+    frame_path: FramePath = FramePath.AUTO  # raw SocketCAN where the bus allows it
+    use_port: FramePort | None = None  # the port to use (default: open_port(bus, frame_path))
+    wire_task: ClassVar[bool] = True  # its sensor task may run in the compiled wire loop
 
     def __post_init__(self) -> None:
         # the plausibility and force limits are the calibration's
         self.limits = supervisor_limits(self.calibration, self.limits)
+        self.port: FramePort = self.use_port or open_port(self.bus, self.frame_path)
         db = load_database()
         self._status = message(db, Frame.ECU_STATUS)
         self._cal_id = message(db, Frame.CALIBRATION_ID)
@@ -154,8 +166,14 @@ class EcuNode:
                            self._node, self._fw, self._k, self._ids)
         # compiled (or loaded) now, not in the first cycle; called without numba's dispatch,
         # for the payload type python-can hands over
-        self._task = entry_point(sensor_task, *self._task_args, bytearray(SENSOR_SIZE),
-                                 bytearray(ACTUATOR_SIZE))
+        self._task: Callable[..., int] = entry_point(
+            sensor_task, *self._task_args, bytearray(SENSOR_SIZE), bytearray(ACTUATOR_SIZE))
+        self._wire_rx = np.zeros(CANFD_MTU, dtype=np.uint8)
+        self._wire_tx = frame_buffer(c.actuator_id, ACTUATOR_SIZE)
+        self._wire: Callable[..., tuple[int, int, int]] | None = None
+        if self.wire_task and isinstance(self.port, RawPort):  # compiled now, not in a cycle
+            self._wire = entry_point(serve_sensor_frames, 0, *self._task_args, c.sensor_id,
+                                     self._wire_rx, self._wire_tx, 0, STATUS_EVERY)
 
     @property
     def state(self) -> EcuState:
@@ -164,8 +182,7 @@ class EcuNode:
 
     # -- frames out -------------------------------------------------------------------------
     def _send(self, arbitration_id: int, data: bytes | bytearray) -> None:
-        self.bus.send(can.Message(arbitration_id=arbitration_id, data=data,
-                                  is_extended_id=False))
+        self.port.send(arbitration_id, data)
 
     def send_calibration_id(self) -> None:
         """The identity frame a log starts with."""
@@ -239,6 +256,7 @@ class EcuNode:
         t0 = time.perf_counter()
         code = self._task(*self._task_args, data, out)  # starts with the acceptance's check
         self.stats.task_time_s += time.perf_counter() - t0
+        self.stats.timed_cycles += 1
         verdict = verdict_of_code(code)
         if verdict is not Verdict.ACCEPTED:
             return self._refused(verdict)
@@ -261,7 +279,7 @@ class EcuNode:
         if self._silent_ticks:
             self.supervisor.silent(self._silent_ticks)
 
-    def receive(self, msg: can.Message) -> Reception:
+    def receive(self, msg: ReceivedFrame) -> Reception:
         """Process one received frame: its verdict (:mod:`hil.frames.acceptance`), the run
         command it carried and whether it was answered."""
         self.stats.frames_received += 1
@@ -272,17 +290,55 @@ class EcuNode:
             return self._on_run_control(msg.data)
         return self._on_sensor(msg.data)
 
-    def handle(self, msg: can.Message) -> RunCommand | None:
+    def handle(self, msg: ReceivedFrame) -> RunCommand | None:
         """Process one received frame (:meth:`receive`); returns the run command it
         carried, if any."""
         return self.receive(msg).command
 
     def serve(self, *, timeout_s: float = 30.0, stop_on_stop: bool = True) -> None:
-        """Handle frames until STOP (or until no frame came for ``timeout_s``)."""
+        """Handle frames until STOP (or until no frame came for ``timeout_s``). On a raw
+        SocketCAN port, the SensorData frames of a run go through the compiled wire loop
+        (:mod:`hil.loop.ecu_wire`), every other frame through :meth:`handle`."""
         while True:
-            msg = self.bus.recv(timeout=timeout_s)
+            if self.active and self.wire_task and isinstance(self.port, RawPort):
+                idle, msg = self._serve_on_wire(self.port, timeout_s)
+                if idle:
+                    return
+            else:
+                msg = self.port.recv(timeout_s)
+                if msg is None:
+                    return
             if msg is None:
-                return
+                continue
             if self.handle(msg) is RunCommand.STOP and stop_on_stop:
                 self.send_status()
                 return
+
+    def _serve_on_wire(self, raw: RawPort, timeout_s: float) -> tuple[bool, ReceivedFrame | None]:
+        """SensorData frames in compiled code until something else needs this node:
+        (whether ``timeout_s`` passed without a frame, the frame for :meth:`handle` or
+        ``None`` when what was needed is done here: an EcuStatus sent, a refused frame
+        counted)."""
+        fd = raw.wire(read_timeout_s=timeout_s)
+        if self._wire is None:  # the port was replaced after construction
+            self._wire = entry_point(serve_sensor_frames, fd, *self._task_args,
+                                     self.codec.sensor_id, self._wire_rx, self._wire_tx, 0,
+                                     STATUS_EVERY)
+        status, arg, answered = self._wire(fd, *self._task_args, self.codec.sensor_id,
+                                           self._wire_rx, self._wire_tx, self.stats.cycles,
+                                           STATUS_EVERY)
+        self.stats.cycles += answered
+        self.stats.frames_received += answered
+        if status == EcuWireStatus.TIMEOUT:
+            return True, None
+        if status == EcuWireStatus.OTHER:
+            return False, raw.parse(self._wire_rx, arg)
+        if status == EcuWireStatus.WRITE_FAILED:
+            raise HilError(f"the CAN socket refused an ActuatorCmd after cycle "
+                           f"{self.stats.cycles}")
+        if status == EcuWireStatus.REFUSED:
+            self.stats.frames_received += 1
+            self._refused(verdict_of_code(arg))
+        else:  # STATUS_DUE
+            self.send_status()
+        return False, None

@@ -31,15 +31,26 @@ from can_dbc import Frame, load_database
 from can_dbc.database import message
 from hil.errors import HilError
 from hil.frames.codec import ACTUATOR_SIZE, SENSOR_SIZE, LoopCodec, LoopReceiver, RxCode, loop_codec
+from hil.frames.port import FramePath, FramePort, ReceivedFrame, open_port
+from hil.frames.raw_port import CANFD_MTU, RawPort
 from hil.frames.run_control import LoopMode
+from hil.frames.truth_codec import TRUTH_SIZE, truth_layout
+from hil.frames.wire import frame_buffer
 from hil.loop.plant_step import N_LOG, plant_advance, plant_init
-from hil.loop.plant_task import check_reply, sense_frame
+from hil.loop.plant_task import check_reply, sense_frame, truth_frame
+from hil.loop.plant_wire import (
+    TRUTH_EVERY,
+    MonitorSlot,
+    WireSlot,
+    WireStatus,
+    lockstep_cycles,
+)
 from hil.loop.simulation import SimConfig, SimResult, prepare_plant, result_from_log
 from hil.nodes.actuator_monitor import ActuatorMonitor
 from plant_sim.jit import entry_point
 
-TRUTH_EVERY = 10
-"""Cycles between two PlantTruth frames (1 ms)."""
+PROGRESS_EVERY = 10_000
+"""Cycles between two progress reports (1 s of loop time)."""
 
 
 class ReplyTimeoutError(HilError):
@@ -58,6 +69,7 @@ class PlantRunReport:
     latencies_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     deadline_misses: int = 0
     actuator: dict[str, int | None] = field(default_factory=dict)  # ActuatorMonitor counters
+    frame_path: str = "python-can"  # the port's path: raw or python-can (hil.frames.port)
 
     @property
     def cycles_per_s(self) -> float:
@@ -74,9 +86,14 @@ class PlantNode:
     codec: LoopCodec = field(default_factory=loop_codec)
     reply_timeout_s: float = 2.0
     max_missing_replies: int = 5
+    frame_path: FramePath = FramePath.AUTO  # raw SocketCAN where the bus allows it
+    use_port: FramePort | None = None  # the port to use (default: open_port(bus, frame_path))
 
     def __post_init__(self) -> None:
-        self._truth = message(load_database(), Frame.PLANT_TRUTH)
+        self.port: FramePort = self.use_port or open_port(self.bus, self.frame_path)
+        db = load_database()
+        self._truth_id = message(db, Frame.PLANT_TRUTH).frame_id
+        self._truth_layout = truth_layout(db)
         c = self.codec
         self.actuator_rx = LoopReceiver(frame_id=c.actuator_id, dlc=c.actuator_dlc,
                                         data_id=c.actuator_data_id, max_delta_counter=14)
@@ -94,22 +111,18 @@ class PlantNode:
                     np.empty((1, N_LOG)), np.empty((1, 2), np.int64), 0, 0,
                     bytearray(SENSOR_SIZE))
         entry_point(plant_advance, ps, 0.0, 0.0, 0.0, 1e-4, pc)
+        self._truth_frame = entry_point(truth_frame, np.zeros(TRUTH_SIZE, np.uint8),
+                                        self._truth_layout, np.zeros(N_LOG), 0, 0)
 
     def _send(self, arbitration_id: int, data: bytes | bytearray) -> None:
-        self.bus.send(can.Message(arbitration_id=arbitration_id, data=data,
-                                  is_extended_id=False))
+        self.port.send(arbitration_id, data)
 
     def _send_truth(self, k: int, row: np.ndarray, *, passive: bool) -> None:
-        data = self._truth.encode({
-            "PlantTruth_Speed": min(max(float(row[5]), 0.0), 120.0),
-            "PlantTruth_Hysteresis": int(row[4] > 0.5),
-            "PlantTruth_Passive": int(passive),
-            "PlantTruth_FloorHeight": min(max(float(row[0]), -0.3), 0.3),
-            "PlantTruth_FloorCl": min(max(float(row[3]), -3.0), 3.0),
-            "PlantTruth_CycleIndex": k & 0xFFFF}, strict=False)
-        self._send(self._truth.frame_id, data)
+        data = np.zeros(TRUTH_SIZE, np.uint8)
+        self._truth_frame(data, self._truth_layout, row, int(passive), k)
+        self._send(self._truth_id, data.tobytes())
 
-    def _command(self, msg: can.Message | None) -> tuple[int, int] | None:
+    def _command(self, msg: ReceivedFrame | None) -> tuple[int, int] | None:
         """(cycle echo, force counts) of a valid actuator frame, else None (a rejection is
         counted in ``actuator_rx.rejected``)."""
         if (msg is None or msg.arbitration_id != self.codec.actuator_id or msg.is_extended_id
@@ -122,7 +135,7 @@ class PlantNode:
             return None
         return echo, force
 
-    def command_for(self, k: int, msg: can.Message) -> int | None:
+    def command_for(self, k: int, msg: ReceivedFrame) -> int | None:
         """The force of ``msg`` if it is a valid ActuatorCmd answering cycle ``k``."""
         got = self._command(msg)
         return got[1] if got is not None and got[0] == (k & 0xFFFF) else None
@@ -130,11 +143,19 @@ class PlantNode:
     def _wait_reply(self, k: int) -> int | None:
         """Lockstep: the answer to cycle ``k``; None after ``reply_timeout_s`` (the monitor
         then holds or goes passive). ``max_missing_replies`` in a row: the ECU is gone."""
-        deadline = time.monotonic() + self.reply_timeout_s
-        while (left := deadline - time.monotonic()) > 0:
-            msg = self.bus.recv(timeout=left)
+        wait = self.reply_timeout_s  # the same timeout for every cycle's first read
+        deadline = time.monotonic() + wait
+        while wait > 0:
+            msg = self.port.recv(wait)
             if msg is not None and (force := self.command_for(k, msg)) is not None:
                 return force
+            wait = deadline - time.monotonic()
+        self._missing(k)
+        return None
+
+    def _missing(self, k: int) -> None:
+        """No answer to cycle ``k`` in time: ``None`` (the monitor holds, then goes
+        passive), or the end after ``max_missing_replies`` in a row."""
         if self.monitor.missing_in_a_row + 1 >= self.max_missing_replies:
             raise ReplyTimeoutError(
                 f"no ActuatorCmd answering cycles {k - self.max_missing_replies + 1}..{k}, "
@@ -200,12 +221,16 @@ class PlantNode:
                               wall_s=wall,
                               rejected={r.value: v for r, v in self.actuator_rx.rejected.items()},
                               latencies_s=np.array(self._latencies),
-                              deadline_misses=self._misses, actuator=self.monitor.as_dict())
+                              deadline_misses=self._misses, actuator=self.monitor.as_dict(),
+                              frame_path=self.port.path)
 
     def run(self, *, mode: LoopMode = LoopMode.LOCKSTEP,
             progress: Callable[[int, int], None] | None = None) -> PlantRunReport:
         """Run the whole scenario of ``config`` against the ECU on the bus."""
         self.begin(mode=mode)
+        if mode is LoopMode.LOCKSTEP and isinstance(self.port, RawPort):
+            self._run_on_wire(self.port, progress)
+            return self.finish()
         n, dt = self.config.n_steps, self.config.dt_s
         for k in range(n):
             if mode is LoopMode.REALTIME:
@@ -216,9 +241,48 @@ class PlantNode:
                 self.apply(k, self._wait_reply(k))
             else:
                 self.monitor.take(k, self._drain(k))
-            if progress and k % 10_000 == 0:
+            if progress and k % PROGRESS_EVERY == 0:
                 progress(k, n)
         return self.finish()
+
+    def _run_on_wire(self, raw: RawPort, progress: Callable[[int, int], None] | None) -> None:
+        """Lockstep on the raw socket: the cycles in compiled runs of up to
+        :data:`PROGRESS_EVERY` (:func:`~hil.loop.plant_wire.lockstep_cycles`), a missing
+        answer and the progress here."""
+        prep, c = self._prep, self.codec
+        fd = raw.wire(read_timeout_s=self.reply_timeout_s)
+        ids = np.zeros(len(WireSlot), dtype=np.int64)
+        ids[[WireSlot.SENSOR_ID, WireSlot.SENSOR_DATA_ID, WireSlot.ACTUATOR_ID,
+             WireSlot.ACTUATOR_DATA_ID, WireSlot.ACTUATOR_MAX_DELTA, WireSlot.TRUTH_ID]] = (
+            c.sensor_id, c.sensor_data_id, c.actuator_id, c.actuator_data_id,
+            self.actuator_rx.max_delta_counter, self._truth_id)
+        monitor = np.zeros(len(MonitorSlot), dtype=np.int64)
+        rejected = np.zeros(len(RxCode), dtype=np.int64)
+        args = (self._ps, prep.v_half, prep.noise, prep.plant, prep.sensors, self._log,
+                self._counts, self._commands, self.config.dt_s, self.config.actuator.lsb_n,
+                ids, self.actuator_rx.e2e.state, monitor, self._truth_layout,
+                frame_buffer(c.sensor_id, SENSOR_SIZE), frame_buffer(self._truth_id, TRUTH_SIZE),
+                np.zeros(CANFD_MTU, dtype=np.uint8), rejected)
+        cycles = entry_point(lockstep_cycles, fd, 0, 0, *args)
+        n, k = self.config.n_steps, 0
+        while k < n:
+            m = self.monitor
+            monitor[:] = (m.force, int(m.passive), m.missing_in_a_row)
+            k, status = cycles(fd, k, min(n, (k // PROGRESS_EVERY + 1) * PROGRESS_EVERY),
+                               *args)
+            m.force, m.passive = int(monitor[MonitorSlot.FORCE]), bool(monitor[MonitorSlot.PASSIVE])
+            m.missing_in_a_row = int(monitor[MonitorSlot.MISSING_IN_A_ROW])
+            if status == WireStatus.WRITE_FAILED:
+                raise HilError(f"cycle {k}: the CAN socket refused a frame")
+            if status == WireStatus.TIMEOUT:
+                self._missing(k)
+                self.apply(k, None)
+                k += 1
+            if progress and k % PROGRESS_EVERY == 0:
+                progress(k, n)
+        for code in np.flatnonzero(rejected):
+            for _ in range(int(rejected[code])):
+                self.actuator_rx.record(int(code))
 
     @staticmethod
     def _pace(deadline: float) -> int:
@@ -235,7 +299,7 @@ class PlantNode:
     def _drain(self, k: int) -> int | None:
         """Realtime: take every command that has arrived; the newest (None if none)."""
         newest = None
-        while (msg := self.bus.recv(timeout=0.0)) is not None:
+        while (msg := self.port.recv(0.0)) is not None:
             got = self._command(msg)
             if got is None:
                 continue

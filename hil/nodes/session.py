@@ -9,6 +9,7 @@ the same firmware, plant and seed; :func:`compare_with_cosim` checks every actua
 
 from __future__ import annotations
 
+import socket
 import threading
 import uuid
 from dataclasses import dataclass
@@ -19,6 +20,8 @@ import numpy as np
 
 from firmware_model.calibration import Calibration
 from hil.errors import HilError
+from hil.frames.null_bus import NullBus
+from hil.frames.raw_port import RawPort
 from hil.frames.run_control import LoopMode, RunCommand, RunController, wait_for_calibration_id
 from hil.loop.simulation import ControllerKind, SimConfig, SimResult, simulate
 from hil.nodes.ecu import EcuNode
@@ -78,6 +81,33 @@ def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = Lo
             raise HilError(f"the ECU thread did not stop within {timeout_s} s")
         return report, ecu
     finally:
+        for bus in buses:
+            bus.shutdown()
+
+
+def run_socket_pair(config: SimConfig, *, calibration: Calibration,
+                    timeout_s: float = 10.0) -> tuple[PlantRunReport, EcuNode]:
+    """Run ``config`` with the two nodes on the two ends of a datagram socket pair, each on
+    a raw port (:class:`~hil.frames.raw_port.RawPort`): their compiled wire loops, frames in
+    the kernel's ``can_frame`` layout, where the kernel has no AF_CAN (the host's cache
+    warm-up for the VM, the tests). The ECU runs in a thread, and the run starts at once (no
+    RunControl frame: the pair has no third socket); ``timeout_s`` is the ECU's idle
+    timeout."""
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    buses = [NullBus(keep_sent=False) for _ in range(2)]
+    try:
+        ecu = EcuNode(bus=buses[0], calibration=calibration, use_port=RawPort(sock=b))
+        ecu.reset()
+        thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": timeout_s},
+                                  daemon=True, name="ecu")
+        thread.start()
+        report = PlantNode(bus=buses[1], config=config, use_port=RawPort(sock=a)).run()
+        b.shutdown(socket.SHUT_RDWR)  # the ECU's read returns: its serve() ends
+        thread.join(timeout=timeout_s)
+        return report, ecu
+    finally:
+        for s in (a, b):
+            s.close()
         for bus in buses:
             bus.shutdown()
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import can
 
+from hil.frames.port import FramePath
 from hil.frames.raw_port import bus_socket, set_rcvbuf
 from hil.nodes.ecu import EcuNode
 from hil.run.logger import loop_frames_per_s, rcvbuf_for
@@ -33,7 +34,8 @@ def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
     if sock is not None:  # a frame FIFO for when the ECU is off the CPU (a play at its timing)
         set_rcvbuf(sock, rcvbuf_for(frames_per_s=loop_frames_per_s(), seconds=RX_BUFFER_S))
     try:
-        ecu = EcuNode(bus=bus, calibration=calibration_from(args))
+        ecu = EcuNode(bus=bus, calibration=calibration_from(args),
+                      frame_path=FramePath(args.frame_path))
         if args.ready_file:  # the runner starts the plant once the ECU listens
             Path(args.ready_file).write_text(f"{time.time()}\n")
         sys.stderr.write(f"  .. ecu: ready on {args.interface}:{args.channel}, "
@@ -42,8 +44,9 @@ def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
         ecu.serve(timeout_s=args.timeout)
     finally:
         bus.shutdown()
-    return {"cycles": ecu.stats.cycles, "commands_sent": ecu.stats.commands_sent,
+    return {"cycles": ecu.stats.cycles, "frame_path": ecu.port.path,
+            "commands_sent": ecu.stats.commands_sent,
             "rejected_frames": {r.value: n for r, n in ecu.sensor_rx.rejected.items()},
-            "sensor_task_us": (ecu.stats.task_time_s / ecu.stats.cycles * 1e6
-                               if ecu.stats.cycles else None),
+            "sensor_task_us": (ecu.stats.task_time_s / ecu.stats.timed_cycles * 1e6
+                               if ecu.stats.timed_cycles else None),  # python-can's path
             "calibration_hash": ecu.calibration.content_hash}

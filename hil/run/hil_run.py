@@ -57,8 +57,9 @@ _STARTED_AT = time.time()
 
 
 def _node_cmd(args: argparse.Namespace, node: str, extra: list[str]) -> list[str]:
-    return [sys.executable, "-m", "hil", node, "--interface", args.interface,
-            "--channel", args.channel, *extra]
+    from hil.cli.options import bus_argv
+
+    return [sys.executable, "-m", "hil", node, *bus_argv(args), *extra]
 
 
 def _plant_args(args: argparse.Namespace, run_dir: Path) -> list[str]:
@@ -163,7 +164,8 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
     from hil.cli.options import run_option_argv
 
     out = ["hil", "--interface", "socketcan", "--channel", args.channel,
-           *run_option_argv(args), "--mode", args.mode, "--timeout", str(args.timeout)]
+           "--frame-path", args.frame_path, *run_option_argv(args), "--mode", args.mode,
+           "--timeout", str(args.timeout)]
     for name in ("calibration", "log", "log_rcvbuf"):
         value = getattr(args, name)
         if value is not None:

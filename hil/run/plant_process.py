@@ -21,6 +21,7 @@ import numpy as np
 from can_dbc import Frame, load_database
 from can_dbc.database import message
 from firmware_model.calibration import Calibration
+from hil.frames.port import FramePath
 from hil.frames.run_control import (
     HandshakeError,
     LoopMode,
@@ -81,7 +82,8 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
     bus = open_bus(args.interface, args.channel)
     try:
         ctl = RunController(bus)
-        node = PlantNode(bus=bus, config=config, reply_timeout_s=args.reply_timeout)
+        node = PlantNode(bus=bus, config=config, reply_timeout_s=args.reply_timeout,
+                         frame_path=FramePath(args.frame_path))
         announced = _start(ctl, bus, run_id=args.run_id, mode=mode, timeout_s=args.timeout)
         if announced != cal.hash32:
             raise CalibrationMismatchError(f"expected calibration 0x{cal.hash32:08x}, the ECU "
@@ -106,6 +108,7 @@ def _summarise(args: argparse.Namespace, config: SimConfig, cal: Calibration,
                ) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "mode": report.mode.name.lower(), "interface": args.interface, "channel": args.channel,
+        "frame_path": report.frame_path,
         "scenario": config.profile.name, "cycles": int(report.commands.size),
         "cycles_per_s": report.cycles_per_s, "wall_time_s": report.wall_s,
         "calibration_hash": cal.content_hash,

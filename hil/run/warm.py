@@ -43,15 +43,17 @@ def warm_vm_cache(cache: Path, *, timeout_s: float = 600.0) -> float:
 
 
 def main() -> int:
-    """A short lockstep pair on python-can's virtual bus: compiles both nodes' tasks."""
+    """A short lockstep pair on python-can's virtual bus and one on a socket pair's raw
+    ports: compiles both nodes' tasks and their wire loops."""
     from firmware_model.calibration import shipped_calibration
     from hil.loop.simulation import ControllerKind, SimConfig
-    from hil.nodes.session import run_pair
+    from hil.nodes.session import run_pair, run_socket_pair
     from plant_sim.scenarios import parse_scenario
 
     cfg = SimConfig(profile=parse_scenario(WARM_SCENARIO), hold_s=WARM_HOLD_S,
                     duration_s=WARM_DURATION_S, controller=ControllerKind.FIXED)
-    run_pair(cfg, calibration=shipped_calibration())
+    run_pair(cfg, calibration=shipped_calibration())  # python-can's path
+    run_socket_pair(cfg, calibration=shipped_calibration())  # the wire loops
     return 0
 
 

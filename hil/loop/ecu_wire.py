@@ -1,0 +1,69 @@
+"""The ECU's SensorData frames on a raw SocketCAN socket, compiled whole.
+
+During a run the ECU node (:class:`hil.nodes.ecu.EcuNode`) hands its socket to
+:func:`serve_sensor_frames`, which reads frames and, for each classical SensorData frame,
+runs the very task of the node's Python path (:func:`~hil.loop.ecu_task.sensor_task`, on the
+same state arrays) and writes the ActuatorCmd it answers with. Everything else goes back to
+the node, which then judges it as on python-can's path (:mod:`hil.frames.acceptance`):
+
+* any other frame: another identifier, a flag (extended, remote, error) or a CAN FD frame
+  (``OTHER``, the frame left in ``rx``);
+* a SensorData frame the task refuses (wrong DLC, CRC, counter: ``REFUSED`` with the
+  :class:`~hil.frames.codec.RxCode`);
+* the cycle an EcuStatus frame is due (``STATUS_DUE``), a read timeout (``TIMEOUT``: the
+  socket's ``SO_RCVTIMEO``, the node's idle timeout, or the socket shut down) and a failed
+  write.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+from firmware_model.calibration import FixedCoefficients
+from firmware_model.controller import FirmwareState
+from hil.frames.codec import ACTUATOR_SIZE, RxCode
+from hil.frames.wire import CAN_MTU, DATA_OFFSET, can_id_of, wire_read, wire_write
+from hil.loop.ecu_task import sensor_task
+from plant_sim.jit import jit
+
+
+class EcuWireStatus(IntEnum):
+    """Why :func:`serve_sensor_frames` returned."""
+
+    TIMEOUT = 0
+    OTHER = 1
+    REFUSED = 2
+    STATUS_DUE = 3
+    WRITE_FAILED = 4
+
+
+@jit
+def serve_sensor_frames(fd: int, rx_state: np.ndarray, sup: np.ndarray, lim: np.ndarray,
+                        node: np.ndarray, fw: FirmwareState, k: FixedCoefficients,
+                        ids: np.ndarray, sensor_id: int, rx: np.ndarray, tx: np.ndarray,
+                        cycles: int, status_every: int) -> tuple[int, int, int]:
+    """Serve SensorData frames until one of the returns of the module docstring: (an
+    :class:`EcuWireStatus`, the frame's size for ``OTHER`` or the code for ``REFUSED``, the
+    frames answered). ``cycles`` is the node's count of answered frames so far (for the
+    EcuStatus every ``status_every``); ``tx`` is the ActuatorCmd's ``can_frame``, its header
+    filled in."""
+    answered = 0
+    while True:
+        n = wire_read(fd, rx)
+        if n <= 0:  # 0: the socket was shut down (a CAN socket never reads 0 bytes)
+            return EcuWireStatus.TIMEOUT, 0, answered
+        if n != CAN_MTU or can_id_of(rx) != sensor_id:  # a flag makes the can_id differ
+            return EcuWireStatus.OTHER, n, answered
+        length = int(rx[4])
+        code = sensor_task(rx_state, sup, lim, node, fw, k, ids,
+                           rx[DATA_OFFSET:DATA_OFFSET + length],
+                           tx[DATA_OFFSET:DATA_OFFSET + ACTUATOR_SIZE])
+        if code > RxCode.OK_SOME_LOST:
+            return EcuWireStatus.REFUSED, code, answered
+        if wire_write(fd, tx) < 0:
+            return EcuWireStatus.WRITE_FAILED, 0, answered
+        answered += 1
+        if (cycles + answered) % status_every == 0:
+            return EcuWireStatus.STATUS_DUE, 0, answered

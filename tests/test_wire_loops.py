@@ -1,0 +1,230 @@
+"""The nodes' compiled wire loops (hil/loop/plant_wire.py, hil/loop/ecu_wire.py) against
+python-can's path, on the host.
+
+The host kernel has no AF_CAN: a datagram socket pair carries the kernel's ``can_frame``
+bytes instead, and a relay between the two nodes records every datagram each one wrote, so
+the frames compared are the bytes the compiled code put on the socket. python-can's path
+runs on its virtual bus, its frames turned into the same bytes by python-can's own
+``build_can_frame``. On vcan0 the two paths are compared in the vcan session.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections import defaultdict
+
+import can
+import numpy as np
+import pytest
+from can.interfaces.socketcan.socketcan import build_can_frame
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from firmware_model.calibration import shipped_calibration
+from hil.frames.codec import loop_codec
+from hil.frames.null_bus import NullBus
+from hil.frames.port import BusPort, FramePath, open_port
+from hil.frames.raw_port import RawPort
+from hil.frames.run_control import LoopMode, RunCommand, RunController
+from hil.loop.simulation import ControllerKind, SimConfig
+from hil.nodes.ecu import EcuNode
+from hil.nodes.plant import PlantNode
+from hil.nodes.session import compare_with_cosim, cosim_reference, run_pair, run_socket_pair
+from plant_sim.scenarios import parse_scenario
+
+CAL = shipped_calibration()
+CODEC = loop_codec()
+CAL_ID = 0x700  # CalibrationId (can_dbc/porpoise.dbc)
+
+
+def _config(**kw) -> SimConfig:
+    base = {"profile": parse_scenario("barcelona-straight"), "duration_s": 0.1, "hold_s": 1.2,
+            "controller": ControllerKind.FIXED}
+    return SimConfig(**{**base, **kw})
+
+
+def test_on_a_bus_without_a_can_socket_the_nodes_keep_python_can():
+    bus = can.Bus(interface="virtual", channel="wire-fallback")
+    try:
+        assert isinstance(open_port(bus), BusPort)
+        assert isinstance(open_port(bus, FramePath.PYTHON_CAN), BusPort)
+        assert EcuNode(bus=bus, calibration=CAL).port.path == "python-can"
+    finally:
+        bus.shutdown()
+
+
+def test_the_command_line_offers_every_frame_path():
+    from hil.cli.options import FRAME_PATHS
+
+    assert tuple(p.value for p in FramePath) == FRAME_PATHS
+
+
+def test_the_wire_loops_are_bit_identical_to_the_cosimulation():
+    cfg = _config()
+    report, ecu = run_socket_pair(cfg, calibration=CAL)
+    assert report.frame_path == "raw"
+    ref = cosim_reference(cfg, calibration=CAL)
+    assert compare_with_cosim(report.commands, ref).bit_identical
+    assert np.array_equal(report.result.floor_height_m, ref.floor_height_m)
+    assert np.any(report.commands != 0)
+    assert ecu.stats.cycles == cfg.n_steps and report.actuator["missing_commands"] == 0
+
+
+class _Relay:
+    """Two socket pairs and a thread between them: what each side writes is recorded, per
+    identifier, and passed to the other side."""
+
+    def __init__(self) -> None:
+        self.plant, self._p = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.ecu, self._e = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.frames: dict[int, list[bytes]] = defaultdict(list)
+        self._stop = False
+        self._threads = [threading.Thread(target=self._pump, args=(src, dst), daemon=True)
+                         for src, dst in ((self._p, self._e), (self._e, self._p))]
+        for t in self._threads:
+            t.start()
+
+    def _pump(self, src: socket.socket, dst: socket.socket) -> None:
+        src.settimeout(0.2)
+        while not self._stop:
+            try:
+                wire = src.recv(72)
+            except TimeoutError:
+                continue
+            self.frames[int.from_bytes(wire[:4], "little")].append(wire)
+            dst.send(wire)
+
+    def close(self) -> None:
+        self._stop = True
+        for t in self._threads:
+            t.join()
+        for s in (self.plant, self._p, self.ecu, self._e):
+            s.close()
+
+
+def _raw_run(cfg: SimConfig) -> dict[int, list[bytes]]:
+    """As :func:`run_pair` runs it: START, the lockstep run, STOP (the RunControl frames
+    written where the plant writes, as a third node would)."""
+    relay = _Relay()
+    ctl_bus = NullBus()
+    ctl = RunController(ctl_bus)
+    try:
+        ecu = EcuNode(bus=NullBus(keep_sent=False), calibration=CAL,
+                      use_port=RawPort(sock=relay.ecu))
+        thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": 5.0}, daemon=True)
+        thread.start()
+        ctl.send(RunCommand.START, run_id=1, mode=LoopMode.LOCKSTEP)
+        relay.plant.send(build_can_frame(ctl_bus.sent[-1]))
+        deadline = time.monotonic() + 5.0
+        while not relay.frames.get(CAL_ID) and time.monotonic() < deadline:
+            time.sleep(0.01)  # the ECU announced its calibration: the run may start
+        PlantNode(bus=NullBus(keep_sent=False), config=cfg,
+                  use_port=RawPort(sock=relay.plant)).run()
+        ctl.send(RunCommand.STOP)
+        relay.plant.send(build_can_frame(ctl_bus.sent[-1]))
+        thread.join(timeout=5.0)  # serve() returns on STOP, after its last EcuStatus
+        assert not thread.is_alive()
+        time.sleep(0.3)  # the relay passes the last frames on
+    finally:
+        relay.close()
+    return dict(relay.frames)
+
+
+def _python_can_run(cfg: SimConfig) -> dict[int, list[bytes]]:
+    channel = "wire-compare"
+    log = can.Bus(interface="virtual", channel=channel)
+    frames: dict[int, list[bytes]] = defaultdict(list)
+    try:
+        run_pair(cfg, calibration=CAL, channel=channel)
+        while (msg := log.recv(timeout=0.1)) is not None:
+            frames[msg.arbitration_id].append(build_can_frame(msg))
+    finally:
+        log.shutdown()
+    return dict(frames)
+
+
+def test_both_paths_put_the_same_bytes_on_the_wire_for_a_whole_run():
+    cfg = _config(duration_s=0.05, hold_s=1.1)  # past the warm-up: the firmware acts
+    raw, ref = _raw_run(cfg), _python_can_run(cfg)
+    assert sorted(raw) == sorted(ref)
+    for ident in ref:
+        assert raw[ident] == ref[ident], f"0x{ident:03X}: the frames differ"
+    assert len(raw[CODEC.sensor_id]) == len(raw[CODEC.actuator_id]) == cfg.n_steps
+
+
+# -- bad frames: the ECU's wire loop judges them as python-can's path does -----------------
+def _sensor(k: int, *, corrupt: str = "") -> can.Message:
+    data = CODEC.encode_sensor(counter=k % 15, cycle=k, acc=100 + k, pot=30_000)
+    kw: dict = {"arbitration_id": CODEC.sensor_id, "is_extended_id": False, "data": data}
+    if corrupt == "dlc":
+        kw["data"] = data[:7]
+    elif corrupt == "crc":
+        kw["data"] = bytes([data[0] ^ 1]) + bytes(data[1:])
+    elif corrupt == "extended":
+        kw["is_extended_id"] = True
+    elif corrupt == "remote":
+        kw.update(is_remote_frame=True, data=None, dlc=8)
+    elif corrupt == "error":
+        kw["is_error_frame"] = True
+    elif corrupt == "fd":
+        kw.update(is_fd=True, data=bytes(data) + bytes(4))
+    elif corrupt == "unknown":
+        kw["arbitration_id"] = 0x555
+    return can.Message(**kw)
+
+
+KINDS = ("", "dlc", "crc", "extended", "remote", "error", "fd", "unknown")
+
+
+def _python_can_ecu(frames: list[can.Message]) -> tuple[EcuNode, list[bytes]]:
+    bus = NullBus()
+    ecu = EcuNode(bus=bus, calibration=CAL)
+    ecu.reset()
+    for m in frames:
+        ecu.handle(m)
+    return ecu, [build_can_frame(m) for m in bus.sent]
+
+
+def _wire_ecu(frames: list[can.Message]) -> tuple[EcuNode, list[bytes]]:
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    with a, b:
+        ecu = EcuNode(bus=NullBus(keep_sent=False), calibration=CAL, use_port=RawPort(sock=b))
+        ecu.reset()
+        thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": 5.0}, daemon=True)
+        thread.start()
+        for m in frames:
+            a.send(build_can_frame(m))
+        sent = []
+        a.settimeout(0.3)
+        try:
+            while True:
+                sent.append(a.recv(72))
+        except TimeoutError:
+            pass
+        b.shutdown(socket.SHUT_RDWR)
+        thread.join(timeout=5.0)
+    return ecu, sent
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.sampled_from(KINDS), min_size=1, max_size=160))
+def test_bad_frames_on_the_wire_are_judged_as_on_python_cans_path(kinds):
+    frames = [_sensor(k, corrupt=kind) for k, kind in enumerate(kinds)]
+    ref, ref_sent = _python_can_ecu(frames)
+    got, got_sent = _wire_ecu(frames)
+    assert got_sent == ref_sent
+    assert got.sensor_rx.rejected == ref.sensor_rx.rejected
+    for name in ("cycles", "frames_received", "ignored", "run_controls"):
+        assert getattr(got.stats, name) == getattr(ref.stats, name), name
+    assert np.array_equal(got.supervisor.st, ref.supervisor.st)
+
+
+@pytest.mark.parametrize("kind", KINDS[1:])
+def test_each_bad_frame_kind_alone_between_good_ones(kind):
+    frames = [_sensor(0), _sensor(1, corrupt=kind), _sensor(2)]
+    ref, ref_sent = _python_can_ecu(frames)
+    got, got_sent = _wire_ecu(frames)
+    assert got_sent == ref_sent and got.sensor_rx.rejected == ref.sensor_rx.rejected
+    assert got.stats.ignored == ref.stats.ignored
