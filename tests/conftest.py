@@ -46,11 +46,15 @@ def vcan_session(tmp_path_factory):
         if check.returncode != 0:
             pytest.skip("no vcan0, not root, and the VM tools are missing: "
                         + check.stderr.strip()[-300:])
+    from hil.bench.c_pingpong import build_c_pingpong
+
     out = tmp_path_factory.mktemp("vcan")
     (out / "session.sh").write_text(guest_script(out))
+    env = {"MPLCONFIGDIR": str(out / ".mpl"),
+           "C_PINGPONG": str(build_c_pingpong())}  # built here: the guest's tree is read-only
     _, done = vcan.run_where_vcan(
         ["bash", str(out / "session.sh")], channel="vcan0", policy=vcan.VmPolicy.AUTO,
-        rwdirs=[out], env={"MPLCONFIGDIR": str(out / ".mpl")}, timeout_s=2400,
+        rwdirs=[out], env=env, timeout_s=2400,
         progress=said.append, cwd=ROOT, capture=True)
     assert done.returncode == 0, done.stderr[-4000:]
     finish_on_host(out)

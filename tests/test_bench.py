@@ -28,12 +28,14 @@ def test_plant_cycle_times_both_parts_and_every_reply_is_applied():
 
 
 def _raw(pingpongs=(600.0, 400.0, 500.0, 300.0), hils=(350.0, 360.0),
-         logged_rate=240.0, segment_ok=True):
-    segs = [{"ok": segment_ok, "cycles": 5000, "cycles_per_s": h, "missing_commands": 0}
-            for h in hils]
+         logged_rate=240.0, segment_ok=True, c_pingpongs=(4000.0, 3000.0, 5000.0, 400.0)):
+    segs = [{"ok": segment_ok, "cycles": 5000, "cycles_per_s": h, "missing_commands": 0,
+             "third": "none"} for h in hils]
     logged = {"ok": True, "cycles": 10_000, "cycles_per_s": logged_rate,
-              "bit_identical_to_cosim": True, "peak_rss_mb": 310.0}
+              "bit_identical_to_cosim": True, "peak_rss_mb": 310.0, "log_complete": True,
+              "phases_s": {"start": 50.0, "loop": 25.5, "after": 12.0}}
     return {"pingpongs": [{"ok": True, "round_trips_per_s": p} for p in pingpongs],
+            "c_pingpongs": [{"ok": True, "round_trips_per_s": p} for p in c_pingpongs],
             "segments": segs, "logged": logged}
 
 
@@ -44,9 +46,45 @@ def test_each_hil_rate_is_over_the_mean_of_the_pingpongs_around_it_and_the_media
     assert s["ratio"] == pytest.approx(0.75)
     assert s["logged_ratio"] == pytest.approx(240.0 / 400.0)  # between 500 and 300
     assert s["peak_rss_mb"] == 310.0 and s["bit_identical"] is True
-    rows = _vcan_rows(s)
+    rows = [r for r in _vcan_rows(s) if "| hil_vs_pingpong |" in r
+            or "| hil_logged_vs_pingpong |" in r]
     assert rows[0].startswith("| hil_vs_pingpong | 0.75 |") and "0.70, 0.80" in rows[0]
     assert rows[1].startswith("| hil_logged_vs_pingpong | 0.60 |")
+
+
+def test_the_c_pingpongs_are_the_reference_of_their_own_ratios_and_the_loop_phase_reported():
+    s = summarise(_raw(hils=(350.0, 400.0)))
+    # segment 1 between 4000 and 3000 C round trips/s, segment 2 between 3000 and 5000
+    assert s["c_ratios"] == [pytest.approx(0.1), pytest.approx(0.1)]
+    assert s["c_ratio"] == pytest.approx(0.1)
+    assert s["c_logged_ratio"] == pytest.approx(240.0 / 2700.0)
+    rows = _vcan_rows(s)
+    assert rows[0].startswith("| hil_vs_c_pingpong | 0.10 | >= 0.5 |")
+    assert rows[3].startswith("| hil_logged_vs_c_pingpong | 0.09 | >= 0.4 |")
+    assert rows[4].startswith("| make_hil_loop_s | 25.5 s | <= 30 s |")
+
+
+def test_the_segments_beside_a_third_socket_are_reported_apart():
+    raw = _raw(hils=(400.0, 300.0, 200.0), pingpongs=(500.0,) * 5,
+               c_pingpongs=(4000.0,) * 5)
+    for seg, third in zip(raw["segments"], ("none", "idle", "logger"), strict=True):
+        seg["third"] = third
+    raw["segments"][2]["log_cpu_s"] = 3.5
+    s = summarise(raw)
+    assert s["c_ratio"] == pytest.approx(0.1)  # the bare segment only
+    assert s["c_by_third"] == {"none": pytest.approx(0.1), "idle": pytest.approx(0.075),
+                               "logger": pytest.approx(0.05)}
+    rows = _vcan_rows(s)
+    assert rows[1].startswith("| hil_idle_socket_vs_c_pingpong | 0.07 |")
+    assert rows[2].startswith("| hil_logger_vs_c_pingpong | 0.05 |") and "3.5 s" in rows[2]
+
+
+def test_a_c_pingpong_that_did_not_run_is_not_measured_and_says_why():
+    raw = _raw()
+    raw["c_pingpongs"] = [{"ok": False, "error": "no C ping-pong executable"}] * 4
+    s = summarise(raw)
+    assert s["c_ratio"] is None and s["ratio"] is not None
+    assert _vcan_rows(s)[0].startswith("| hil_vs_c_pingpong | not measured |")
 
 
 def test_the_median_is_not_the_mean_one_outlier_segment_does_not_move_it():

@@ -72,3 +72,38 @@ def test_a_starved_logger_is_reported_and_its_log_called_incomplete(vcan_session
     assert summary["log_complete"] is False and summary["log_dropped"] > 0
     assert "dropped" in summary["log_incomplete_reason"]
     assert summary["log_frames"] + summary["log_dropped"] == summary["log_bus_frames"]
+
+
+def _frames_by_id(log: Path) -> dict[int, list[bytes]]:
+    """Every frame of a candump log, per identifier, in order, as python-can reads it."""
+    import can
+
+    out: dict[int, list[bytes]] = {}
+    for msg in can.LogReader(str(log)):
+        out.setdefault(msg.arbitration_id, []).append(bytes(msg.data))
+    return out
+
+
+def test_the_raw_path_and_python_cans_put_the_same_frames_on_vcan0(vcan_session):
+    raw = vcan_session.report("hil")
+    assert vcan_session.rc("hil-python-can") == 0, vcan_session.stderr("hil-python-can")[-3000:]
+    run = (vcan_session.out / "hil-python-can" / "latest").resolve()
+    ref = json.loads((run / "summary.json").read_text())
+    assert raw["frame_path"] == "raw" and raw["ecu_process"]["frame_path"] == "raw"
+    assert ref["frame_path"] == "python-can" and ref["ecu_process"]["frame_path"] == "python-can"
+    assert ref["log_complete"] is True and raw["log_complete"] is True
+    got, want = _frames_by_id(Path(raw["log"])), _frames_by_id(run / "can.log")
+    run_control = 0x40  # the plant repeats START until the ECU answers: timing, not content
+    got.pop(run_control), want.pop(run_control)
+    assert sorted(got) == sorted(want)
+    for ident, frames in want.items():
+        assert got[ident] == frames, f"0x{ident:03X}: the two paths' frames differ"
+    assert len(got[0x20]) == len(got[0x10]) == raw["cycles"] == 17_000
+    print(f"frames per second: raw {raw['cycles_per_s']:.0f}, python-can "
+          f"{ref['cycles_per_s']:.0f} cycles/s")
+
+
+def test_the_c_pingpong_measures_vcan0s_round_trips(vcan_session):
+    rep = vcan_session.report("c-pingpong")
+    assert rep["round_trips"] == 5000 and rep["round_trips_per_s"] > 0
+    assert 0 < rep["median_us"] <= rep["p99_us"]

@@ -48,18 +48,27 @@ STARVED_ARGV = ("hil --interface socketcan --channel vcan0 --scenario barcelona-
 
 HIL_ARGV = ("hil --interface socketcan --channel vcan0 --scenario barcelona-straight "
             "--hold 1.5 --duration 0.2 --out $OUT/hil --timeout 1200 --finish caller")
+PYTHON_CAN_ARGV = (HIL_ARGV.replace("$OUT/hil ", "$OUT/hil-python-can ")
+                   + " --frame-path python-can")
+"""The same run on python-can's path: its log is compared with the raw path's, frame by
+frame (tests/test_hil_vcan.py)."""
+C_PINGPONG_ROUND_TRIPS = 5000
+TX_PACKETS = "/sys/class/net/vcan0/statistics/tx_packets"
 
 STEPS: tuple[Step, ...] = (
     Step("hil", f"$PY -m hil {HIL_ARGV}", finish_argv=HIL_ARGV),
+    Step("hil-python-can", f"$PY -m hil {PYTHON_CAN_ARGV}"),
+    Step("c-pingpong", f'"$C_PINGPONG" vcan0 {C_PINGPONG_ROUND_TRIPS}'),
     Step("play", f'head -n {PLAYED_LINES} "$(readlink -f $OUT/hil/latest)/can.log" '
          "> $OUT/short.log && $PY -m hil play $OUT/short.log --interface socketcan "
          "--channel vcan0 --player canplayer --json"),
     Step("faults", "$PY -m hil faults --channel vcan0 --only corrupt-crc:2,duration=40 "
          "--out $OUT/faults --json --timeout 1500"),
-    # a logger with a tiny receive buffer, stopped for 3 s once the loop runs: it must lose
-    # frames, and the run must say its log is incomplete
-    Step("starved", f"$PY -m hil {STARVED_ARGV} & pid=$!; "
-         "until grep -qs ' 020#' $OUT/starved/*/can.log; do sleep 0.2; done; "
+    # a logger with a tiny receive buffer, stopped for 3 s once the loop runs (vcan0 has
+    # carried 2 000 more frames): it must lose frames, and the run must say its log is
+    # incomplete
+    Step("starved", f"base=$(cat {TX_PACKETS}); $PY -m hil {STARVED_ARGV} & pid=$!; "
+         f"until [ $(cat {TX_PACKETS}) -gt $((base + 2000)) ]; do sleep 0.2; done; "
          f"$PY tests/{Path(__file__).name} --pause-logger {PAUSE_S}; wait $pid"),
 )
 

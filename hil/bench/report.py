@@ -47,7 +47,7 @@ import numpy as np
 
 from firmware_model.design import design
 from hil.bench.nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
-from hil.bench.vcan import bench_hil_vs_pingpong
+from hil.bench.vcan import C_GOAL, bench_hil_vs_pingpong
 from hil.loop.simulation import SimConfig, simulate
 from plant_sim.scenarios import parse_scenario
 
@@ -257,12 +257,24 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "hil_vs_pingpong": vcan["ratio"],
         "hil_vs_pingpong_detail": vcan,
         "hil_logged_vs_pingpong": vcan.get("logged_ratio"),
+        "hil_vs_c_pingpong": vcan.get("c_ratio"),
+        "hil_logged_vs_c_pingpong": vcan.get("c_logged_ratio"),
+        "make_hil_loop_s": _loop_phase(vcan),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "peak_rss_mb_subprocesses": children_rss_mb,  # before the VM (qemu's own is not ours)
         "peak_rss_mb_vm_hil": vcan.get("peak_rss_mb"),
         "goals": {"offline_x_realtime": 200.0, "offline_vs_python_control": 20.0,
-                  "ecu_cycle_us": 25.0, "hil_vs_pingpong": 0.7, "replay_vs_logreader": 0.5},
+                  "ecu_cycle_us": 25.0, "hil_vs_pingpong": 0.7, "replay_vs_logreader": 0.5,
+                  "hil_vs_c_pingpong": 0.5, "hil_logged_vs_c_pingpong": 0.4,
+                  "make_hil_loop_s": 30.0},
     }
+
+
+def _loop_phase(vcan: dict[str, Any]) -> float | None:
+    """``phases_s.loop`` of the logged HIL run (``make hil``'s loop), if it ran."""
+    logged: dict[str, Any] = vcan.get("logged") or {}
+    phases: dict[str, float] = logged.get("phases_s") or {}
+    return phases.get("loop")
 
 
 def _replay_row(r: dict[str, float] | None) -> str:
@@ -277,12 +289,46 @@ def _rates(values: list[float | None], fmt: str = ".0f") -> str:
     return ", ".join("-" if v is None else f"{v:{fmt}}" for v in values)
 
 
+def _c_rows(v: dict[str, Any]) -> list[str]:
+    """The rows against the C ping-pong (the bus's limit) and make hil's loop phase."""
+    logged = v["logged"]
+    if v.get("c_ratio") is None:
+        return [f"| hil_vs_c_pingpong | not measured | >= {v.get('c_goal', C_GOAL)} | the C "
+                f"ping-pong did not run: {v.get('reason') or 'see the VM output'} |"]
+    by = v.get("c_by_third") or {}
+    rows = [
+        f"| hil_vs_c_pingpong | {v['c_ratio']:.2f} | >= {v['c_goal']} | vcan0 in the VM, one "
+        f"boot: median of the HIL segments with nothing else on vcan0, each over the mean of "
+        f"the C ping-pongs (`firmware/host/porpoise_pingpong.c`, raw AF_CAN) just before "
+        f"and after it; every segment's ratio {_rates(v['c_ratios'], '.2f')} "
+        f"(beside: {', '.join(v.get('thirds') or [])}); C ping-pong "
+        f"{_rates(v['c_pingpong_round_trips_per_s'])} round trips/s |",
+        f"| hil_idle_socket_vs_c_pingpong | {_rates([by.get('idle')], '.2f')} | - | the "
+        f"segments with a third socket on vcan0 that never reads (the kernel's copy of every "
+        f"frame, no process woken) |",
+        f"| hil_logger_vs_c_pingpong | {_rates([by.get('logger')], '.2f')} | - | the segments "
+        f"with the run's logger (`hil/run/logger.py`) as the third socket; its CPU to the end "
+        f"of each capture {_rates(v.get('logger_cpu_s') or [], '.1f')} s |"]
+    if v.get("c_logged_ratio") is not None:
+        phases = logged.get("phases_s") or {}
+        rows += [
+            f"| hil_logged_vs_c_pingpong | {v['c_logged_ratio']:.2f} | >= {v['c_logged_goal']} "
+            f"| the logged `porpoise hil` run ({logged['cycles_per_s']:.0f} cycles/s) over the "
+            f"C ping-pongs around it; log complete: {logged.get('log_complete')} |",
+            f"| make_hil_loop_s | {phases.get('loop', float('nan')):.1f} s | <= 30 s | "
+            f"`phases_s.loop` of that run, `make hil`'s default scenario "
+            f"({logged['cycles']} cycles); its other phases: start "
+            f"{phases.get('start', float('nan')):.1f} s, after "
+            f"{phases.get('after', float('nan')):.1f} s (in the VM) |"]
+    return rows
+
+
 def _vcan_rows(v: dict[str, Any]) -> list[str]:
     if v["ratio"] is None:
         return [f"| hil_vs_pingpong | not measured | >= 0.7 | {v['reason']} |"]
     ratios = [r for r in v["ratios"] if r is not None]
     logged = v["logged"]
-    rows = [
+    rows = [*_c_rows(v),
         f"| hil_vs_pingpong | {v['ratio']:.2f} | >= 0.7 | vcan0 in the VM, one boot: median "
         f"of {len(ratios)} lockstep HIL segments ({v['hil_cycles'][0]} cycles each, ECU and "
         f"plant processes, no logger) each over the mean of the `hil/bench/pingpong.py` "
@@ -298,7 +344,7 @@ def _vcan_rows(v: dict[str, Any]) -> list[str]:
             f"| hil_logged_vs_pingpong | {v['logged_ratio']:.2f} | - | a whole `porpoise hil` "
             f"run after the segments: {logged['cycles_per_s']:.0f} cycles/s "
             f"({logged['cycles']} cycles, bit-identical to the co-simulation: "
-            f"{logged['bit_identical_to_cosim']}) with its candump logger, a third socket "
+            f"{logged['bit_identical_to_cosim']}) with its logger, a third socket "
             f"on vcan0 (docs/hil.md) |")
     return rows
 

@@ -34,6 +34,7 @@ from hil.errors import HilError
 from hil.faults.bus import ACTUATOR_FAULTS, SENSOR_FAULTS, FaultyBus
 from hil.faults.spec import FaultKind, FaultSpec
 from hil.frames.codec import Rejection, loop_codec
+from hil.frames.port import FramePath
 from hil.frames.run_control import RunCommand, RunController, decode_raw
 from hil.loop.simulation import SimConfig
 from hil.nodes.ecu import EcuNode
@@ -133,7 +134,9 @@ class FaultHarness:
     def _start_ecu(self) -> tuple[EcuNode, _Receiver]:
         bus = self._bus(self._actuator_faults, self.codec.actuator_id)
         rx = self._receiver(bus)
-        return EcuNode(bus=bus, calibration=self.calibration, limits=self.limits), rx
+        # python-can's path: every frame passes the fault layer (FaultyBus)
+        return EcuNode(bus=bus, calibration=self.calibration, limits=self.limits,
+                       frame_path=FramePath.PYTHON_CAN), rx
 
     def _ecu_restart(self, k: int) -> bool:
         f = self.fault
@@ -159,7 +162,8 @@ class FaultHarness:
         ecu, ecu_rx_first = self._start_ecu()
         ecu_rx: _Receiver | None = ecu_rx_first
         ecus.append(ecu)
-        plant = PlantNode(bus=plant_bus, config=self.config, codec=self.codec)
+        plant = PlantNode(bus=plant_bus, config=self.config, codec=self.codec,
+                          frame_path=FramePath.PYTHON_CAN)
         ctl = RunController(injector)
         trace = CycleTrace(np.zeros(n, dtype=np.int8), np.zeros(n, dtype=bool),
                            np.full(n, np.nan))

@@ -209,7 +209,8 @@ def run_hil(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[s
         log_check = logger.stop()
     summary = read_summary(run_dir)
     summary.update({"log": str(log_path), "run_dir": str(run_dir), "ecu_process": ecu_out,
-                    **log_check.as_dict(), "log_incomplete_reason": log_check.reason()})
+                    **log_check.as_dict(), "log_incomplete_reason": log_check.reason(),
+                    "log_cpu_s": logger.cpu_s})
     loop_end = summary.pop("loop_started_at") + summary["phases_s"]["loop"]
     summary["phases_s"].update(boot=0.0, start=loop_end - summary["phases_s"]["loop"]
                                - _STARTED_AT, after=time.time() - loop_end)

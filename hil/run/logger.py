@@ -70,7 +70,7 @@ class LoggerStats:
     dropped: int
     rcvbuf_asked: int
     rcvbuf_got: int
-
+    capture_cpu_s: float = 0.0  # the process's CPU until the end of the capture
 
 @dataclass(frozen=True)
 class LogCheck:
@@ -278,9 +278,10 @@ def log(channel: str, path: Path, *, ready: Path, rcvbuf: int) -> LoggerStats:
             break  # signalled, and a whole period passed with nothing new
         time.sleep(DRAIN_PERIOD_S)
     sock.close()
+    cpu = time.process_time()  # start-up (imports) and capture, not the log's writing
     capture.write(path, channel)
     return LoggerStats(frames=capture.frames, dropped=dropped, rcvbuf_asked=rcvbuf,
-                       rcvbuf_got=got)
+                       rcvbuf_got=got, capture_cpu_s=cpu)
 
 
 class LoggerError(HilError):
@@ -298,8 +299,9 @@ class RunLogger:
     python-can's :class:`can.Logger` in this process, with a frame counter beside it."""
 
     channel: str
-    stop_logger: Callable[[], tuple[int, int | None]]
+    stop_logger: Callable[[], tuple[int, int | None, float | None]]
     bus_before: int | None
+    cpu_s: float | None = None  # the logger process's CPU to the end of its capture (after stop)
 
     @classmethod
     def start(cls, *, interface: str, channel: str, path: Path, rcvbuf: int) -> RunLogger:
@@ -314,14 +316,14 @@ class RunLogger:
     def stop(self) -> LogCheck:
         """Stop (after the nodes) and judge the log."""
         after = interface_tx_packets(self.channel) if self.bus_before is not None else None
-        frames, dropped = self.stop_logger()
+        frames, dropped, self.cpu_s = self.stop_logger()
         bus = after - self.bus_before if after is not None and self.bus_before is not None \
             else None
         return LogCheck(log_frames=frames, log_dropped=dropped, bus_frames=bus)
 
 
 def _start_process(channel: str, path: Path, *,
-                   rcvbuf: int) -> Callable[[], tuple[int, int | None]]:
+                   rcvbuf: int) -> Callable[[], tuple[int, int | None, float | None]]:
     ready, stats = path.with_suffix(".logger-ready"), path.with_suffix(".logger-stats")
     proc = subprocess.Popen([sys.executable, "-m", "hil.run.logger", channel, str(path),
                              "--ready", str(ready), "--stats", str(stats),
@@ -335,20 +337,20 @@ def _start_process(channel: str, path: Path, *,
         time.sleep(0.02)
     ready.unlink()
 
-    def stop() -> tuple[int, int | None]:
+    def stop() -> tuple[int, int | None, float | None]:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=60)
         if not stats.exists():
             raise LoggerError(f"the logger exited with {proc.returncode} and left no stats")
         s = LoggerStats(**json.loads(stats.read_text()))
         stats.unlink()
-        return s.frames, s.dropped
+        return s.frames, s.dropped, s.capture_cpu_s
 
     return stop
 
 
 def _start_python_can(interface: str, channel: str,
-                      path: Path) -> Callable[[], tuple[int, int | None]]:
+                      path: Path) -> Callable[[], tuple[int, int | None, float | None]]:
     import can
 
     bus = can.Bus(interface=interface, channel=channel)
@@ -356,11 +358,11 @@ def _start_python_can(interface: str, channel: str,
     count = _Counter()
     notifier = can.Notifier(bus, [logger, count])
 
-    def stop() -> tuple[int, int | None]:
+    def stop() -> tuple[int, int | None, float | None]:
         notifier.stop()
         logger.stop()
         bus.shutdown()
-        return count.frames, None  # python-can's bus does not report the kernel's drops
+        return count.frames, None, None  # python-can's bus reports no drops; in this process
 
     return stop
 
