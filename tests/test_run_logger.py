@@ -150,3 +150,13 @@ def test_a_drain_takes_every_queued_frame_and_returns_when_none_is_left(tmp_path
         assert [raw for raw, _ in capture.records()] == wires
         stamps = [t for _, t in capture.records()]
         assert stamps == sorted(stamps) and stamps[0] > 1e9  # the kernel's receive time
+
+
+def test_the_kernels_drop_counter_is_read_from_the_socket_itself():
+    import socket
+
+    from hil.run.logger import socket_drops
+
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    with a, b:
+        assert socket_drops(b) == 0  # SO_MEMINFO: nothing refused yet

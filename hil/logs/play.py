@@ -47,6 +47,7 @@ from hil.errors import HilError
 from hil.frames.codec import LoopCodec, loop_codec
 from hil.logs.play_ecu import LiveEcu, ProcessEcu, ThreadEcu
 from hil.logs.replay import LoadedLog, check_log, diff_commands, judge_log, load_log
+from hil.run.logger import buffer_bus
 from hil.run.vcan import NoKernelCanError, VmPolicy, open_door
 
 PLAYERS = ("python-can", "canplayer")
@@ -114,6 +115,12 @@ class PlayReport:
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
         return asdict(self)
+
+
+RECORDER_BUFFER_S = 2.0
+"""The recorder's socket holds this long of the loop at its design rate (42 000 frames, the
+sensor frames and answers of a played log): python-can's listener in the emulated VM reads
+about 500 frames/s, a log of the raw path's runs carries 5 000."""
 
 
 def keyed(frames: Iterable[can.Message], cycle_of: Any) -> dict[Key, can.Message]:
@@ -360,6 +367,8 @@ def play(path: Path, *, interface: str = "socketcan", channel: str | None = None
     rec = Recorder(codec)
     with tempfile.TemporaryDirectory(prefix="porpoise-play-") as tmp, \
             can.Bus(interface=interface, channel=channel, can_filters=_filters(codec)) as rbus:
+        # the recorder reads in Python: at a fast log's timing it falls behind, not short
+        buffer_bus(rbus, seconds=RECORDER_BUFFER_S)
         notifier = can.Notifier(rbus, [rec], timeout=0.1)
         ecu = _start_ecu(interface, channel, cal, calibration_file, plan, Path(tmp))
         try:

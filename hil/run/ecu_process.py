@@ -16,9 +16,8 @@ from typing import Any
 import can
 
 from hil.frames.port import FramePath
-from hil.frames.raw_port import bus_socket, set_rcvbuf
 from hil.nodes.ecu import EcuNode
-from hil.run.logger import loop_frames_per_s, rcvbuf_for
+from hil.run.logger import buffer_bus
 from hil.run.run_config import calibration_from
 
 RX_BUFFER_S = 1.0
@@ -30,9 +29,7 @@ the logged timing keeps sending while the emulated machine keeps the ECU off the
 def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
     """Serve as the ECU until STOP or until no frame came for ``--timeout`` seconds."""
     bus = can.Bus(interface=args.interface, channel=args.channel)
-    sock = bus_socket(bus)
-    if sock is not None:  # a frame FIFO for when the ECU is off the CPU (a play at its timing)
-        set_rcvbuf(sock, rcvbuf_for(frames_per_s=loop_frames_per_s(), seconds=RX_BUFFER_S))
+    buffer_bus(bus, seconds=RX_BUFFER_S)  # for when the ECU is off the CPU (a play at its timing)
     try:
         ecu = EcuNode(bus=bus, calibration=calibration_from(args),
                       frame_path=FramePath(args.frame_path))

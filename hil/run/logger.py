@@ -48,6 +48,8 @@ SOL_CAN_RAW = 101
 CAN_RAW_ERR_FILTER = 2
 SO_TIMESTAMP = 29
 SO_RXQ_OVFL = 40
+SO_MEMINFO = 55  # linux/asm-generic/socket.h: the socket's u32 meminfo, drops included
+SK_MEMINFO_DROPS = 8  # linux/sock_diag.h
 CAN_MTU = 16
 CANFD_MTU = 72
 CANFD_BRS = 0x01
@@ -119,6 +121,18 @@ def loop_frames_per_s() -> float:
 
     periods = (cycle_time_us(m) for m in load_database().messages)
     return sum(1e6 / us for us in periods if us)
+
+
+def buffer_bus(bus: object, *, seconds: float) -> int | None:
+    """Give a python-can SocketCAN bus's socket a receive buffer for ``seconds`` of the loop
+    at its design rate (a FIFO for when its process is off the CPU); the size granted, or
+    ``None`` for a bus without one (left as it is)."""
+    from hil.frames.raw_port import bus_socket
+
+    sock = bus_socket(bus)
+    if sock is None:
+        return None
+    return set_rcvbuf(sock, rcvbuf_for(frames_per_s=loop_frames_per_s(), seconds=seconds))
 
 
 def interface_tx_packets(channel: str) -> int | None:
@@ -240,6 +254,19 @@ def _records(buf: bytes) -> Iterator[tuple[bytes, float]]:
         at += size
 
 
+def socket_drops(sock: socket.socket) -> int | None:
+    """The frames the kernel refused ``sock`` since it was opened (``SO_MEMINFO``), or
+    ``None`` where the kernel does not say. ``SO_RXQ_OVFL`` gives the same counter with each
+    received frame, but only as it stood when that frame was queued: the drops after the
+    last frame show here only."""
+    size = (SK_MEMINFO_DROPS + 1) * 4
+    try:
+        info = sock.getsockopt(socket.SOL_SOCKET, SO_MEMINFO, size)
+    except OSError:
+        return None
+    return struct.unpack_from("=I", info, SK_MEMINFO_DROPS * 4)[0] if len(info) >= size else None
+
+
 def _drain(sock: socket.socket, capture: Capture) -> tuple[int, int | None]:
     """Every frame queued on ``sock`` (non-blocking) into ``capture``: how many, and the
     kernel's drop counter of the last one (``None``: no frame)."""
@@ -277,6 +304,7 @@ def log(channel: str, path: Path, *, ready: Path, rcvbuf: int) -> LoggerStats:
         if stopping and n == 0:
             break  # signalled, and a whole period passed with nothing new
         time.sleep(DRAIN_PERIOD_S)
+    dropped = max(dropped, socket_drops(sock) or 0)  # also those after its last frame
     sock.close()
     cpu = time.process_time()  # start-up (imports) and capture, not the log's writing
     capture.write(path, channel)
