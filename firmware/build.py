@@ -53,6 +53,7 @@ class Artefact(Enum):
     DRIVER = ("porpoise_driver", ("-O2",))
     SANITIZED_DRIVER = ("porpoise_driver_sanitized", ("-O1", *SANITIZE))
     PINGPONG = ("porpoise_pingpong", ("-O2",))  # the bus's reference (hil.bench.c_pingpong)
+    ECU_NODE = ("porpoise_ecu_node", ("-O2",))  # the C ECU on raw SocketCAN (firmware.c_ecu)
 
     @property
     def file_name(self) -> str:
@@ -144,6 +145,8 @@ def sources(artefact: Artefact) -> list[Path]:
     host = package_dir("host")
     if artefact is Artefact.PINGPONG:
         return [host / "porpoise_pingpong.c"]
+    if artefact is Artefact.ECU_NODE:
+        return [*firmware_sources(), host / "porpoise_ecu_node.c"]
     files = [*firmware_sources(), host / "porpoise_sil.c"]
     if artefact is not Artefact.LIBRARY:
         files.append(host / "porpoise_driver.c")

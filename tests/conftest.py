@@ -47,11 +47,13 @@ def vcan_session(tmp_path_factory):
             pytest.skip("no vcan0, not root, and the VM tools are missing: "
                         + check.stderr.strip()[-300:])
     from hil.bench.c_pingpong import build_c_pingpong
+    from hil.run.c_ecu_process import c_ecu_executable
 
     out = tmp_path_factory.mktemp("vcan")
     (out / "session.sh").write_text(guest_script(out))
     env = {"MPLCONFIGDIR": str(out / ".mpl"),
            "C_PINGPONG": str(build_c_pingpong())}  # built here: the guest's tree is read-only
+    c_ecu_executable()  # in the build cache, where the guest's `porpoise ecu --impl c` finds it
     _, done = vcan.run_where_vcan(
         ["bash", str(out / "session.sh")], channel="vcan0", policy=vcan.VmPolicy.AUTO,
         rwdirs=[out], env=env, timeout_s=2400,

@@ -107,3 +107,19 @@ def test_the_c_pingpong_measures_vcan0s_round_trips(vcan_session):
     rep = vcan_session.report("c-pingpong")
     assert rep["round_trips"] == 5000 and rep["round_trips_per_s"] > 0
     assert 0 < rep["median_us"] <= rep["p99_us"]
+
+
+def test_the_c_ecu_executable_runs_the_loop_over_vcan0_bit_identically(vcan_session):
+    summary = vcan_session.report("hil-c")
+    assert summary["ecu_impl"] == "c" and summary["ecu_process"]["impl"] == "c"
+    assert summary["bit_identical_to_cosim"] is True
+    assert summary["cycles"] == 17_000 and summary["ecu_rejected_frames"] == 0
+    assert summary["ecu_process"]["cycles"] == 17_000
+    assert summary["log_complete"] is True
+    # its frames are the model ECU's, byte for byte (the same run on the same plant)
+    model = vcan_session.report("hil")
+    got, want = _frames_by_id(Path(summary["log"])), _frames_by_id(Path(model["log"]))
+    for ident in (0x010, 0x100, 0x700):  # ActuatorCmd, EcuStatus, CalibrationId
+        assert got[ident] == want[ident], f"0x{ident:03X}: the C ECU's frames differ"
+    print(f"C ECU: {summary['cycles_per_s']:.0f} cycles/s, model ECU "
+          f"{model['cycles_per_s']:.0f} (both raw path, logged)")

@@ -52,12 +52,15 @@ PYTHON_CAN_ARGV = (HIL_ARGV.replace("$OUT/hil ", "$OUT/hil-python-can ")
                    + " --frame-path python-can")
 """The same run on python-can's path: its log is compared with the raw path's, frame by
 frame (tests/test_hil_vcan.py)."""
+C_ECU_ARGV = HIL_ARGV.replace("$OUT/hil ", "$OUT/hil-c ") + " --ecu-impl c"
+"""The same run with the C ECU executable (firmware/host/porpoise_ecu_node.c)."""
 C_PINGPONG_ROUND_TRIPS = 5000
 TX_PACKETS = "/sys/class/net/vcan0/statistics/tx_packets"
 
 STEPS: tuple[Step, ...] = (
     Step("hil", f"$PY -m hil {HIL_ARGV}", finish_argv=HIL_ARGV),
     Step("hil-python-can", f"$PY -m hil {PYTHON_CAN_ARGV}"),
+    Step("hil-c", f"$PY -m hil {C_ECU_ARGV}", finish_argv=C_ECU_ARGV),
     Step("c-pingpong", f'"$C_PINGPONG" vcan0 {C_PINGPONG_ROUND_TRIPS}'),
     Step("play", f'head -n {PLAYED_LINES} "$(readlink -f $OUT/hil/latest)/can.log" '
          "> $OUT/short.log && $PY -m hil play $OUT/short.log --interface socketcan "

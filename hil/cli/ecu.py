@@ -15,6 +15,9 @@ from hil.cli.output import add_json, emit, flat_text
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
 
+ECU_IMPLS = ("model", "c")
+"""``--impl``: which ECU runs (the first is the default)."""
+
 IDLE_TIMEOUT_S = 60.0
 """Default ``--timeout``: stop after this long without a frame [s]."""
 
@@ -27,13 +30,21 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--timeout", type=float, default=IDLE_TIMEOUT_S,
                    help="stop after this long without a frame [s]")
     p.add_argument("--ready-file", help="write this file once listening (for the runner)")
+    p.add_argument("--impl", choices=ECU_IMPLS, default=ECU_IMPLS[0],
+                   help="model: the Python node with the compiled firmware model; c: the C "
+                   "firmware's own executable on raw SocketCAN (the shipped calibration)")
     add_json(p)
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hil.run.ecu_process import run_ecu
+    if args.impl == "c":
+        from hil.run.c_ecu_process import run_c_ecu
 
-    rep = run_ecu(args)
+        rep = run_c_ecu(args)
+    else:
+        from hil.run.ecu_process import run_ecu
+
+        rep = run_ecu(args)
     emit(rep, as_json=args.json, text=flat_text(rep))
     return 0

@@ -14,6 +14,7 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
+from hil.cli.ecu import ECU_IMPLS
 from hil.cli.options import HIL_RUN, add_bus, add_calibration, add_run_options
 from hil.cli.output import add_json, emit, flat_text, progress
 from hil.cli.plant import check_hil_delay
@@ -34,6 +35,9 @@ def add_subparser(subparsers: Subparsers) -> None:
     add_run_options(p, defaults=HIL_RUN)
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     add_calibration(p)
+    p.add_argument("--ecu-impl", choices=ECU_IMPLS, default=ECU_IMPLS[0],
+                   help="the ECU process: model (Python node, compiled firmware model) or c "
+                   "(the C firmware's executable; `make hil ECU=c`)")
     p.add_argument("--log", help="CAN log file name in the run folder (.log .asc .blf ...)")
     p.add_argument("--log-rcvbuf", type=int, metavar="BYTES",
                    help="the logger's socket receive buffer (default: 1 s of the loop at its "
@@ -53,6 +57,10 @@ def _run(args: argparse.Namespace) -> int:
     from hil.run.hil_run import run_hil
 
     check_hil_delay(args)
+    if args.ecu_impl == "c":
+        from hil.run.c_ecu_process import check_calibration
+
+        check_calibration(args.calibration)  # before a VM boots for nothing
     rep = run_hil(args, progress)
     if isinstance(rep, int):  # the exit code of the run inside the VM
         return rep

@@ -128,6 +128,10 @@ def _wait_nodes(ecu: subprocess.Popen[str], plant: subprocess.Popen[str],
 def _in_vm(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[str, Any] | int:
     """The loop in the VM, then the rest of the run here; an ``int`` is a failed VM run."""
     argv = [a for a in _forwarded(args) if a != "--json"]  # the guest's report is partial
+    if args.ecu_impl == "c":  # built here: the guest's tree and cache are read-only
+        from hil.run.c_ecu_process import c_ecu_executable
+
+        progress(f"C ECU: {c_ecu_executable()}")
     rc = rerun_in_vm([*argv, "--finish", FinishAt.CALLER.value], out=Path(args.out),
                      timeout_s=args.timeout, progress=progress, what="the HIL loop")
     if rc != 0:
@@ -165,7 +169,7 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
 
     out = ["hil", "--interface", "socketcan", "--channel", args.channel,
            "--frame-path", args.frame_path, *run_option_argv(args), "--mode", args.mode,
-           "--timeout", str(args.timeout)]
+           "--timeout", str(args.timeout), "--ecu-impl", args.ecu_impl]
     for name in ("calibration", "log", "log_rcvbuf"):
         value = getattr(args, name)
         if value is not None:
@@ -195,7 +199,8 @@ def run_hil(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[s
     try:
         # Both start at once: their imports overlap (minutes in the VM), and the plant
         # repeats START every second until the ECU, once listening, answers.
-        ecu = subprocess.Popen(_node_cmd(args, "ecu", ["--json", "--timeout", str(args.timeout)]),
+        ecu = subprocess.Popen(_node_cmd(args, "ecu", ["--json", "--timeout", str(args.timeout),
+                                                       "--impl", args.ecu_impl]),
                                stdout=subprocess.PIPE, text=True)
         procs.append(ecu)
         plant = subprocess.Popen(_node_cmd(args, "plant", [*_plant_args(args, run_dir),
@@ -209,6 +214,7 @@ def run_hil(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[s
         log_check = logger.stop()
     summary = read_summary(run_dir)
     summary.update({"log": str(log_path), "run_dir": str(run_dir), "ecu_process": ecu_out,
+                    "ecu_impl": args.ecu_impl,
                     **log_check.as_dict(), "log_incomplete_reason": log_check.reason(),
                     "log_cpu_s": logger.cpu_s})
     loop_end = summary.pop("loop_started_at") + summary["phases_s"]["loop"]

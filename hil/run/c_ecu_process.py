@@ -1,0 +1,78 @@
+"""``porpoise ecu --impl c``: the C firmware's own ECU executable on raw SocketCAN.
+
+The executable is ``firmware/host/porpoise_ecu_node.c`` (built like the rest of the
+project's C, :attr:`firmware.build.Artefact.ECU_NODE`), the whole protocol of the Python
+ECU node in C with the C receive path; this module builds it (or takes it from the build
+cache: the VM's runs find the one the host built before the boot), runs it in the
+foreground and returns its report.
+
+It runs the calibration it was compiled with, the shipped one: another ``--calibration``
+is refused here, before anything starts, rather than by the plant's calibration check.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from hil.errors import HilError
+
+
+class CEcuError(HilError):
+    """The C ECU cannot run as asked, or it failed."""
+
+
+def c_ecu_executable() -> Path:
+    """The C ECU (built, or from the build cache)."""
+    from firmware.build import Artefact, build
+
+    return build(Artefact.ECU_NODE)
+
+
+def check_calibration(calibration: str | None) -> None:
+    """Refuse a calibration the C ECU was not built with.
+
+    Raises
+    ------
+    CEcuError
+        ``calibration`` names a file whose calibration is not the shipped one.
+    """
+    if calibration is None:
+        return
+    from firmware_model.calibration import load_calibration, shipped_calibration
+
+    given, shipped = load_calibration(Path(calibration)), shipped_calibration()
+    if given.hash32 != shipped.hash32:
+        raise CEcuError(f"--impl c runs the calibration it was built with (0x{shipped.hash32:08x}, "
+                        f"the shipped one); {calibration} is 0x{given.hash32:08x}: use the "
+                        "model ECU (--impl model) for another calibration")
+
+
+def run_c_ecu(args: argparse.Namespace) -> dict[str, Any]:
+    """Serve as the C ECU on ``args.channel`` until STOP or ``--timeout`` seconds idle.
+
+    Raises
+    ------
+    CEcuError
+        Not a SocketCAN bus, another calibration, or the executable failed.
+    """
+    if args.interface != "socketcan":
+        raise CEcuError(f"--impl c: expected --interface socketcan (the C ECU opens a raw "
+                        f"AF_CAN socket), got {args.interface!r}")
+    check_calibration(args.calibration)
+    cmd = [str(c_ecu_executable()), args.channel, "--timeout", str(args.timeout)]
+    if args.ready_file:
+        cmd += ["--ready-file", args.ready_file]
+    done = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=sys.stderr, text=True,
+                          check=False)
+    if done.returncode != 0:
+        raise CEcuError(f"the C ECU ({cmd[0]}) exited with {done.returncode}")
+    try:
+        report = dict(json.loads(done.stdout.strip().splitlines()[-1]))
+    except (ValueError, IndexError) as exc:
+        raise CEcuError(f"the C ECU printed no report: {done.stdout[-300:]!r}") from exc
+    return {**report, "frame_path": "raw", "ecu_impl": "c"}
