@@ -177,3 +177,29 @@ def test_cli_lists_the_catalogue(capsys):
     assert [k["name"] for k in kinds] == [k.value for k in FaultKind]
     assert all(k["deadline_cycles"] == CATALOGUE[FaultKind(k["name"])].deadline_cycles
                for k in kinds)
+
+
+# the verdict's fields that say how the ECU reacted (not the run's own bookkeeping)
+REACTION = ("survived", "reached_state", "detect_cycles", "recovered", "accounted",
+            "passive_cycles", "max_force_n", "min_floor_height_mm", "cycles", "problems")
+
+
+@pytest.mark.parametrize("kind", list(FaultKind))
+def test_every_fault_gets_the_same_verdict_from_the_c_receive_path(kind):
+    """``porpoise faults --ecu c``: the ECU node with the C receive path (through the
+    binding) reacts to every fault as the model's does, cycle for cycle."""
+    spec = default_spec(kind)
+    model = run_fault(spec, calibration=CAL, interface="virtual", channel=f"m-{kind.value}",
+                      log_dir=None)
+    c = run_fault(spec, calibration=CAL, interface="virtual", channel=f"c-{kind.value}",
+                  log_dir=None, ecu="c")
+    assert c.survived, c.problems
+    got, want = c.as_dict(), model.as_dict()
+    assert {k: got[k] for k in REACTION} == {k: want[k] for k in REACTION}
+
+
+def test_the_cli_runs_the_suite_against_the_c_ecu(tmp_path, capsys):
+    assert main(["faults", "--only", "drop:2", "--ecu", "c", "--out", str(tmp_path),
+                 "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["ecu"] == "c" and rep["survived"] is True

@@ -89,8 +89,9 @@ class FaultHarness:
 
     def __init__(self, config: SimConfig, *, calibration: Calibration, fault: FaultSpec | None,
                  interface: str = "virtual", channel: str = "porpoise-faults",
-                 log_path: Path | None = None) -> None:
+                 log_path: Path | None = None, ecu: str = "model") -> None:
         self.config, self.calibration, self.fault = config, calibration, fault
+        self.ecu = ecu  # the ECU's firmware: the model, or the C receive path
         self.limits = SupervisorLimits()  # the ECU's state machine thresholds
         self.interface, self.channel = interface, channel
         self.codec = loop_codec()
@@ -134,9 +135,12 @@ class FaultHarness:
     def _start_ecu(self) -> tuple[EcuNode, _Receiver]:
         bus = self._bus(self._actuator_faults, self.codec.actuator_id)
         rx = self._receiver(bus)
+        from firmware.ecu_node import ecu_node_class
+
         # python-can's path: every frame passes the fault layer (FaultyBus)
-        return EcuNode(bus=bus, calibration=self.calibration, limits=self.limits,
-                       frame_path=FramePath.PYTHON_CAN), rx
+        node = ecu_node_class(self.ecu)(bus=bus, calibration=self.calibration,
+                                        limits=self.limits, frame_path=FramePath.PYTHON_CAN)
+        return node, rx
 
     def _ecu_restart(self, k: int) -> bool:
         f = self.fault

@@ -48,7 +48,8 @@ def catalogue() -> tuple[dict[str, Any], str]:
 
 def _vm_argv(args: argparse.Namespace) -> list[str]:
     """The ``porpoise faults`` options to repeat inside the VM."""
-    forwarded = ["faults", "--interface", "socketcan", "--channel", args.channel]
+    forwarded = ["faults", "--interface", "socketcan", "--channel", args.channel,
+                 "--ecu", args.ecu]
     for spec in args.only or []:
         forwarded += ["--only", spec]
     if args.calibration:
@@ -81,8 +82,9 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
     cal = calibration_from(args)
     out = Path(args.out)
     results = run_suite(specs, calibration=cal, interface=args.interface, channel=channel,
-                        log_dir=out / "logs", progress=progress)
+                        log_dir=out / "logs", ecu=args.ecu, progress=progress)
     report = {"force_limit_n": cal.u_lim * ActuatorSpec().lsb_n, "interface": args.interface,
+              "ecu": args.ecu,
               "channel": channel, "survived": all(r.survived for r in results),
               "faults": [r.as_dict() for r in results]}
     table = markdown_table(results)

@@ -208,14 +208,14 @@ def crashed(spec: FaultSpec, exc: Exception) -> FaultResult:
 
 
 def run_fault(spec: FaultSpec, *, calibration: Calibration, interface: str, channel: str,
-              log_dir: Path | None) -> FaultResult:
+              log_dir: Path | None, ecu: str = "model") -> FaultResult:
     """Run and judge one fault; an exception is a crash, reported, not raised."""
     cfg = fault_config(spec, calibration=calibration)
     stem = re.sub(r"[^A-Za-z0-9-]+", "_", spec.name)
     log = log_dir / f"{stem}.log.gz" if log_dir else None  # candump format, gzipped
     try:
         run = FaultHarness(cfg, calibration=calibration, fault=spec, interface=interface,
-                           channel=channel, log_path=log).run()
+                           channel=channel, log_path=log, ecu=ecu).run()
     except Exception as exc:  # a crash is the verdict: reported with its message, exit 1
         return crashed(spec, exc)
     return judge(spec, run, force_limit_n=calibration.u_lim * cfg.actuator.lsb_n,
@@ -224,9 +224,10 @@ def run_fault(spec: FaultSpec, *, calibration: Calibration, interface: str, chan
 
 def run_suite(specs: Sequence[FaultSpec] | None = None, *, calibration: Calibration,
               interface: str = "virtual", channel: str = "porpoise-faults",
-              log_dir: Path | None = None,
+              log_dir: Path | None = None, ecu: str = "model",
               progress: Callable[[str], None] | None = None) -> list[FaultResult]:
-    """Every fault of ``specs`` (default: the whole catalogue), one run each."""
+    """Every fault of ``specs`` (default: the whole catalogue), one run each, against the
+    ECU node with ``ecu``'s firmware (``model`` or ``c``, :mod:`firmware.ecu_node`)."""
     specs = list(specs) if specs is not None else [default_spec(k) for k in FaultKind]
     if log_dir is not None:
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -235,7 +236,7 @@ def run_suite(specs: Sequence[FaultSpec] | None = None, *, calibration: Calibrat
         if progress:
             progress(f"[{i}/{len(specs)}] {spec.name}")
         result = run_fault(spec, calibration=calibration, interface=interface,
-                           channel=channel, log_dir=log_dir)
+                           channel=channel, log_dir=log_dir, ecu=ecu)
         results.append(result)
         if progress:
             verdict = "survived" if result.survived else "FAILED: " + "; ".join(result.problems)
