@@ -11,10 +11,11 @@ SCENARIO  ?=
 DURATION  ?=
 HOLD      ?=
 MODE      ?=
+ECU       ?=
 RUN_ARGS   = $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(DURATION),--duration $(DURATION)) \
              $(if $(HOLD),--hold $(HOLD))
 
-.PHONY: setup test test-vcan lint hil hil-vm cosim check report bench campaign clean
+.PHONY: setup test test-vcan lint hil hil-vm cosim check report bench campaign pil clean
 
 setup: $(STAMP)
 
@@ -43,7 +44,8 @@ lint: setup
 
 # The main job: ECU and plant as two processes over SocketCAN vcan0 (inside a throwaway
 # VM where the kernel has no CAN), closed loop beside open loop, out/hil/latest/.
-HIL_ARGS = $(RUN_ARGS) $(if $(MODE),--mode $(MODE))
+# `make hil ECU=c` runs the C firmware's own ECU executable instead of the model's node.
+HIL_ARGS = $(RUN_ARGS) $(if $(MODE),--mode $(MODE)) $(if $(ECU),--ecu-impl $(ECU))
 # `make hil INJECT=drop:4` (or any fault of `porpoise faults --help`, docs/faults.md) runs that
 # one fault through the fault layer on vcan0 instead, and judges the reaction.
 INJECT    ?=
@@ -68,6 +70,12 @@ report: setup
 
 bench: setup
 	$(PORPOISE) bench
+
+# The C firmware on an emulated Cortex-M4 (QEMU mps2-an386), bit for bit against the model and
+# the host build, with its size, stack and instructions per frame (docs/firmware.md); the
+# cross tools and QEMU are installed with apt-get when missing and root.
+pil: setup
+	$(PORPOISE) pil
 
 # Monte Carlo robustness of the nominal firmware on perturbed plants (docs/campaign.md);
 # resumable: rerunning continues in out/campaign. E.g. CAMPAIGN_ARGS="--vary k_s=10,k_t=10".

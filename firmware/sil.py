@@ -231,7 +231,7 @@ def compare_lap(scenario: str, cal: Calibration) -> Comparison:
                                                               c.floor_height_m))})
 
 
-def _expected(inputs: DriverInput, cal: Calibration) -> tuple[np.ndarray, ...]:
+def expected_outputs(inputs: DriverInput, cal: Calibration) -> tuple[np.ndarray, ...]:
     """What the driver must write for ``inputs``: the model's ECU and controller, each one
     instance for the whole input as in the driver."""
     ecu = ModelEcu(cal, **ecu_kwargs(cal))
@@ -261,7 +261,7 @@ def _expected(inputs: DriverInput, cal: Calibration) -> tuple[np.ndarray, ...]:
 def compare_sanitized(inputs: DriverInput, cal: Calibration, what: str) -> Comparison:
     """The sanitizer-built driver on ``inputs`` against the model."""
     got = run_driver(inputs, sanitized=True)
-    codes, outs, ecu_states, ctrl_states = _expected(inputs, cal)
+    codes, outs, ecu_states, ctrl_states = expected_outputs(inputs, cal)
     m = got.codes.size
     bad = np.flatnonzero((got.codes != codes[:m]) | (got.answers != outs[:m]).any(axis=1)
                          | (got.ecu_states != ecu_states[:m]).any(axis=1)

@@ -115,8 +115,16 @@ def run_driver(inputs: DriverInput, *, sanitized: bool = True, timeout_s: float 
         raise CFirmwareError(f"{exe.name}: expected {n} output records, got "
                              f"{len(raw) / OUT_RECORD:g} (exit {done.returncode}): "
                              f"{done.stderr.strip()[-500:]}")
+    return read_output(raw, returncode=done.returncode, sanitizer_reports=reports,
+                       stderr=done.stderr)
+
+
+def read_output(raw: bytes, *, returncode: int, sanitizer_reports: int = 0,
+                stderr: str = "") -> DriverOutput:
+    """The driver's output file ``raw`` (its whole records; a partial last one is dropped),
+    as written on the host or on the target (:mod:`firmware.pil`)."""
     m = len(raw) // OUT_RECORD
     rows = np.frombuffer(raw[:m * OUT_RECORD], np.uint8).reshape(m, OUT_RECORD)
     states = np.ascontiguousarray(rows[:, 7:]).view("<i8").reshape(m, ECU_LEN + FW_LEN)
     return DriverOutput(rows[:, 0].copy(), rows[:, 1:7].copy(), states[:, :ECU_LEN].copy(),
-                        states[:, ECU_LEN:].copy(), done.returncode, reports, done.stderr)
+                        states[:, ECU_LEN:].copy(), returncode, sanitizer_reports, stderr)

@@ -1,0 +1,407 @@
+"""PIL: the C firmware on an emulated Cortex-M4, bit for bit (``porpoise pil``, ``make pil``).
+
+The standalone driver of the SIL checks (``firmware/host/porpoise_driver.c``, the firmware as
+flashed: the shipped calibration compiled in, checked by its own init) is cross-compiled with
+``arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -O2`` and the firmware's warnings-as-errors
+flags, linked with newlib's semihosting start-up (``--specs=rdimon.specs``,
+``pil/porpoise_pil_startup.c``, ``pil/mps2.ld``) and run under ``qemu-system-arm -M
+mps2-an386`` (a Cortex-M4 board): it reads a log's received frames from a host file and
+writes every answer and the whole state after every event, as on the host. The output is
+compared with the model's (:func:`firmware.sil.expected_outputs`) and, byte for byte, with
+the host build's.
+
+The receive path's size (text, data, bss of the firmware's objects), its worst stack
+(GCC's ``-fcallgraph-info=su``: the deepest call chain from
+``porpoise_ecu_on_sensor_frame``) and its instructions per frame: QEMU's execution log of
+the firmware's code, one instruction per translation block, cut at every entry of a
+firmware entry point the driver calls. QEMU counts instructions, not cycles: a Cortex-M4
+needs at least one cycle per instruction, more for loads, branches, multiplies and
+divisions (docs/firmware.md), so the share of a 100 us period at 168 MHz is an estimate
+from below.
+
+The tools (Debian packages ``gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm``) are
+installed with apt-get when missing and we are root (:func:`firmware.build.ensure_tool`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shutil
+import statistics
+import subprocess
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from firmware import CFirmwareError, package_dir
+from firmware.build import (
+    C11_FILES,
+    WARNINGS,
+    BuildError,
+    ensure_tool,
+    firmware_sources,
+    include_dirs,
+)
+
+ARM_PACKAGES = ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm")
+TARGET = ("-mcpu=cortex-m4", "-mthumb", "-O2", "-ffunction-sections")
+MACHINE = "mps2-an386"
+CPU_HZ = 168e6
+PERIOD_S = 1e-4
+ENTRY_POINTS = ("porpoise_ecu_on_sensor_frame", "porpoise_ecu_on_tick", "porpoise_ecu_reset",
+                "porpoise_ecu_init", "porpoise_ctrl_init")
+"""The firmware functions the driver calls on a log's events: each starts a new count in the
+execution log (``porpoise_ctrl_step``, which the frame's path calls, is not one: the
+driver calls it only for its standalone controller steps, which a log has none of)."""
+FRAME_ENTRY = ENTRY_POINTS[0]
+_HELPERS = re.compile(r"^__(aeabi_\w*div\w*|\w*divmod\w*|u?divdi3|u?moddi3)$")
+"""libgcc's division helpers the firmware may call (counted with it)."""
+
+Progress = Callable[[str], None]
+
+
+class PilError(CFirmwareError):
+    """The PIL build or run failed."""
+
+
+@dataclass(frozen=True)
+class PilBuild:
+    """The target's ELF, its firmware objects and its call-graph files."""
+
+    elf: Path
+    objects: list[Path]
+    callgraphs: list[Path]
+
+
+def _tool(name: str, progress: Progress | None) -> str:
+    return ensure_tool(name, ARM_PACKAGES, progress=progress)
+
+
+def _sources() -> tuple[list[Path], list[Path]]:
+    """(the firmware's C files, the harness's: the SIL access, the driver, the start-up)."""
+    host = package_dir("host")
+    return firmware_sources(), [host / "porpoise_sil.c", host / "porpoise_driver.c",
+                                package_dir("pil") / "porpoise_pil_startup.c"]
+
+
+def _cache_dir(gcc: str) -> Path:
+    h = hashlib.sha256()
+    fw, harness = _sources()
+    headers = sorted(p for d in include_dirs() for p in d.glob("*.h"))
+    for path in [*fw, *harness, *headers, package_dir("pil") / "mps2.ld"]:
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    version = subprocess.run([gcc, "-dumpversion"], capture_output=True, text=True,
+                             check=False).stdout
+    h.update(repr((TARGET, WARNINGS, C11_FILES, version)).encode())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "porpoise" / "pil" / h.hexdigest()[:16]
+
+
+def _compile(cmd: list[str]) -> None:
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise BuildError(f"`{' '.join(cmd)}` failed:\n{done.stderr.strip()[-3000:]}")
+
+
+def build_pil(*, progress: Progress | None = None) -> PilBuild:
+    """The Cortex-M4 build (from the cache when nothing changed).
+
+    Raises
+    ------
+    ToolMissingError
+        The cross tools are missing and cannot be installed here.
+    BuildError
+        The cross-compiler refused a file (every warning is an error).
+    """
+    gcc = _tool("arm-none-eabi-gcc", progress)
+    out = _cache_dir(gcc)
+    fw, harness = _sources()
+    elf = out / "porpoise_pil.elf"
+    build = PilBuild(elf, [out / f"{p.stem}.o" for p in fw], [out / f"{p.stem}.ci" for p in fw])
+    if elf.is_file():
+        return build
+    if progress:
+        progress("building the Cortex-M4 firmware")
+    out.mkdir(parents=True, exist_ok=True)
+    incs = [f"-I{d}" for d in include_dirs()]
+    with tempfile.TemporaryDirectory(dir=out) as tmp:
+        objs = []
+        for src in [*fw, *harness]:
+            std = "-std=c11" if src.name in C11_FILES else "-std=c99"
+            obj = Path(tmp) / f"{src.stem}.o"
+            extra = ["-fcallgraph-info=su", "-fstack-usage"] if src in fw else []
+            _compile([gcc, std, *WARNINGS, *TARGET, *extra, *incs, "-c", str(src), "-o",
+                      str(obj)])
+            objs.append(obj)
+        linked = Path(tmp) / elf.name
+        _compile([gcc, *TARGET, "--specs=rdimon.specs", "-T",
+                  str(package_dir("pil") / "mps2.ld"), "-Wl,--gc-sections", *map(str, objs),
+                  "-o", str(linked)])
+        for f in Path(tmp).iterdir():  # the objects and call graphs first, the ELF last
+            if f != linked:
+                os.replace(f, out / f.name)
+        os.replace(linked, elf)
+    return build
+
+
+# -- running it -----------------------------------------------------------------------------
+def _qemu_version(qemu: str) -> tuple[int, int]:
+    text = subprocess.run([qemu, "--version"], capture_output=True, text=True,
+                          check=False).stdout
+    m = re.search(r"version (\d+)\.(\d+)", text)
+    return (int(m[1]), int(m[2])) if m else (0, 0)
+
+
+def _one_insn_per_block(qemu: str) -> list[str]:
+    """QEMU's option for one instruction per translation block (renamed in QEMU 8.1)."""
+    return (["-accel", "tcg,one-insn-per-tb=on"] if _qemu_version(qemu) >= (8, 1)
+            else ["-singlestep"])
+
+
+def run_target(elf: Path, data: bytes, *, trace: str | None = None,
+               progress: Progress | None = None, timeout_s: float = 900.0
+               ) -> tuple[bytes, Path | None, subprocess.CompletedProcess[str]]:
+    """Run the ELF on ``data`` (the driver's input file) under QEMU: its output file, the
+    execution log (when ``trace`` names the address ranges to log) and the process."""
+    qemu = _tool("qemu-system-arm", progress)
+    tmp = Path(tempfile.mkdtemp(prefix="porpoise-pil-"))
+    (tmp / "in.bin").write_bytes(data)
+    cmd = [qemu, "-M", MACHINE, "-nographic", "-monitor", "none", "-serial", "none",
+           "-semihosting-config", "enable=on,target=native", "-icount", "shift=0,sleep=off",
+           "-kernel", str(elf), "-append", "in.bin out.bin"]
+    log = None
+    if trace is not None:
+        log = tmp / "exec.log"
+        cmd += [*_one_insn_per_block(qemu), "-d", "exec,nochain", "-dfilter", trace,
+                "-D", str(log)]
+    done = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=timeout_s,
+                          check=False)
+    out = (tmp / "out.bin").read_bytes() if (tmp / "out.bin").is_file() else b""
+    return out, log, done
+
+
+@dataclass(frozen=True)
+class Symbol:
+    """A function of the ELF: its address (Thumb bit cleared) and size."""
+
+    name: str
+    address: int
+    size: int
+
+
+def elf_functions(elf: Path, *, progress: Progress | None = None) -> dict[str, Symbol]:
+    """Every sized function symbol of ``elf`` (``arm-none-eabi-nm``)."""
+    nm = _tool("arm-none-eabi-nm", progress)
+    text = subprocess.run([nm, "-S", "--defined-only", str(elf)], capture_output=True,
+                          text=True, check=True).stdout
+    out = {}
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[2] in "tT":
+            out[parts[3]] = Symbol(parts[3], int(parts[0], 16) & ~1, int(parts[1], 16))
+    return out
+
+
+def object_functions(objects: list[Path], *, progress: Progress | None = None) -> set[str]:
+    """The functions the firmware's objects define."""
+    nm = _tool("arm-none-eabi-nm", progress)
+    names = set()
+    for obj in objects:
+        text = subprocess.run([nm, "--defined-only", str(obj)], capture_output=True,
+                              text=True, check=True).stdout
+        names |= {p[2] for p in (ln.split() for ln in text.splitlines())
+                  if len(p) == 3 and p[1] in "tT"}
+    return names
+
+
+def trace_ranges(functions: dict[str, Symbol], names: set[str]) -> str:
+    """QEMU's ``-dfilter`` for the firmware's functions and libgcc's division helpers."""
+    kept = [s for n, s in functions.items() if n in names or _HELPERS.match(n)]
+    return ",".join(f"0x{s.address:x}+0x{s.size:x}" for s in sorted(kept, key=lambda s: s.address))
+
+
+_PC = re.compile(r"^Trace \d+: 0x[0-9a-f]+ \[[0-9a-f]+/([0-9a-f]+)/")
+
+
+def instructions_per_call(log: Path, functions: dict[str, Symbol],
+                          harness: set[str]) -> dict[str, list[int]]:
+    """Instructions executed per call of each entry point (:data:`ENTRY_POINTS`): the log's
+    lines (one instruction each) from an entry point's first instruction to the next start
+    (an entry point, or a function of the ``harness``: the SIL's state export, whose
+    instructions are the harness's, not the frame's)."""
+    starts = {functions[n].address: n for n in (*ENTRY_POINTS, *sorted(harness))
+              if n in functions}
+    counts: dict[str, list[int]] = {n: [] for n in starts.values()}
+    current: str | None = None
+    n = 0
+    with log.open() as f:
+        for line in f:
+            m = _PC.match(line)
+            if m is None:
+                continue
+            pc = int(m[1], 16)
+            if pc in starts:
+                if current is not None:
+                    counts[current].append(n)
+                current, n = starts[pc], 0
+            n += 1
+    if current is not None:
+        counts[current].append(n)
+    return counts
+
+
+# -- size and stack ---------------------------------------------------------------------------
+def section_sizes(objects: list[Path], *, progress: Progress | None = None) -> dict[str, int]:
+    """text, data and bss bytes of the firmware's objects (``arm-none-eabi-size``): the
+    receive path and everything it calls, the calibration table included."""
+    size = _tool("arm-none-eabi-size", progress)
+    text = subprocess.run([size, "-t", *map(str, objects)], capture_output=True, text=True,
+                          check=True).stdout
+    total = text.strip().splitlines()[-1].split()
+    return {"text_bytes": int(total[0]), "data_bytes": int(total[1]), "bss_bytes": int(total[2])}
+
+
+_NODE = re.compile(r'node: \{ title: "([^"]+)" label: "([^"]*)"')
+_EDGE = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"')
+_STATIC = re.compile(r"(\d+) bytes \((static|dynamic)")
+
+
+def worst_stack(callgraphs: list[Path], root: str = FRAME_ENTRY) -> int:
+    """The deepest stack from ``root`` down its call graph (GCC's ``-fcallgraph-info=su``
+    files: each function's own frame, summed along the worst chain; a callee without a
+    frame size, e.g. a libgcc helper, counts 0).
+
+    Raises
+    ------
+    PilError
+        ``root`` is not in the call graphs, or the graph has a cycle (recursion).
+    """
+    frame: dict[str, int] = {}
+    calls: dict[str, set[str]] = {}
+    for path in callgraphs:
+        text = path.read_text()
+        for title, label in _NODE.findall(text):
+            m = _STATIC.search(label)
+            name = title.split(":")[-1]
+            frame[name] = max(frame.get(name, 0), int(m[1]) if m else 0)
+        for src, dst in _EDGE.findall(text):
+            calls.setdefault(src.split(":")[-1], set()).add(dst.split(":")[-1])
+    if root not in frame:
+        raise PilError(f"expected {root} in the call graphs, found {sorted(frame)[:8]}...")
+    memo: dict[str, int] = {}
+
+    def depth(fn: str, seen: frozenset[str]) -> int:
+        if fn in seen:
+            raise PilError(f"the call graph of {root} is recursive at {fn}")
+        if fn not in memo:
+            below = [depth(c, seen | {fn}) for c in calls.get(fn, ())]
+            memo[fn] = frame.get(fn, 0) + max(below, default=0)
+        return memo[fn]
+
+    return depth(root, frozenset())
+
+
+# -- the whole check ------------------------------------------------------------------------
+@dataclass
+class PilReport:
+    """What ``porpoise pil`` reports (see the module docstring)."""
+
+    log: str
+    frames: int
+    events: int
+    mismatches: int  # events whose answer or state differs from the model's
+    mismatches_vs_host: int  # ... from the host build's (the same C, compiled by gcc)
+    first_mismatch: int | None
+    text_bytes: int
+    data_bytes: int
+    bss_bytes: int
+    stack_bytes: int
+    instructions_per_frame_median: float | None
+    instructions_per_frame_max: int | None
+    share_of_period_at_168mhz: float | None  # the worst frame's instructions as cycles
+    exit_code: int
+    qemu: str
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """Every event equal to the model's and the host's, and QEMU exited 0."""
+        return self.exit_code == 0 and self.mismatches == 0 and self.mismatches_vs_host == 0
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return {**self.__dict__, "ok": self.ok}
+
+
+def _first_frames(events: Any, n: int | None) -> Any:
+    """``events`` up to its ``n``-th SensorData frame (all of them for ``None``)."""
+    from firmware.sil_model import Events, Kind
+
+    if n is None:
+        return events
+    frames = np.flatnonzero(events.kinds == Kind.FRAME)
+    end = int(frames[n - 1]) + 1 if 0 < n <= frames.size else len(events)
+    return Events(events.kinds[:end], events.dlcs[:end], events.frames[:end])
+
+
+def _differing(a: Any, b: Any, m: int) -> np.ndarray:
+    return np.flatnonzero((a.codes[:m] != b[0][:m]) | (a.answers[:m] != b[1][:m]).any(axis=1)
+                          | (a.ecu_states[:m] != b[2][:m]).any(axis=1)
+                          | (a.ctrl_states[:m] != b[3][:m]).any(axis=1))
+
+
+def run_pil(log: Path, *, max_frames: int | None = None, count_instructions: bool = True,
+            progress: Progress | None = None) -> PilReport:
+    """Build, run ``log``'s received frames on the emulated Cortex-M4, compare, measure.
+
+    Raises
+    ------
+    ToolMissingError, BuildError
+        No cross tools, or the cross-compiler refused a file.
+    """
+    from firmware.sil import expected_outputs, log_events
+    from firmware.sil_driver import DriverInput, read_output, run_driver
+    from firmware_model.calibration import shipped_calibration
+
+    say = progress or (lambda _m: None)
+    events = _first_frames(log_events(log)[0], max_frames)
+    inputs = DriverInput.of_events(events)
+    pil = build_pil(progress=progress)
+    functions = elf_functions(pil.elf, progress=progress)
+    harness = object_functions([pil.elf.parent / "porpoise_sil.o"], progress=progress)
+    firmware = object_functions(pil.objects, progress=progress)
+    say(f"running {events.frame_count} frames on the Cortex-M4 ({MACHINE})")
+    raw, trace, done = run_target(pil.elf, inputs.to_bytes(), progress=progress,
+                                  trace=(trace_ranges(functions, firmware | harness)
+                                         if count_instructions else None))
+    got = read_output(raw, returncode=done.returncode)
+    n, m = len(inputs.kinds), got.codes.size
+    model = expected_outputs(inputs, shipped_calibration())
+    host = run_driver(inputs, sanitized=False)
+    host_t = (host.codes, host.answers, host.ecu_states, host.ctrl_states)
+    bad = _differing(got, model, m)
+    per = instructions_per_call(trace, functions, harness) if trace else {}
+    frames = per.get(FRAME_ENTRY, [])
+    notes = [] if m == n else [f"the target wrote {m} of {n} records: "
+                               f"{done.stderr.strip()[-300:]}"]
+    if trace is not None:
+        shutil.rmtree(trace.parent, ignore_errors=True)
+    return PilReport(
+        log=str(log), frames=events.frame_count, events=n,
+        mismatches=int(bad.size) + (n - m), mismatches_vs_host=int(
+            _differing(got, host_t, m).size) + (n - m),
+        first_mismatch=int(bad[0]) if bad.size else None,
+        **section_sizes(pil.objects, progress=progress),
+        stack_bytes=worst_stack(pil.callgraphs),
+        instructions_per_frame_median=statistics.median(frames) if frames else None,
+        instructions_per_frame_max=max(frames) if frames else None,
+        share_of_period_at_168mhz=max(frames) / (CPU_HZ * PERIOD_S) if frames else None,
+        exit_code=done.returncode, qemu=".".join(map(str, _qemu_version(
+            _tool("qemu-system-arm", progress)))), notes=notes)
