@@ -101,3 +101,18 @@ def test_failed_segments_are_not_measured_with_their_reason():
     rows = _rss_rows({"peak_rss_mb": 300.0, "peak_rss_mb_subprocesses": 120.0,
                       "peak_rss_mb_vm_hil": None})
     assert len(rows) == 3 and "not measured" in rows[2]
+
+
+def test_the_pil_rows_say_what_was_measured_or_why_not():
+    from hil.bench.pil import pil_rows
+
+    assert pil_rows({"ok": None, "reason": "skipped by --quick"}) == [
+        "| pil_mismatches | not measured | 0 | skipped by --quick |"]
+    rows = pil_rows({"ok": True, "mismatches": 0, "mismatches_vs_host": 0, "qemu": "7.2",
+                     "frames": 100, "instructions_per_frame_median": 900.0,
+                     "instructions_per_frame_max": 1100, "share_of_period_at_168mhz": 0.0655,
+                     "text_bytes": 5000, "data_bytes": 0, "bss_bytes": 0, "stack_bytes": 160})
+    assert rows[0].startswith("| pil_mismatches | 0 | 0 |")
+    assert rows[1].startswith("| pil_instructions_per_frame | 900 median, 1100 max |")
+    assert "6.5 %" in rows[1] or "6.6 %" in rows[1]
+    assert "stack 160" in rows[2]

@@ -47,6 +47,7 @@ import numpy as np
 
 from firmware_model.design import design
 from hil.bench.nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
+from hil.bench.pil import bench_pil, pil_rows
 from hil.bench.vcan import C_GOAL, bench_hil_vs_pingpong
 from hil.loop.simulation import SimConfig, simulate
 from plant_sim.scenarios import parse_scenario
@@ -226,6 +227,9 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
     plant = bench_plant_cycle(n=5_000 if quick else 20_000, repeats=3 if quick else 7)
     progress("python-control nlsys reference")
     pc = bench_python_control(duration_s=1.0 if quick else 10.0, repeats=1 if quick else 3)
+    progress("PIL on the emulated Cortex-M4")
+    pil = bench_pil(progress=progress) if not quick else {"ok": None,
+                                                           "reason": "skipped by --quick"}
     children_rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
     vcan = ({"ratio": None, "reason": "skipped by --quick (a VM run of about 10 minutes)"}
             if quick else bench_hil_vs_pingpong(progress=progress))
@@ -254,6 +258,7 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "ecu_cycle": ecu,
         "plant_cycle_us": plant["reply_to_send_us"] + plant["overlapped_us"],
         "plant_cycle": plant,
+        "pil": pil,
         "hil_vs_pingpong": vcan["ratio"],
         "hil_vs_pingpong_detail": vcan,
         "hil_logged_vs_pingpong": vcan.get("logged_ratio"),
@@ -317,9 +322,10 @@ def _c_rows(v: dict[str, Any]) -> list[str]:
             f"C ping-pongs around it; log complete: {logged.get('log_complete')} |",
             f"| make_hil_loop_s | {phases.get('loop', float('nan')):.1f} s | <= 30 s | "
             f"`phases_s.loop` of that run, `make hil`'s default scenario "
-            f"({logged['cycles']} cycles); its other phases: start "
+            f"({logged['cycles']} cycles); its other phases in the VM: start "
             f"{phases.get('start', float('nan')):.1f} s, after "
-            f"{phases.get('after', float('nan')):.1f} s (in the VM) |"]
+            f"{phases.get('after', float('nan')):.1f} s (the co-simulation and plots: `make "
+            f"hil` does those on the host) |"]
     return rows
 
 
@@ -329,10 +335,11 @@ def _vcan_rows(v: dict[str, Any]) -> list[str]:
     ratios = [r for r in v["ratios"] if r is not None]
     logged = v["logged"]
     rows = [*_c_rows(v),
-        f"| hil_vs_pingpong | {v['ratio']:.2f} | >= 0.7 | vcan0 in the VM, one boot: median "
-        f"of {len(ratios)} lockstep HIL segments ({v['hil_cycles'][0]} cycles each, ECU and "
-        f"plant processes, no logger) each over the mean of the `hil/bench/pingpong.py` "
-        f"ping-pongs just before and after it; ratios {_rates(v['ratios'], '.2f')}; HIL "
+        f"| hil_vs_pingpong | {v['ratio']:.2f} | >= 0.7 | the same segments ({len(ratios)}, "
+        f"{v['hil_cycles'][0]} cycles each, ECU and plant processes), the median of those with "
+        f"nothing else on vcan0, each over the mean of python-can's ping-pongs "
+        f"(`hil/bench/pingpong.py`) just before and after it; every segment's ratio "
+        f"{_rates(v['ratios'], '.2f')}; HIL "
         f"{_rates(v['hil_cycles_per_s'])} cycles/s; ping-pong "
         f"{_rates(v['pingpong_round_trips_per_s'])} round trips/s |",
     ]
@@ -393,6 +400,7 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         _replay_row(results["replay"]),
         ecu_row(results["ecu_cycle"]),
         plant_row(results["plant_cycle"]),
+        *pil_rows(results.get("pil") or {"ok": None, "reason": "not run"}),
         *_vcan_rows(results["hil_vs_pingpong_detail"]),
         *_rss_rows(results), "",
         "Ratios are measured side by side in the same run on a shared, noisy machine.", "",

@@ -1,0 +1,43 @@
+"""The PIL figures of ``porpoise bench``: the C firmware on the emulated Cortex-M4
+(:mod:`firmware.pil`) on a golden log: its size, worst stack and instructions per frame."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+
+def bench_pil(*, progress: Callable[[str], None]) -> dict[str, Any]:
+    """:func:`firmware.pil.run_pil` on the golden Barcelona log; ``reason`` when it could
+    not run (no log in this installation, no cross tools)."""
+    from firmware import CFirmwareError
+    from firmware.pil import run_pil
+    from firmware.sil import default_logs
+
+    logs = [p for p in default_logs() if "barcelona" in p.name]
+    if not logs:
+        return {"ok": None, "reason": "no golden log in this installation"}
+    try:
+        return run_pil(logs[0], progress=progress).as_dict()
+    except CFirmwareError as exc:
+        return {"ok": None, "reason": f"not measured: {exc}"}
+
+
+def pil_rows(p: dict[str, Any]) -> list[str]:
+    """The PIL rows of BENCHMARKS.md."""
+    if p.get("ok") is None:
+        return [f"| pil_mismatches | not measured | 0 | {p['reason']} |"]
+    return [
+        f"| pil_mismatches | {p['mismatches']} | 0 | `porpoise pil`: the C firmware "
+        f"cross-compiled for Cortex-M4 (`arm-none-eabi-gcc -O2`) on QEMU {p['qemu']} "
+        f"mps2-an386, {p['frames']} frames of the golden Barcelona log against the model "
+        f"({p['mismatches_vs_host']} against the host build) |",
+        f"| pil_instructions_per_frame | {p['instructions_per_frame_median']:.0f} median, "
+        f"{p['instructions_per_frame_max']} max | - | QEMU's execution log of the firmware's "
+        f"code; the worst frame is {100 * p['share_of_period_at_168mhz']:.1f} % of a 100 us "
+        f"period at 168 MHz at one cycle per instruction (QEMU counts instructions, not "
+        f"cycles: docs/firmware.md) |",
+        f"| pil_size_bytes | text {p['text_bytes']}, data {p['data_bytes']}, bss "
+        f"{p['bss_bytes']}, stack {p['stack_bytes']} | - | the firmware's objects; the worst "
+        f"stack from `porpoise_ecu_on_sensor_frame` (GCC's call-graph info) |",
+    ]
