@@ -16,6 +16,7 @@ import subprocess
 
 import can
 import pytest
+from bad_frames import KINDS, sensor_frame
 from can.interfaces.socketcan.socketcan import build_can_frame
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -78,28 +79,6 @@ class _Control:
         return self.bus.sent[-1]
 
 
-def _sensor(k: int, kind: str = "") -> can.Message:
-    data = CODEC.encode_sensor(counter=k % 15, cycle=k, acc=120 + 3 * k, pot=3000 + k)
-    kw: dict = {"arbitration_id": CODEC.sensor_id, "is_extended_id": False, "data": data}
-    if kind == "dlc":
-        kw["data"] = data[:5]
-    elif kind == "crc":
-        kw["data"] = bytes([data[0] ^ 0x40]) + bytes(data[1:])
-    elif kind == "extended":
-        kw["is_extended_id"] = True
-    elif kind == "remote":
-        kw.update(is_remote_frame=True, data=None, dlc=8)
-    elif kind == "error":
-        kw["is_error_frame"] = True
-    elif kind == "fd":
-        kw.update(is_fd=True, data=bytes(data) + bytes(8))
-    elif kind == "unknown":
-        kw["arbitration_id"] = 0x123
-    elif kind == "other-node":
-        kw["arbitration_id"] = message(DB, Frame.PLANT_TRUTH).frame_id
-    return can.Message(**kw)
-
-
 def _python_ecu(frames: list[can.Message]) -> tuple[list[bytes], dict]:
     bus = NullBus()
     ecu = EcuNode(bus=bus, calibration=CAL)
@@ -137,7 +116,7 @@ def _c_ecu(exe, frames: list[can.Message]) -> tuple[list[bytes], dict]:
                                       "run_control_rejected", "rejected_frames")}
 
 
-KINDS = ("", "", "", "dlc", "crc", "extended", "remote", "error", "fd", "unknown", "other-node")
+WEIGHTED = ("", "", *KINDS)  # good frames three times as likely as each bad kind
 
 
 def _run(kinds: list[str], *, controls: dict[int, RunCommand]) -> list[can.Message]:
@@ -148,7 +127,7 @@ def _run(kinds: list[str], *, controls: dict[int, RunCommand]) -> list[can.Messa
     for k, kind in enumerate(kinds):
         if k in controls:
             frames.append(ctl.frame(controls[k]))
-        frames.append(_sensor(k, kind))
+        frames.append(sensor_frame(k, kind))
     frames.append(ctl.frame(RunCommand.STOP))
     return frames
 
@@ -165,7 +144,7 @@ def test_a_clean_run_of_250_frames_is_the_python_nodes_byte_for_byte(exe):
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(kinds=st.lists(st.sampled_from(KINDS), min_size=0, max_size=220),
+@given(kinds=st.lists(st.sampled_from(WEIGHTED), min_size=0, max_size=220),
        controls=st.dictionaries(st.integers(0, 220),
                                 st.sampled_from((RunCommand.NOP, RunCommand.RESET,
                                                  RunCommand.START)), max_size=3))
@@ -185,7 +164,7 @@ def test_refused_run_control_frames_are_counted_and_ignored(exe):
                           data=bytes([start.data[0] ^ 1]) + bytes(start.data[1:]))
     short = can.Message(arbitration_id=start.arbitration_id, is_extended_id=False,
                         data=bytes(start.data[:6]))
-    frames = [start, repeated, bad_crc, short, _sensor(0), ctl.frame(RunCommand.STOP)]
+    frames = [start, repeated, bad_crc, short, sensor_frame(0), ctl.frame(RunCommand.STOP)]
     want, want_stats = _python_ecu(frames)
     got, got_stats = _c_ecu(exe, frames)
     assert got == want and got_stats == want_stats

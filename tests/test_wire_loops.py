@@ -18,6 +18,7 @@ from collections import defaultdict
 import can
 import numpy as np
 import pytest
+from bad_frames import KINDS, sensor_frame
 from can.interfaces.socketcan.socketcan import build_can_frame
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -155,29 +156,6 @@ def test_both_paths_put_the_same_bytes_on_the_wire_for_a_whole_run():
 
 
 # -- bad frames: the ECU's wire loop judges them as python-can's path does -----------------
-def _sensor(k: int, *, corrupt: str = "") -> can.Message:
-    data = CODEC.encode_sensor(counter=k % 15, cycle=k, acc=100 + k, pot=30_000)
-    kw: dict = {"arbitration_id": CODEC.sensor_id, "is_extended_id": False, "data": data}
-    if corrupt == "dlc":
-        kw["data"] = data[:7]
-    elif corrupt == "crc":
-        kw["data"] = bytes([data[0] ^ 1]) + bytes(data[1:])
-    elif corrupt == "extended":
-        kw["is_extended_id"] = True
-    elif corrupt == "remote":
-        kw.update(is_remote_frame=True, data=None, dlc=8)
-    elif corrupt == "error":
-        kw["is_error_frame"] = True
-    elif corrupt == "fd":
-        kw.update(is_fd=True, data=bytes(data) + bytes(4))
-    elif corrupt == "unknown":
-        kw["arbitration_id"] = 0x555
-    return can.Message(**kw)
-
-
-KINDS = ("", "dlc", "crc", "extended", "remote", "error", "fd", "unknown")
-
-
 def _python_can_ecu(frames: list[can.Message]) -> tuple[EcuNode, list[bytes]]:
     bus = NullBus()
     ecu = EcuNode(bus=bus, calibration=CAL)
@@ -211,7 +189,7 @@ def _wire_ecu(frames: list[can.Message]) -> tuple[EcuNode, list[bytes]]:
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.sampled_from(KINDS), min_size=1, max_size=160))
 def test_bad_frames_on_the_wire_are_judged_as_on_python_cans_path(kinds):
-    frames = [_sensor(k, corrupt=kind) for k, kind in enumerate(kinds)]
+    frames = [sensor_frame(k, kind) for k, kind in enumerate(kinds)]
     ref, ref_sent = _python_can_ecu(frames)
     got, got_sent = _wire_ecu(frames)
     assert got_sent == ref_sent
@@ -223,7 +201,7 @@ def test_bad_frames_on_the_wire_are_judged_as_on_python_cans_path(kinds):
 
 @pytest.mark.parametrize("kind", KINDS[1:])
 def test_each_bad_frame_kind_alone_between_good_ones(kind):
-    frames = [_sensor(0), _sensor(1, corrupt=kind), _sensor(2)]
+    frames = [sensor_frame(0), sensor_frame(1, kind), sensor_frame(2)]
     ref, ref_sent = _python_can_ecu(frames)
     got, got_sent = _wire_ecu(frames)
     assert got_sent == ref_sent and got.sensor_rx.rejected == ref.sensor_rx.rejected
