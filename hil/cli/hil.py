@@ -15,7 +15,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from hil.cli.ecu import ECU_IMPLS
-from hil.cli.options import HIL_RUN, add_bus, add_calibration, add_run_options
+from hil.cli.options import HIL_RUN, add_bus, add_calibration, add_mode, add_run_options
 from hil.cli.output import add_json, emit, flat_text, progress
 from hil.cli.plant import check_hil_delay
 from hil.run.defaults import FinishAt
@@ -33,7 +33,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p = subparsers.add_parser("hil", help="the main job: vcan0, logger, ECU and plant processes")
     add_bus(p)
     add_run_options(p, defaults=HIL_RUN)
-    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    add_mode(p)
     add_calibration(p)
     p.add_argument("--ecu-impl", choices=ECU_IMPLS, default=ECU_IMPLS[0],
                    help="the ECU process: model (Python node, compiled firmware model) or c "
@@ -69,5 +69,8 @@ def _run(args: argparse.Namespace) -> int:
     emit(rep, as_json=args.json, text=flat_text(rep))
     if rep.get("log_complete") is False:
         sys.stderr.write(f"porpoise hil: {rep['log_incomplete_reason']}\n")
+        return 1
+    if rep.get("realtime_valid") is False:
+        sys.stderr.write(f"porpoise hil: {rep['realtime_invalid_reason']}\n")
         return 1
     return 1 if rep.get("bit_identical_to_cosim") is False else 0

@@ -95,6 +95,21 @@ def bus_argv(args: argparse.Namespace) -> list[str]:
             "--frame-path", args.frame_path]
 
 
+def add_mode(parser: argparse.ArgumentParser) -> None:
+    """``--mode`` and the realtime mode's ``--time-scale``."""
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    parser.add_argument("--time-scale", type=_positive, default=1.0, metavar="F",
+                        help="realtime: simulated time runs at F times wall time (1: 10 kHz; "
+                        "0.05 where 10 kHz cannot be held, as in the VM)")
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number above 0, got {text}")
+    return value
+
+
 def add_calibration(parser: argparse.ArgumentParser, *,
                     help_text: str = "calibration JSON (default: the shipped one)") -> None:
     """``--calibration FILE`` (read by :func:`hil.run.run_config.calibration_from`)."""

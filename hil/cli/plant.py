@@ -5,9 +5,10 @@ bit-identical)."""
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_bus, add_calibration, add_run_options, add_tuning
+from hil.cli.options import add_bus, add_calibration, add_mode, add_run_options, add_tuning
 from hil.cli.output import add_json, emit, flat_text, progress
 from hil.errors import SimulationError
 
@@ -27,7 +28,7 @@ def add_subparser(subparsers: Subparsers) -> None:
                               "CAN bus")
     add_bus(p)
     add_run_options(p)
-    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    add_mode(p)
     add_calibration(p, help_text="calibration the ECU must announce (default: shipped)")
     p.add_argument("--out", default="out/hil/plant", help="output folder")
     p.add_argument("--run-id", type=int, default=1)
@@ -64,4 +65,7 @@ def _run(args: argparse.Namespace) -> int:
     check_hil_delay(args)
     rep = run_plant(args, hil_config(args), progress)
     emit(rep, as_json=args.json, text=flat_text(rep))
+    if rep.get("realtime_valid") is False:
+        sys.stderr.write(f"porpoise plant: {rep['realtime_invalid_reason']}\n")
+        return 1
     return 1 if rep.get("bit_identical_to_cosim") is False else 0

@@ -87,6 +87,7 @@ class PlantNode:
     reply_timeout_s: float = 2.0
     max_missing_replies: int = 5
     frame_path: FramePath = FramePath.AUTO  # raw SocketCAN where the bus allows it
+    time_scale: float = 1.0  # realtime: simulated time at this many times wall time
     use_port: FramePort | None = None  # the port to use (default: open_port(bus, frame_path))
 
     def __post_init__(self) -> None:
@@ -234,7 +235,8 @@ class PlantNode:
         n, dt = self.config.n_steps, self.config.dt_s
         for k in range(n):
             if mode is LoopMode.REALTIME:
-                self._misses += self._pace(self._t_start + k * dt)
+                period = dt / self.time_scale
+                self._misses += self._pace(self._t_start + k * period, period)
             self.sense(k)
             self.advance(k)
             if mode is LoopMode.LOCKSTEP:
@@ -285,10 +287,10 @@ class PlantNode:
                 self.actuator_rx.record(int(code))
 
     @staticmethod
-    def _pace(deadline: float) -> int:
-        """Wait for the cycle's start; 1 if it had already passed by a whole cycle."""
+    def _pace(deadline: float, period: float) -> int:
+        """Wait for the cycle's start; 1 if it had already passed by a whole ``period``."""
         now = time.perf_counter()
-        if now > deadline + 1e-4:
+        if now > deadline + period:
             return 1
         while now < deadline:
             if deadline - now > 2e-4:

@@ -58,8 +58,10 @@ def open_bus(interface: str, channel: str, **kwargs: Any) -> can.BusABC:
 
 def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = LoopMode.LOCKSTEP,
              interface: str = "virtual", channel: str | None = None,
-             timeout_s: float = 10.0) -> tuple[PlantRunReport, EcuNode]:
-    """Run ``config`` with the ECU node in a thread and the plant node here."""
+             timeout_s: float = 10.0, time_scale: float = 1.0
+             ) -> tuple[PlantRunReport, EcuNode]:
+    """Run ``config`` with the ECU node in a thread and the plant node here (realtime: at
+    ``time_scale`` times wall time)."""
     channel = channel or f"porpoise-{uuid.uuid4().hex[:8]}"
     buses = [open_bus(interface, channel) for _ in range(3)]
     ecu_bus, plant_bus, ctl_bus = buses
@@ -74,7 +76,7 @@ def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = Lo
         if announced != calibration.hash32:
             raise CalibrationMismatchError(f"expected calibration 0x{calibration.hash32:08x}, the "
                                       f"ECU announced 0x{announced:08x}")
-        report = PlantNode(bus=plant_bus, config=config).run(mode=mode)
+        report = PlantNode(bus=plant_bus, config=config, time_scale=time_scale).run(mode=mode)
         ctl.send(RunCommand.STOP)
         thread.join(timeout=timeout_s)
         if thread.is_alive():

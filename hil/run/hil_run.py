@@ -66,8 +66,8 @@ def _plant_args(args: argparse.Namespace, run_dir: Path) -> list[str]:
     """The ``porpoise plant`` options: every run option of ``porpoise hil``, whole."""
     from hil.cli.options import run_option_argv
 
-    out = [*run_option_argv(args), "--mode", args.mode, "--out", str(run_dir), "--json",
-           "--loop-only"]
+    out = [*run_option_argv(args), "--mode", args.mode, "--time-scale", str(args.time_scale),
+           "--out", str(run_dir), "--json", "--loop-only"]
     if args.calibration:
         out += ["--calibration", args.calibration]
     return out
@@ -169,7 +169,8 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
 
     out = ["hil", "--interface", "socketcan", "--channel", args.channel,
            "--frame-path", args.frame_path, *run_option_argv(args), "--mode", args.mode,
-           "--timeout", str(args.timeout), "--ecu-impl", args.ecu_impl]
+           "--time-scale", str(args.time_scale), "--timeout", str(args.timeout),
+           "--ecu-impl", args.ecu_impl]
     for name in ("calibration", "log", "log_rcvbuf"):
         value = getattr(args, name)
         if value is not None:

@@ -34,6 +34,7 @@ from hil.loop.simulation import SimConfig
 from hil.nodes.plant import PlantNode, PlantRunReport
 from hil.nodes.session import CalibrationMismatchError, open_bus
 from hil.run.finish import finish_run, save_loop
+from hil.run.realtime import judge_realtime
 from hil.run.run_config import calibration_from
 
 
@@ -83,7 +84,7 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
     try:
         ctl = RunController(bus)
         node = PlantNode(bus=bus, config=config, reply_timeout_s=args.reply_timeout,
-                         frame_path=FramePath(args.frame_path))
+                         frame_path=FramePath(args.frame_path), time_scale=args.time_scale)
         announced = _start(ctl, bus, run_id=args.run_id, mode=mode, timeout_s=args.timeout)
         if announced != cal.hash32:
             raise CalibrationMismatchError(f"expected calibration 0x{cal.hash32:08x}, the ECU "
@@ -122,6 +123,14 @@ def _summarise(args: argparse.Namespace, config: SimConfig, cal: Calibration,
         "metrics": report.result.metrics.as_dict(),
         **_latency(report),
     }
+    if report.mode is LoopMode.REALTIME:
+        verdict = judge_realtime(cycles=int(report.commands.size), wall_s=report.wall_s,
+                                 deadline_misses=report.deadline_misses,
+                                 missing_commands=int(report.actuator["missing_commands"] or 0),
+                                 dt_s=config.dt_s, time_scale=args.time_scale)
+        summary.update(verdict.as_dict())
+        if not verdict.valid:
+            progress(f"plant: {verdict.reason()}")
     summary["phases_s"] = {"loop": report.wall_s}
     summary["loop_started_at"] = loop_started_at  # epoch seconds, for the caller's phases
     save_loop(out, report=report, summary=summary)

@@ -1,0 +1,92 @@
+"""A realtime run that cannot hold its rate is invalid (hil/run/realtime.py), and the
+time scale paces the plant (hil/nodes/plant.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from hil.run.realtime import RealtimeLimits, judge_realtime
+
+DT = 1e-4
+
+
+def _verdict(*, rate_share=1.0, misses=0, missing=0, cycles=10_000, scale=1.0):
+    target = scale / DT
+    return judge_realtime(cycles=cycles, wall_s=cycles / (rate_share * target),
+                          deadline_misses=misses, missing_commands=missing, dt_s=DT,
+                          time_scale=scale)
+
+
+@pytest.mark.parametrize(("share", "valid"), [(1.0, True), (0.951, True), (0.95, True),
+                                              (0.949, False), (0.5, False)])
+def test_the_rate_limit(share, valid):
+    v = _verdict(rate_share=share)
+    assert v.valid is valid
+    assert (v.reason() is None) is valid
+
+
+@pytest.mark.parametrize(("misses", "valid"), [(0, True), (99, True), (100, True),
+                                               (101, False), (10_000, False)])
+def test_the_deadline_limit(misses, valid):
+    v = _verdict(misses=misses)
+    assert v.valid is valid
+    if not valid:
+        assert f"{misses} of 10000 deadlines missed" in v.reason()
+
+
+@pytest.mark.parametrize(("missing", "valid"), [(100, True), (101, False)])
+def test_the_missing_command_limit(missing, valid):
+    assert _verdict(missing=missing).valid is valid
+
+
+def test_the_target_follows_the_time_scale_and_the_reason_says_what_to_do():
+    v = _verdict(rate_share=0.1, scale=0.05)
+    assert v.target_cycles_per_s == pytest.approx(500.0)
+    assert "time scale 0.05" in v.reason() and "--time-scale" in v.reason()
+    d = v.as_dict()
+    assert d["realtime_valid"] is False and d["realtime_limits"] == RealtimeLimits().__dict__
+
+
+def test_the_vm_run_of_the_issue_is_invalid():
+    # make hil MODE=realtime in the VM before: 510 cycles/s, 38 778 of 38 778 deadlines
+    # missed, 18 742 missing commands
+    v = judge_realtime(cycles=38_778, wall_s=38_778 / 510, deadline_misses=38_778,
+                       missing_commands=18_742, dt_s=DT, time_scale=1.0)
+    assert not v.valid and len(v.problems) == 3
+
+
+def test_the_time_scale_paces_the_plant_no_faster_than_asked():
+    from firmware_model.calibration import shipped_calibration
+    from hil.frames.run_control import LoopMode
+    from hil.loop.simulation import ControllerKind, SimConfig
+    from hil.nodes.session import run_pair
+    from plant_sim.scenarios import parse_scenario
+
+    cfg = SimConfig(profile=parse_scenario("const:250"), hold_s=0.0, duration_s=0.02,
+                    controller=ControllerKind.FIXED)
+    scale = 0.05  # 500 cycles/s
+    report, _ = run_pair(cfg, calibration=shipped_calibration(), mode=LoopMode.REALTIME,
+                         time_scale=scale)
+    n = report.commands.size
+    assert n == cfg.n_steps
+    # the last cycle starts (n - 1) periods after the first: the run cannot be shorter
+    assert report.wall_s >= (n - 1) * cfg.dt_s / scale
+
+
+def test_porpoise_hil_exits_1_with_the_reason_when_its_realtime_run_is_invalid(
+        monkeypatch, capsys):
+    from hil.cli import main
+    from hil.run import hil_run
+
+    v = _verdict(rate_share=0.05)
+    monkeypatch.setattr(hil_run, "run_hil", lambda args, progress: {
+        "log_complete": True, **v.as_dict()})
+    assert main(["hil", "--mode", "realtime", "--json"]) == 1
+    assert "realtime run at time scale 1 is invalid" in capsys.readouterr().err
+
+
+def test_a_time_scale_must_be_positive(capsys):
+    from hil.cli import main
+
+    assert main(["hil", "--mode", "realtime", "--time-scale", "0"]) == 2
+    assert "expected a number above 0, got 0" in capsys.readouterr().err
