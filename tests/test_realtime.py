@@ -88,5 +88,7 @@ def test_porpoise_hil_exits_1_with_the_reason_when_its_realtime_run_is_invalid(
 def test_a_time_scale_must_be_positive(capsys):
     from hil.cli import main
 
-    assert main(["hil", "--mode", "realtime", "--time-scale", "0"]) == 2
+    with pytest.raises(SystemExit) as stop:
+        main(["hil", "--mode", "realtime", "--time-scale", "0"])
+    assert stop.value.code == 2
     assert "expected a number above 0, got 0" in capsys.readouterr().err
