@@ -65,7 +65,7 @@ def _run(args: argparse.Namespace) -> int:
     check_hil_delay(args)
     rep = run_plant(args, hil_config(args), progress)
     emit(rep, as_json=args.json, text=flat_text(rep))
-    if rep.get("realtime_valid") is False:
+    if rep.get("realtime_valid") is False and not args.loop_only:  # else the caller's verdict
         sys.stderr.write(f"porpoise plant: {rep['realtime_invalid_reason']}\n")
         return 1
     return 1 if rep.get("bit_identical_to_cosim") is False else 0
