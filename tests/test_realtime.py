@@ -92,3 +92,17 @@ def test_a_time_scale_must_be_positive(capsys):
         main(["hil", "--mode", "realtime", "--time-scale", "0"])
     assert stop.value.code == 2
     assert "expected a number above 0, got 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("loop_only", "code"), [(False, 1), (True, 0)])
+def test_porpoise_plant_judges_its_realtime_run_unless_its_caller_does(
+        monkeypatch, capsys, loop_only, code):
+    from hil.cli import main
+    from hil.run import plant_process
+
+    v = _verdict(rate_share=0.05)
+    monkeypatch.setattr(plant_process, "run_plant", lambda args, config, progress: {
+        **v.as_dict()})
+    argv = ["plant", "--scenario", "const:250", "--mode", "realtime", "--json"]
+    assert main(argv + (["--loop-only"] if loop_only else [])) == code
+    assert ("is invalid" in capsys.readouterr().err) is not loop_only
