@@ -1,5 +1,6 @@
-"""The run's logger (hil/run/logger.py): its frame decoding against python-can's own raw
-frame builder, its log against python-can's reader, and the verdict on a log's completeness.
+"""The run's logger (hil/run/logger.py, its socket hil/run/capture.py): its frame decoding
+against python-can's own raw frame builder, its log against python-can's reader, and the
+verdict on a log's completeness.
 
 The logger on a real vcan0 (a whole log, and a starved one reported incomplete) runs in the
 vcan session (tests/vcan_session.py).
@@ -13,7 +14,8 @@ from can.interfaces.socketcan.socketcan import build_can_frame
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hil.run.logger import FRAME_BUFFER_BYTES, LogCheck, _message, rcvbuf_for
+from hil.run.capture import _message
+from hil.run.logger import FRAME_BUFFER_BYTES, LogCheck, rcvbuf_for
 
 FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 
@@ -115,7 +117,7 @@ def test_porpoise_hil_exits_1_with_the_reason_when_its_log_is_incomplete(monkeyp
 @given(st.lists(messages(), min_size=0, max_size=30), st.integers(0, 400))
 def test_a_capture_gives_back_every_frame_in_order_spooled_or_not(tmp_path_factory, msgs,
                                                                   spool_bytes):
-    from hil.run.logger import Capture
+    from hil.run.capture import Capture
 
     folder = tmp_path_factory.mktemp("capture")
     capture = Capture(spool=folder / "can.logger-spool", spool_bytes=spool_bytes)
@@ -134,19 +136,19 @@ def test_a_capture_gives_back_every_frame_in_order_spooled_or_not(tmp_path_facto
 def test_a_drain_takes_every_queued_frame_and_returns_when_none_is_left(tmp_path):
     import socket
 
-    from hil.run.logger import SO_TIMESTAMP, Capture, _drain
+    from hil.run.capture import SO_TIMESTAMP, Capture, drain
 
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
     with a, b:
         b.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMP, 1)
         b.setblocking(False)
         capture = Capture(spool=tmp_path / "spool")
-        assert _drain(b, capture) == (0, None)
+        assert drain(b, capture) == (0, None)
         wires = [build_can_frame(can.Message(arbitration_id=i, data=bytes([i]) * (i % 9),
                                              is_extended_id=False)) for i in range(50)]
         for w in wires:
             a.send(w)
-        assert _drain(b, capture)[0] == 50
+        assert drain(b, capture)[0] == 50
         assert [raw for raw, _ in capture.records()] == wires
         stamps = [t for _, t in capture.records()]
         assert stamps == sorted(stamps) and stamps[0] > 1e9  # the kernel's receive time
@@ -155,7 +157,7 @@ def test_a_drain_takes_every_queued_frame_and_returns_when_none_is_left(tmp_path
 def test_the_kernels_drop_counter_is_read_from_the_socket_itself():
     import socket
 
-    from hil.run.logger import socket_drops
+    from hil.run.capture import socket_drops
 
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
     with a, b:
