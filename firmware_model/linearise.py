@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from firmware_model.errors import DesignError
+from firmware_model.tuning import V_STAR_MPS
 from plant_sim.params import PlantParams
 
-V_STAR_MPS = 70.0
 """Linearisation speed of the study (252 km/h)."""
 
 

@@ -114,3 +114,15 @@ def test_a_cycle_is_found_and_named(tmp_path, b_text):
 def test_no_cycle_in_a_tree_without_one(tmp_path):
     _tree(tmp_path, {"hil/a.py": "from hil.b import g\n", "hil/b.py": "import numpy\n"})
     assert find_cycle(import_graph(tmp_path)) is None
+
+
+def test_the_command_line_starts_without_numpy():
+    """Under the VM's emulation numpy costs seconds: ``porpoise``'s parser must not need it
+    (the handlers import it when they run)."""
+    import subprocess
+    import sys
+
+    code = "import sys, hil.cli; hil.cli.build_parser(); print('numpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "False"

@@ -17,8 +17,7 @@ import argparse
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeAlias
 
-from firmware_model.design import LqiTuning, ObserverTuning
-from firmware_model.linearise import V_STAR_MPS
+from firmware_model.tuning import V_STAR_MPS, LqiTuning, ObserverTuning
 from hil.errors import HilError
 from hil.run.defaults import DEFAULT_DURATION_S, DEFAULT_HOLD_S, DEFAULT_SCENARIO
 
