@@ -79,13 +79,13 @@ def test_every_deviation_is_documented_with_its_reason():
         assert rule in doc, f"docs/firmware.md does not list {d.finding}"
 
 
-def test_the_package_data_ships_every_c_file():
+def test_the_package_data_ships_every_c_file_and_linker_script():
     import tomllib
 
     patterns = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
         "package-data"]["firmware"]
     shipped = {p for pattern in patterns for p in (ROOT / "firmware").glob(pattern)}
-    sources = {p for p in (ROOT / "firmware").rglob("*") if p.suffix in (".c", ".h")}
+    sources = {p for p in (ROOT / "firmware").rglob("*") if p.suffix in (".c", ".h", ".ld")}
     assert sources and sources == shipped
 
 
