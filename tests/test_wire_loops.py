@@ -181,7 +181,7 @@ def _wire_ecu(frames: list[can.Message]) -> tuple[EcuNode, list[bytes]]:
                 sent.append(a.recv(72))
         except TimeoutError:
             pass
-        b.shutdown(socket.SHUT_RDWR)
+        b.shutdown(socket.SHUT_RD)
         thread.join(timeout=5.0)
     return ecu, sent
 

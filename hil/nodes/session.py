@@ -104,7 +104,7 @@ def run_socket_pair(config: SimConfig, *, calibration: Calibration,
                                   daemon=True, name="ecu")
         thread.start()
         report = PlantNode(bus=buses[1], config=config, use_port=RawPort(sock=a)).run()
-        b.shutdown(socket.SHUT_RDWR)  # the ECU's read returns: its serve() ends
+        b.shutdown(socket.SHUT_RD)  # the ECU's read returns 0, serve() ends; its sends still go
         thread.join(timeout=timeout_s)
         return report, ecu
     finally:
