@@ -43,14 +43,13 @@ _FLAGS = 0xE0000000  # CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG
 
 
 class WireSlot(IntEnum):
-    """The identifiers and E2E parameters of :func:`lockstep_cycles`' ``ids`` array."""
+    """The identifiers and E2E parameters of :func:`lockstep_cycles`' ``ids`` array (the
+    frames it sends carry their identifiers in their ``can_frame`` buffers)."""
 
-    SENSOR_ID = 0
-    SENSOR_DATA_ID = 1
-    ACTUATOR_ID = 2
-    ACTUATOR_DATA_ID = 3
-    ACTUATOR_MAX_DELTA = 4
-    TRUTH_ID = 5
+    SENSOR_DATA_ID = 0
+    ACTUATOR_ID = 1
+    ACTUATOR_DATA_ID = 2
+    ACTUATOR_MAX_DELTA = 3
 
 
 class MonitorSlot(IntEnum):

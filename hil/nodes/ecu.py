@@ -170,10 +170,11 @@ class EcuNode:
             sensor_task, *self._task_args, bytearray(SENSOR_SIZE), bytearray(ACTUATOR_SIZE))
         self._wire_rx = np.zeros(CANFD_MTU, dtype=np.uint8)
         self._wire_tx = frame_buffer(c.actuator_id, ACTUATOR_SIZE)
-        self._wire: Callable[..., tuple[int, int, int]] | None = None
-        if self.wire_task and isinstance(self.port, RawPort):  # compiled now, not in a cycle
-            self._wire = entry_point(serve_sensor_frames, 0, *self._task_args, c.sensor_id,
-                                     self._wire_rx, self._wire_tx, 0, STATUS_EVERY)
+        # the wire loop, where it applies: compiled now, not in a cycle
+        self._raw = self.port if self.wire_task and isinstance(self.port, RawPort) else None
+        self._wire = (None if self._raw is None else entry_point(
+            serve_sensor_frames, 0, *self._task_args, c.sensor_id, self._wire_rx,
+            self._wire_tx, 0, STATUS_EVERY))
 
     @property
     def state(self) -> EcuState:
@@ -300,8 +301,8 @@ class EcuNode:
         SocketCAN port, the SensorData frames of a run go through the compiled wire loop
         (:mod:`hil.loop.ecu_wire`), every other frame through :meth:`handle`."""
         while True:
-            if self.active and self.wire_task and isinstance(self.port, RawPort):
-                idle, msg = self._serve_on_wire(self.port, timeout_s)
+            if self.active and self._raw is not None and self._wire is not None:
+                idle, msg = self._serve_on_wire(self._raw, self._wire, timeout_s)
                 if idle:
                     return
             else:
@@ -314,19 +315,15 @@ class EcuNode:
                 self.send_status()
                 return
 
-    def _serve_on_wire(self, raw: RawPort, timeout_s: float) -> tuple[bool, ReceivedFrame | None]:
+    def _serve_on_wire(self, raw: RawPort, wire: Callable[..., tuple[int, int, int]],
+                       timeout_s: float) -> tuple[bool, ReceivedFrame | None]:
         """SensorData frames in compiled code until something else needs this node:
         (whether ``timeout_s`` passed without a frame, the frame for :meth:`handle` or
         ``None`` when what was needed is done here: an EcuStatus sent, a refused frame
         counted)."""
-        fd = raw.wire(read_timeout_s=timeout_s)
-        if self._wire is None:  # the port was replaced after construction
-            self._wire = entry_point(serve_sensor_frames, fd, *self._task_args,
-                                     self.codec.sensor_id, self._wire_rx, self._wire_tx, 0,
-                                     STATUS_EVERY)
-        status, arg, answered = self._wire(fd, *self._task_args, self.codec.sensor_id,
-                                           self._wire_rx, self._wire_tx, self.stats.cycles,
-                                           STATUS_EVERY)
+        status, arg, answered = wire(raw.wire(read_timeout_s=timeout_s), *self._task_args,
+                                     self.codec.sensor_id, self._wire_rx, self._wire_tx,
+                                     self.stats.cycles, STATUS_EVERY)
         self.stats.cycles += answered
         self.stats.frames_received += answered
         if status == EcuWireStatus.TIMEOUT:

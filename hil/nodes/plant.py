@@ -155,13 +155,12 @@ class PlantNode:
         return None
 
     def _missing(self, k: int) -> None:
-        """No answer to cycle ``k`` in time: ``None`` (the monitor holds, then goes
-        passive), or the end after ``max_missing_replies`` in a row."""
+        """No answer to cycle ``k`` in time: the monitor will hold, then go passive; after
+        ``max_missing_replies`` in a row, the end (:class:`ReplyTimeoutError`)."""
         if self.monitor.missing_in_a_row + 1 >= self.max_missing_replies:
             raise ReplyTimeoutError(
                 f"no ActuatorCmd answering cycles {k - self.max_missing_replies + 1}..{k}, "
                 f"{self.reply_timeout_s} s each: is the ECU running?")
-        return None
 
     def begin(self, *, mode: LoopMode = LoopMode.LOCKSTEP) -> None:
         """Prepare a run of ``config``: afterwards call :meth:`sense`, :meth:`advance` and
@@ -254,10 +253,10 @@ class PlantNode:
         prep, c = self._prep, self.codec
         fd = raw.wire(read_timeout_s=self.reply_timeout_s)
         ids = np.zeros(len(WireSlot), dtype=np.int64)
-        ids[[WireSlot.SENSOR_ID, WireSlot.SENSOR_DATA_ID, WireSlot.ACTUATOR_ID,
-             WireSlot.ACTUATOR_DATA_ID, WireSlot.ACTUATOR_MAX_DELTA, WireSlot.TRUTH_ID]] = (
-            c.sensor_id, c.sensor_data_id, c.actuator_id, c.actuator_data_id,
-            self.actuator_rx.max_delta_counter, self._truth_id)
+        ids[[WireSlot.SENSOR_DATA_ID, WireSlot.ACTUATOR_ID, WireSlot.ACTUATOR_DATA_ID,
+             WireSlot.ACTUATOR_MAX_DELTA]] = (c.sensor_data_id, c.actuator_id,
+                                               c.actuator_data_id,
+                                               self.actuator_rx.max_delta_counter)
         monitor = np.zeros(len(MonitorSlot), dtype=np.int64)
         rejected = np.zeros(len(RxCode), dtype=np.int64)
         args = (self._ps, prep.v_half, prep.noise, prep.plant, prep.sensors, self._log,
