@@ -23,6 +23,8 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from hil.frames.raw_port import CAN_MTU as CAN_MTU  # re-exported for the wire loops
+from hil.frames.raw_port import DATA_OFFSET as DATA_OFFSET
 from plant_sim.jit import jit_inline
 
 
@@ -49,10 +51,6 @@ def _libc_call(name: str) -> Any:
     return intrinsic(typer)
 
 
-DATA_OFFSET = 8
-"""The payload's offset in ``struct can_frame`` and ``struct canfd_frame``."""
-CAN_MTU = 16
-"""A classical frame's size on the socket."""
 
 _read = _libc_call("read")
 _write = _libc_call("write")
@@ -74,7 +72,7 @@ def wire_write(fd: int, buf: Any) -> int:
 def frame_buffer(ident: int, length: int) -> np.ndarray:
     """A ``struct can_frame`` (16 bytes) for sending a classical 11-bit data frame: its
     header (identifier, length, ``len8_dlc`` as python-can sets it) filled in."""
-    buf = np.zeros(16, dtype=np.uint8)
+    buf = np.zeros(CAN_MTU, dtype=np.uint8)
     buf[0:4] = np.frombuffer(int(ident).to_bytes(4, "little"), dtype=np.uint8)
     buf[4] = length
     buf[7] = length

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.frames.raw_port import set_rcvbuf
+from hil.frames.raw_port import CANFD_BRS, CANFD_ESI, CANFD_MTU, set_rcvbuf
 
 if TYPE_CHECKING:
     import can
@@ -33,10 +33,6 @@ SO_TIMESTAMP = 29
 SO_RXQ_OVFL = 40
 SO_MEMINFO = 55  # linux/asm-generic/socket.h: the socket's u32 meminfo, drops included
 SK_MEMINFO_DROPS = 8  # linux/sock_diag.h
-CAN_MTU = 16
-CANFD_MTU = 72
-CANFD_BRS = 0x01
-CANFD_ESI = 0x02
 _HEAD = struct.Struct("=IBB2x")  # can_id, len, flags (FD) / pad (classical), two reserved
 _TIMEVAL = struct.Struct("@ll")
 _OVFL = struct.Struct("=I")
