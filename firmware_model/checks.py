@@ -59,6 +59,11 @@ def _realisation(dc: DiscreteController, d: ControllerDesign, acc_lsb_g: float,
     return tilde_realisation(dc, acc_lsb_mps2=acc_lsb_g * d.params.car.g, pot_lsb_m=pot_lsb_m)
 
 
+def quantised_realisation(d: ControllerDesign, cal: Calibration) -> Realisation:
+    """The firmware's loop as it runs: the effective values of calibration ``cal``."""
+    return _realisation(cal.effective(), d, cal.sensors["acc_lsb_g"], cal.sensors["pot_lsb_m"])
+
+
 def _matched(continuous: np.ndarray, discrete: np.ndarray, ts: float) -> list[dict[str, Any]]:
     rows = []
     s_d = np.log(discrete.astype(complex)) / ts
@@ -170,7 +175,7 @@ def quantisation_check(d: ControllerDesign, dc: DiscreteController, cal: Calibra
     worst = max(r["rel_error"] for r in rows if r["float"] != 0.0)
     pole_shift = float(np.abs(np.sort_complex(np.linalg.eigvals(dc.phi))
                               - np.sort_complex(np.linalg.eigvals(q.phi))).max())
-    rf, rq = (_realisation(x, d, acc_lsb, pot_lsb) for x in (dc, q))
+    rf, rq = _realisation(dc, d, acc_lsb, pot_lsb), quantised_realisation(d, cal)
     M_f = discrete_closed_loop(d, rf, ts=dc.ts, delay=dc.delay)
     M_q = discrete_closed_loop(d, rq, ts=dc.ts, delay=dc.delay)
     z_f, z_q = np.sort_complex(np.linalg.eigvals(M_f)), np.sort_complex(np.linalg.eigvals(M_q))

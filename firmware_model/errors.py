@@ -9,3 +9,7 @@ class FirmwareError(Exception):
 
 class DesignError(FirmwareError):
     """The control design cannot be computed (bad tuning, Riccati equation unsolvable)."""
+
+
+class MarginError(FirmwareError):
+    """A robustness margin cannot be measured (the nominal loop is already unstable)."""

@@ -57,25 +57,33 @@ def continuous_closed_loop(d: ControllerDesign) -> np.ndarray:
     return np.vstack([top, mid, obs])
 
 
-def discrete_closed_loop(d: ControllerDesign, r: Realisation, *, ts: float, delay: int
-                         ) -> np.ndarray:
+def discrete_closed_loop(d: ControllerDesign, r: Realisation, *, ts: float, delay: int,
+                         gain: float = 1.0, extra_delay: int = 0) -> np.ndarray:
     """Closed loop of the ZOH-discretised plant and a discrete realisation.
 
-    State ``[x (4), x^ (4), eta, u_prev, u_prev2]``; with ``delay = 1`` the command computed
-    at ``k`` acts from ``k + 1``.
+    State ``[x (4), x^ (4), eta, u_{k-1} .. u_{k-H}]`` with ``H = delay + extra_delay + 1``.
+    The realisation assumes its design's ``delay`` (0 or 1): the command computed at ``k``
+    acts from ``k + delay``. The actuator may differ from that assumption: it applies
+    ``gain`` times the command, ``extra_delay`` samples later still (the margins of
+    :mod:`firmware_model.margins`). The accelerometer's feed-through sees the force that
+    acted when it was read, one sample older than the one acting now.
     """
     m = d.model
     ad, bd, *_ = scipy.signal.cont2discrete((m.A, m.B1, m.C, m.D1), ts, method="zoh")
-    n = 4 + 4 + 1 + 2
+    lag = delay + extra_delay
+    hist = lag + 1
+    n = 4 + 4 + 1 + hist
     M = np.zeros((n, n))
-    X, XH, ETA, U1, U2 = slice(0, 4), slice(4, 8), 8, 9, 10
+    X, XH, ETA = slice(0, 4), slice(4, 8), 8
     u_row = np.zeros(n)  # the command computed now: u = k_s x^ + k_i eta
     u_row[XH] = r.k_s
     u_row[ETA] = r.k_i
-    if delay == 0:
-        act, meas = u_row, np.eye(n)[U1]
-    else:
-        act, meas = np.eye(n)[U1], np.eye(n)[U2]
+
+    def command(age: int) -> np.ndarray:
+        """The row of the command computed ``age`` samples ago (0: now)."""
+        return u_row if age == 0 else np.eye(n)[ETA + age]
+
+    act, meas = gain * command(lag), gain * command(lag + 1)
     M[X, :] = np.outer(bd[:, 0], act)
     M[X, X] += ad
     y1 = np.zeros(n)  # accelerometer: C1 x + D1 u_meas
@@ -84,12 +92,13 @@ def discrete_closed_loop(d: ControllerDesign, r: Realisation, *, ts: float, dela
     y2 = np.zeros(n)
     y2[X] = m.C[1]
     M[XH, XH] = r.phi
-    M[XH, :] += np.outer(r.g_act, act) + np.outer(r.g_meas, meas)
+    M[XH, :] += np.outer(r.g_act, command(delay)) + np.outer(r.g_meas, command(delay + 1))
     M[XH, :] += np.outer(r.g_y[:, 0], y1) + np.outer(r.g_y[:, 1], y2)
     M[ETA, XH] = r.ts_ce
     M[ETA, ETA] = 1.0
-    M[U1, :] = u_row
-    M[U2, U1] = 1.0
+    M[ETA + 1, :] = u_row
+    for age in range(2, hist + 1):
+        M[ETA + age, ETA + age - 1] = 1.0
     return M
 
 

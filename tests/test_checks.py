@@ -34,6 +34,27 @@ def test_check_json_has_the_documented_figures(report):
     f = report["fixed_vs_float"]
     assert f["steady_state_deviation_m"] <= 1e-5 and f["limit_cycle_amplitude_m"] <= 1e-5
     assert f["max_deviation_m"] > 0
+    assert set(f["checks"]) == {"steady_state", "limit_cycle", "force", "store_saturations"}
+    assert 0 < f["max_force_deviation_n"] <= f["force_tolerance_n"]
+    assert f["fixed_diagnostics"] == {"store_saturations": 0, "input_clamps": 0,
+                                      "output_saturations": 0}
+    m = report["margins"]
+    assert m["passed"] is True and m["extra_delay_samples"] >= 1
+
+
+def test_the_force_gate_is_one_pot_lsb_of_static_spring_deflection(report):
+    # the suspension's spring alone sets the static deflection per newton: 10 um x k_s
+    k_s = design().params.car.k_s
+    assert report["fixed_vs_float"]["force_tolerance_n"] == pytest.approx(1e-5 * k_s, rel=1e-9)
+
+
+def test_porpoise_check_text_shows_margins_and_force(report):
+    from hil.cli.check import check_text
+
+    text = check_text(report)
+    assert "margins: pass, extra actuator delay tolerated" in text
+    assert "python-control: delay margin" in text
+    assert "max force deviation" in text and "store saturations 0" in text
 
 
 def test_tustin_is_selectable_and_also_passes():

@@ -141,7 +141,7 @@ def test_report_verdicts_are_those_of_porpoise_reproduce(summary, study_checks):
 def test_offline_checks_cover_the_four_kinds(summary):
     off = summary["offline_checks"]
     assert {r["check"] for r in off["rows"]} == {"discretisation", "quantisation", "overflow",
-                                                 "fixed vs float"}
+                                                 "margins", "fixed vs float"}
     assert all(isinstance(r["passed"], bool) and r["measured"] for r in off["rows"])
     assert off["passed"] == all(r["passed"] for r in off["rows"])
     assert {f["file"] for f in summary["figures"] if f["section"] == "offline"} == {

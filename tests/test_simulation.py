@@ -162,3 +162,24 @@ def test_a_fixed_point_run_on_a_given_calibration_needs_no_float_realisation(mon
     # the same numba types as realise()'s tables: the compiled loop is not specialised again
     ref = sim.realise(design(cfg.design_inputs), sensors=cfg.sensors, actuator=cfg.actuator)
     assert numba.typeof(idle_controller()) == numba.typeof(ref)
+
+
+def test_firmware_runs_report_the_firmwares_own_counters():
+    # a 2 kN actuator limit on max-accel: the command saturates, the stores never do;
+    # the C firmware counts exactly what the model counts
+    from firmware_model.discretise import ActuatorSpec
+    from hil.loop.simulation import ControllerKind
+
+    results = {}
+    for kind in (ControllerKind.FIXED, ControllerKind.C, ControllerKind.FLOAT):
+        cfg = SimConfig(profile=parse_scenario("max-accel"), controller=kind, duration_s=4.0,
+                        actuator=ActuatorSpec(force_limit_n=2000.0))
+        results[kind] = simulate(cfg)
+    fixed = results[ControllerKind.FIXED].firmware_diagnostics
+    assert fixed is not None and fixed["output_saturations"] > 0
+    assert fixed["store_saturations"] == 0
+    at_limit = int(np.sum(np.abs(results[ControllerKind.FIXED].commands) >= 2000))
+    # counted when the computed command went past the limit; one landing on it is not
+    assert 0.95 * at_limit <= fixed["output_saturations"] <= at_limit
+    assert results[ControllerKind.C].firmware_diagnostics == fixed
+    assert results[ControllerKind.FLOAT].firmware_diagnostics is None

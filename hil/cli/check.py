@@ -49,12 +49,34 @@ def _overflow_lines(o: dict[str, Any]) -> list[str]:
     return lines
 
 
-def _fixed_vs_float_line(f: dict[str, Any]) -> str:
-    return (f"fixed vs float: {_pass(f['passed'])}, max deviation "
+def _fixed_vs_float_lines(f: dict[str, Any]) -> list[str]:
+    diag = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in f["fixed_diagnostics"].items())
+    return [f"fixed vs float: {_pass(f['passed'])}, max deviation "
             f"{f['max_deviation_m'] * UM_PER_M:.2f} um, steady state "
             f"{f['steady_state_deviation_m'] * UM_PER_M:.2f} um, limit cycle "
             f"{f['limit_cycle_amplitude_m'] * UM_PER_M:.2f} um (float alone "
-            f"{f['limit_cycle_amplitude_float_m'] * UM_PER_M:.2f} um), goal 10 um")
+            f"{f['limit_cycle_amplitude_float_m'] * UM_PER_M:.2f} um), goal 10 um",
+            f"  max force deviation {f['max_force_deviation_n']:.2f} N (tol "
+            f"{f['force_tolerance_n']:.2f} N); firmware counters: {diag}"]
+
+
+def _db_text(db: float | None) -> str:
+    return "beyond the scan" if db is None else f"{db:+.1f} dB"
+
+
+def _margin_lines(m: dict[str, Any]) -> list[str]:
+    extra = m["extra_delay_samples"]
+    delay = (f"> {m['extra_delay_scan_limit']}" if extra is None
+             else f"{extra} samples ({m['extra_delay_s'] * 1e3:.1f} ms)")
+    low, high = m["gain_range_db"]
+    freq = m["frequency_domain"]
+    return [f"margins: {_pass(m['passed'])}, extra actuator delay tolerated {delay}, "
+            f"actuator gain {_db_text(low)} .. {_db_text(high)} (sign-off "
+            f"+-{m['sign_off']['gain_db']:.0f} dB, >= {m['sign_off']['extra_delay_samples']} "
+            "sample)",
+            f"  python-control: delay margin {freq['delay_margin_samples']:.1f} samples, "
+            f"critical gains {', '.join(f'{g:.4g}' for g in freq['critical_gains'])}; "
+            f"agree: {m['checks']['cross_check']}"]
 
 
 def check_text(rep: dict[str, Any]) -> str:
@@ -63,9 +85,9 @@ def check_text(rep: dict[str, Any]) -> str:
     lines = [*_discretisation_lines(rep["discretisation"]),
              f"quantisation: {_pass(q['passed'])}, stability margin "
              f"{q['stability_margin']:.3e}, observer pole shift {q['observer_pole_shift']:.2e}",
-             *_overflow_lines(rep["overflow"])]
+             *_overflow_lines(rep["overflow"]), *_margin_lines(rep["margins"])]
     if "fixed_vs_float" in rep:
-        lines.append(_fixed_vs_float_line(rep["fixed_vs_float"]))
+        lines += _fixed_vs_float_lines(rep["fixed_vs_float"])
     lines.append(f"passed: {rep['passed']}")
     return "\n".join(lines)
 

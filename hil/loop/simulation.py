@@ -22,6 +22,7 @@ pulls it down to the reference, and a stalled floor does not recover (README).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -29,7 +30,7 @@ from enum import StrEnum
 import numpy as np
 
 from firmware_model.calibration import Calibration, build_calibration, design_info
-from firmware_model.controller import fw_idle, fw_init
+from firmware_model.controller import Diag, fw_idle, fw_init
 from firmware_model.design import ControllerDesign, DesignInputs, design
 from firmware_model.discretise import (
     SAMPLE_TIME_S,
@@ -207,6 +208,9 @@ class SimResult:
     ground_impacts: int
     start_speed_used_mps: float
     metrics: SimMetrics
+    firmware_diagnostics: dict[str, int] | None = None
+    """The firmware's diagnostic counters at the end of the run, by
+    :class:`firmware_model.controller.Diag` name in lower case (firmware runs only)."""
 
 
 @dataclass(frozen=True)
@@ -303,13 +307,18 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
     if config.controller is ControllerKind.C and config.closed_loop and calibration is not None:
         from hil.loop.c_loop import run_c  # builds the C firmware on first use
 
-        run_c(ps, run.v_half, run.noise, config.dt_s, run.plant, run.sensors, calibration,
-              config.actuator.lsb_n, log, counts, commands)
+        c_state = run_c(ps, run.v_half, run.noise, config.dt_s, run.plant, run.sensors,
+                        calibration, config.actuator.lsb_n, log, counts, commands).state()
+        fw.diag[:] = c_state[-len(Diag):]
     else:
         run_loop(
             ps, run.v_half, run.noise, config.dt_s, config.closed_loop, run.plant,
             run.sensors, coeffs, state, kind, fk, fw, config.actuator.lsb_n, log, counts,
             commands,
         )
-    return result_from_log(config, log=log, counts=counts, commands=commands,
-                           impacts=int(ps.impacts[0]), v_used_mps=run.v_used_mps)
+    result = result_from_log(config, log=log, counts=counts, commands=commands,
+                             impacts=int(ps.impacts[0]), v_used_mps=run.v_used_mps)
+    if not config.controller.is_firmware:
+        return result
+    return dataclasses.replace(result, firmware_diagnostics={
+        d.name.lower(): int(fw.diag[d]) for d in Diag})

@@ -10,7 +10,14 @@ the floor height.
   constant-speed run without noise (goal: one potentiometer LSB, 10 um);
 * ``limit_cycle_amplitude_m``: half the peak-to-peak floor height of the fixed-point run over
   those 2 s (goal: below one LSB). The float run's own figure is reported beside it: the
-  10 um potentiometer quantisation alone sustains a small limit cycle in any digital loop.
+  10 um potentiometer quantisation alone sustains a small limit cycle in any digital loop;
+* ``max_force_deviation_n``: largest ``|F_fixed - F_float|`` over every run above, gated at
+  :func:`force_tolerance_n`, the force that deflects the suspension statically by the same
+  one potentiometer LSB (``10 um / |dz_pot/dF|``, from the linear model: 1.65 N with the
+  study's 165 kN/m spring). The fixed command is rounded to the 1 N force LSB, so half of it
+  is already spent on the output's own rounding;
+* ``fixed_diagnostics``: the firmware's diagnostic counters summed over the fixed runs. A
+  store saturation contradicts the overflow proof and fails the check.
 """
 
 from __future__ import annotations
@@ -22,9 +29,15 @@ from typing import Any
 import numpy as np
 
 from firmware_model.calibration import Calibration, calibrate
-from firmware_model.checks import discretisation_check, overflow_check, quantisation_check
+from firmware_model.checks import (
+    discretisation_check,
+    overflow_check,
+    quantisation_check,
+    quantised_realisation,
+)
 from firmware_model.design import ControllerDesign, design
 from firmware_model.discretise import ActuatorSpec, Discretisation, realise
+from firmware_model.margins import margins_check
 from hil.loop.simulation import ControllerKind, SimConfig, SimResult, simulate
 from plant_sim.scenarios import parse_scenario
 from plant_sim.sensors import SensorSuite
@@ -46,6 +59,22 @@ def _pair_runs(name: str, *, ctrl: ControllerDesign, cal: Calibration, noise: fl
     return runs[0], runs[1]
 
 
+def force_tolerance_n(ctrl: ControllerDesign) -> float:
+    """The force deviation gate: the force whose static deflection of the potentiometer is
+    :data:`LSB_GOAL_M` (module docstring)."""
+    m = ctrl.model
+    compliance = float(abs((m.C[1] @ np.linalg.solve(m.A, m.B1))[0]))
+    return LSB_GOAL_M / compliance
+
+
+def _diagnostics_total(runs: list[SimResult]) -> dict[str, int]:
+    total: dict[str, int] = {}
+    for run in runs:
+        for name, count in (run.firmware_diagnostics or {}).items():
+            total[name] = total.get(name, 0) + count
+    return total
+
+
 RunPairs = dict[str, tuple[SimResult, SimResult]]
 """(float, fixed) runs by scenario, as :func:`fixed_vs_float` compared them."""
 
@@ -58,35 +87,46 @@ def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
     ``runs``, when given, collects the (float, fixed) pair of every scenario compared.
     """
     rows: list[dict[str, Any]] = []
+    fixed_runs: list[SimResult] = []
     for name in COMPARISON_SCENARIOS:
         if progress:
             progress(f"fixed vs float: {name}")
         f, x = _pair_runs(name, ctrl=ctrl, cal=cal, noise=1.0)
         if runs is not None:
             runs[name] = (f, x)
+        fixed_runs.append(x)
         rows.append({"scenario": name,
                      "max_deviation_m": float(np.abs(x.floor_height_m - f.floor_height_m).max()),
                      "max_force_deviation_n": float(np.abs(x.force_n - f.force_n).max()),
                      "fixed_min_floor_height_m": x.metrics.min_floor_height_m,
-                     "float_min_floor_height_m": f.metrics.min_floor_height_m})
+                     "float_min_floor_height_m": f.metrics.min_floor_height_m,
+                     "fixed_diagnostics": x.firmware_diagnostics})
     if progress:
         progress(f"fixed vs float: {STEADY_SCENARIO}, no noise")
     f, x = _pair_runs(STEADY_SCENARIO, ctrl=ctrl, cal=cal, noise=0.0, duration=10.0)
     if runs is not None:
         runs[f"{STEADY_SCENARIO}, no noise"] = (f, x)
+    fixed_runs.append(x)
     last = f.t_s >= f.t_s[-1] - STEADY_WINDOW_S
     steady = float(abs(np.mean(x.floor_height_m[last] - f.floor_height_m[last])))
     lc_fixed = float(np.ptp(x.floor_height_m[last]) / 2)
     lc_float = float(np.ptp(f.floor_height_m[last]) / 2)
     worst = max([float(r["max_deviation_m"]) for r in rows]
                 + [float(np.abs(x.floor_height_m - f.floor_height_m).max())])
+    force = max([float(r["max_force_deviation_n"]) for r in rows]
+                + [float(np.abs(x.force_n - f.force_n).max())])
+    force_tol = force_tolerance_n(ctrl)
+    diagnostics = _diagnostics_total(fixed_runs)
+    checks = {"steady_state": steady <= LSB_GOAL_M, "limit_cycle": lc_fixed <= LSB_GOAL_M,
+              "force": force <= force_tol,
+              "store_saturations": diagnostics.get("store_saturations", 0) == 0}
     return {
         "scenarios": rows, "max_deviation_m": worst,
         "steady_state_scenario": f"{STEADY_SCENARIO}, 10 s, noise off, last {STEADY_WINDOW_S} s",
         "steady_state_deviation_m": steady, "limit_cycle_amplitude_m": lc_fixed,
         "limit_cycle_amplitude_float_m": lc_float, "goal_m": LSB_GOAL_M,
-        "fixed_diagnostics": {"store_saturations": 0},
-        "passed": steady <= LSB_GOAL_M and lc_fixed <= LSB_GOAL_M,
+        "max_force_deviation_n": force, "force_tolerance_n": force_tol,
+        "fixed_diagnostics": diagnostics, "checks": checks, "passed": all(checks.values()),
     }
 
 
@@ -109,8 +149,12 @@ def run_check(*, method: Discretisation = Discretisation.ZOH, with_simulation: b
         "quantisation": quantisation_check(ctrl, dc, cal),
         "overflow": overflow_check(cal),
     }
+    if progress:
+        progress("margins: extra actuator delay and gain range")
+    report["margins"] = margins_check(ctrl, quantised_realisation(ctrl, cal), ts=dc.ts,
+                                      delay=cal.delay)
     parts = [report["discretisation"]["passed"], report["quantisation"]["passed"],
-             report["overflow"]["proved"]]
+             report["overflow"]["proved"], report["margins"]["passed"]]
     if with_simulation:
         report["fixed_vs_float"] = fixed_vs_float(ctrl, cal, progress=progress, runs=runs)
         parts.append(report["fixed_vs_float"]["passed"])

@@ -36,6 +36,7 @@ from hil.study.firmware_checks import (
     controller_bode_plot,
     run_check,
 )
+from hil.study.offline_rows import offline_rows
 from hil.study.report_figures import (
     Figure,
     fixed_float_figure,
@@ -141,44 +142,6 @@ def _sweep(nominal: SimResult, out: Path, bar: ProgressBar
                      **_run_metrics(runs[key])})
     bar("figure")
     return rows, sweep_figure(cases, nominal, out)
-
-
-def offline_rows(rep: dict[str, Any]) -> list[dict[str, Any]]:
-    """The verdicts of ``porpoise check``'s report, one row per check, as docs/firmware.md."""
-    d, q, o = rep["discretisation"], rep["quantisation"], rep["overflow"]
-    fr, ok = d["frequency_response"], d["checks"]
-    rows = [
-        ("discretisation", "observer poles against exp(s Ts)",
-         f"<= {d['observer_pole_tolerance']:g}", f"{d['observer_pole_error']:.1e}",
-         ok["observer_poles"]),
-        ("discretisation", "closed-loop poles against continuous (s-plane, relative)",
-         f"<= {d['closed_loop_pole_rel_tolerance']:.0%}",
-         f"{d['closed_loop_pole_rel_error']:.1%}", ok["closed_loop_poles"]),
-        ("discretisation", "controller frequency response, 0.1-100 Hz",
-         f"{fr['mag_tolerance_db']} dB, {fr['phase_tolerance']}",
-         f"{fr['max_mag_error_db']:.2f} dB, {fr['max_phase_error_deg']:.1f} deg",
-         ok["frequency_response"]),
-        ("discretisation", "controller step response, 50 ms",
-         f"<= {d['step_response']['tolerance']:.0%} of peak",
-         f"{d['step_response']['max_rel_error']:.2%}", ok["step_response"]),
-        ("discretisation", "loop with the one-sample delay: spectral radius", "< 1",
-         f"{d['delay_spectral_radius']:.6f}", ok["delay_stable"]),
-        ("quantisation", "stability margin of the quantised closed loop", "> 0",
-         f"{q['stability_margin']:.2e} (observer pole shift {q['observer_pole_shift']:.1e}, "
-         f"largest coefficient error {q['max_coefficient_rel_error']:.1%})", q["passed"]),
-        ("overflow", "every computed bound keeps >= 1 bit of headroom", ">= 1 bit",
-         f"{o['headroom_bits']} bit(s)", o["proved"]),
-    ]
-    if "fixed_vs_float" in rep:
-        f = rep["fixed_vs_float"]
-        rows.append(("fixed vs float", f"steady state ({f['steady_state_scenario']}) and "
-                     "limit cycle of the fixed-point loop", f"<= {f['goal_m'] * 1e6:g} um each",
-                     f"steady state {f['steady_state_deviation_m'] * 1e6:.1f} um, limit cycle "
-                     f"{f['limit_cycle_amplitude_m'] * 1e6:.1f} um (float alone "
-                     f"{f['limit_cycle_amplitude_float_m'] * 1e6:.1f} um); largest deviation "
-                     f"{f['max_deviation_m'] * 1e6:.1f} um", f["passed"]))
-    keys = ("check", "figure", "tolerance", "measured", "passed")
-    return [dict(zip(keys, (*r[:4], bool(r[4])), strict=True)) for r in rows]
 
 
 def _offline(out: Path, bar: ProgressBar) -> tuple[dict[str, Any], list[Figure]]:
