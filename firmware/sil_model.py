@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
@@ -248,6 +249,12 @@ class ModelEcu:
         self._args = (self.rx, self.sup, self.lim, self.node, self.fw, self.k, self.ids)
         self._task = entry_point(sensor_task, *self._args, bytearray(SENSOR_SIZE),
                                  bytearray(ACTUATOR_SIZE))
+
+    @property
+    def task_args(self) -> tuple[Any, ...]:
+        """The state and tables :func:`hil.loop.ecu_task.sensor_task` takes before the
+        payloads (for a compiled loop that calls it)."""
+        return self._args
 
     def _rx(self) -> np.ndarray:
         return rx_state(max_no_new_or_repeated_data=self.max_no_new_or_repeated_data,

@@ -13,3 +13,7 @@ class SimulationError(HilError):
 
 class ReportError(HilError):
     """``porpoise report`` cannot write its report where it was asked to."""
+
+
+class BenchError(HilError):
+    """A benchmark cannot measure what it is asked to (its input does not fit it)."""

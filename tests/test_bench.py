@@ -7,8 +7,9 @@ The VM part itself runs only in ``porpoise bench`` (minutes).
 import pytest
 
 from hil.bench.nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
-from hil.bench.report import _rss_rows, _vcan_rows
+from hil.bench.report import _rss_rows
 from hil.bench.vcan import summarise
+from hil.bench.vcan_rows import vcan_rows
 
 
 def test_ecu_cycle_times_the_run_path_per_frame():
@@ -46,7 +47,7 @@ def test_each_hil_rate_is_over_the_mean_of_the_pingpongs_around_it_and_the_media
     assert s["ratio"] == pytest.approx(0.75)
     assert s["logged_ratio"] == pytest.approx(240.0 / 400.0)  # between 500 and 300
     assert s["peak_rss_mb"] == 310.0 and s["bit_identical"] is True
-    rows = [r for r in _vcan_rows(s) if "| hil_vs_pingpong |" in r
+    rows = [r for r in vcan_rows(s) if "| hil_vs_pingpong |" in r
             or "| hil_logged_vs_pingpong |" in r]
     assert rows[0].startswith("| hil_vs_pingpong | 0.75 |") and "0.70, 0.80" in rows[0]
     assert rows[1].startswith("| hil_logged_vs_pingpong | 0.60 |")
@@ -58,7 +59,7 @@ def test_the_c_pingpongs_are_the_reference_of_their_own_ratios_and_the_loop_phas
     assert s["c_ratios"] == [pytest.approx(0.1), pytest.approx(0.1)]
     assert s["c_ratio"] == pytest.approx(0.1)
     assert s["c_logged_ratio"] == pytest.approx(240.0 / 2700.0)
-    rows = _vcan_rows(s)
+    rows = vcan_rows(s)
     assert rows[0].startswith("| hil_vs_c_pingpong | 0.10 | >= 0.5 |")
     assert rows[3].startswith("| hil_logged_vs_c_pingpong | 0.09 | >= 0.4 |")
     assert rows[4].startswith("| make_hil_loop_s | 25.5 s | <= 30 s |")
@@ -74,7 +75,7 @@ def test_the_segments_beside_a_third_socket_are_reported_apart():
     assert s["c_ratio"] == pytest.approx(0.1)  # the bare segment only
     assert s["c_by_third"] == {"none": pytest.approx(0.1), "idle": pytest.approx(0.075),
                                "logger": pytest.approx(0.05)}
-    rows = _vcan_rows(s)
+    rows = vcan_rows(s)
     assert rows[1].startswith("| hil_idle_socket_vs_c_pingpong | 0.07 |")
     assert rows[2].startswith("| hil_logger_vs_c_pingpong | 0.05 |") and "3.5 s" in rows[2]
 
@@ -84,7 +85,7 @@ def test_a_c_pingpong_that_did_not_run_is_not_measured_and_says_why():
     raw["c_pingpongs"] = [{"ok": False, "error": "no C ping-pong executable"}] * 4
     s = summarise(raw)
     assert s["c_ratio"] is None and s["ratio"] is not None
-    assert _vcan_rows(s)[0].startswith("| hil_vs_c_pingpong | not measured |")
+    assert vcan_rows(s)[0].startswith("| hil_vs_c_pingpong | not measured |")
 
 
 def test_the_median_is_not_the_mean_one_outlier_segment_does_not_move_it():
@@ -97,7 +98,7 @@ def test_failed_segments_are_not_measured_with_their_reason():
     raw["segments"][0]["error"] = "plant exited with 1"
     s = summarise(raw)
     assert s["ratio"] is None and "plant exited with 1" in s["reason"]
-    assert "not measured" in _vcan_rows(s)[0]
+    assert "not measured" in vcan_rows(s)[0]
     rows = _rss_rows({"peak_rss_mb": 300.0, "peak_rss_mb_subprocesses": 120.0,
                       "peak_rss_mb_vm_hil": None})
     assert len(rows) == 3 and "not measured" in rows[2]
@@ -116,3 +117,38 @@ def test_the_pil_rows_say_what_was_measured_or_why_not():
     assert rows[1].startswith("| pil_instructions_per_frame | 900 median, 1100 max |")
     assert "6.5 %" in rows[1] or "6.6 %" in rows[1]
     assert "stack 160" in rows[2]
+
+
+def test_the_c_receive_path_is_timed_on_the_same_frames_with_the_same_answers():
+    from pathlib import Path
+
+    from hil.bench.receive_path import bench_receive_path, receive_path_row
+
+    log = Path(__file__).parent / "files" / "golden_barcelona.log.gz"
+    r = bench_receive_path(log, repeats=1)
+    assert r["frames"] == 10600 and r["answers_equal"] is True
+    assert r["c_us"] > 0 and r["model_us"] > 0
+    assert r["ratio"] == pytest.approx(r["c_us"] / r["model_us"])
+    row = receive_path_row(r)
+    assert row.startswith("| c_receive_path_vs_model | ") and "answers equal: True" in row
+
+
+def test_a_log_with_more_than_one_run_is_refused_for_the_receive_path_timing(tmp_path):
+    import can
+
+    from hil.bench.receive_path import _received_frames
+    from hil.errors import BenchError
+    from hil.frames.run_control import RunCommand, RunController
+
+    log = tmp_path / "two.log"
+    bus = can.Bus(interface="virtual", channel="two-runs", receive_own_messages=True)
+    writer = can.Logger(str(log))
+    ctl = RunController(bus)
+    ctl.send(RunCommand.START, run_id=1)
+    ctl.send(RunCommand.START, run_id=2)
+    while (m := bus.recv(0.1)) is not None:
+        writer(m)
+    writer.stop()
+    bus.shutdown()
+    with pytest.raises(BenchError, match="expected one run"):
+        _received_frames(log)

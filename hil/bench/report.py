@@ -17,6 +17,8 @@
   ``send`` discards; after the warm-up, median of several runs; ``plant_cycle_us``: the
   plant node's work per cycle the same way, split into what the loop waits for and what
   overlaps the ECU's step (:mod:`hil.bench.nodes`);
+* ``c_receive_path_vs_model``: the C firmware's receive path per SensorData frame over the
+  model's compiled ``sensor_task``, on a golden log's frames (:mod:`hil.bench.receive_path`);
 * ``hil_vs_pingpong``: lockstep HIL cycles per second against a bare python-can ping-pong
   over the same vcan0 in the same VM run, the median of several interleaved pairs, and
   ``hil_logged_vs_pingpong`` for a whole ``porpoise hil`` run with its logger
@@ -25,7 +27,7 @@
   largest host subprocess and the largest process of the VM's HIL run beside it.
 
 Goals: ``offline_x_realtime >= 200`` (issue "Plant simulator and control design"),
-``ecu_cycle_us <= 25``, ``hil_vs_pingpong >= 0.7``.
+``ecu_cycle_us <= 25``, ``hil_vs_pingpong >= 0.7``, ``c_receive_path_vs_model <= 1``.
 """
 
 from __future__ import annotations
@@ -48,7 +50,9 @@ import numpy as np
 from firmware_model.design import design
 from hil.bench.nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
 from hil.bench.pil import bench_pil, pil_rows
-from hil.bench.vcan import C_GOAL, bench_hil_vs_pingpong
+from hil.bench.receive_path import bench_receive_path, receive_path_row
+from hil.bench.vcan import bench_hil_vs_pingpong
+from hil.bench.vcan_rows import vcan_rows
 from hil.loop.simulation import SimConfig, simulate
 from plant_sim.scenarios import parse_scenario
 
@@ -189,6 +193,23 @@ def bench_offline_fixed(*, repeats: int) -> float:
                         repeats)["x_realtime"]
 
 
+def _golden_logs() -> list[Path]:
+    return sorted((Path(__file__).resolve().parents[2] / "tests" / "files").glob("golden_*"))
+
+
+def _bench_receive(*, repeats: int) -> dict[str, Any] | None:
+    """:func:`bench_receive_path` on the first golden log (None: no log; an error: why)."""
+    from firmware import CFirmwareError
+
+    logs = _golden_logs()
+    if not logs:
+        return None
+    try:
+        return bench_receive_path(logs[0], repeats=repeats)
+    except CFirmwareError as exc:  # no compiler: the rest is still measured
+        return {"error": f"the C firmware did not build: {exc}"}
+
+
 def bench_replay(*, repeats: int) -> dict[str, float] | None:
     """``porpoise replay`` against merely reading the same log with ``can.LogReader``."""
     import can
@@ -196,7 +217,7 @@ def bench_replay(*, repeats: int) -> dict[str, float] | None:
     from firmware_model.calibration import shipped_calibration
     from hil.logs.replay import replay
 
-    logs = sorted((Path(__file__).resolve().parents[2] / "tests" / "files").glob("golden_*"))
+    logs = _golden_logs()
     if not logs:
         return None
     log, cal = logs[0], shipped_calibration()
@@ -223,6 +244,8 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
     replay_bench = bench_replay(repeats=3 if quick else 7)
     progress("ECU node per frame")
     ecu = bench_ecu_cycle(n=5_000 if quick else 20_000, repeats=3 if quick else 7)
+    progress("C receive path against the model's, per frame")
+    receive = _bench_receive(repeats=3 if quick else 7)
     progress("plant node per cycle")
     plant = bench_plant_cycle(n=5_000 if quick else 20_000, repeats=3 if quick else 7)
     progress("python-control nlsys reference")
@@ -254,6 +277,8 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "python_control": pc,
         "replay_vs_logreader": replay_bench["ratio"] if replay_bench else None,
         "replay": replay_bench,
+        "c_receive_path_vs_model": receive.get("ratio") if receive else None,
+        "c_receive_path": receive,
         "ecu_cycle_us": ecu["median_us"],
         "ecu_cycle": ecu,
         "plant_cycle_us": plant["reply_to_send_us"] + plant["overlapped_us"],
@@ -271,7 +296,7 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "goals": {"offline_x_realtime": 200.0, "offline_vs_python_control": 20.0,
                   "ecu_cycle_us": 25.0, "hil_vs_pingpong": 0.7, "replay_vs_logreader": 0.5,
                   "hil_vs_c_pingpong": 0.5, "hil_logged_vs_c_pingpong": 0.4,
-                  "make_hil_loop_s": 30.0},
+                  "make_hil_loop_s": 30.0, "c_receive_path_vs_model": 1.0},
     }
 
 
@@ -288,72 +313,6 @@ def _replay_row(r: dict[str, float] | None) -> str:
     return (f"| replay_vs_logreader | {r['ratio']:.2f} | >= 0.5 | golden log, "
             f"{int(r['frames'])} frames: LogReader {r['logreader_s']:.3f} s, "
             f"`porpoise replay` {r['replay_s']:.3f} s |")
-
-
-def _rates(values: list[float | None], fmt: str = ".0f") -> str:
-    return ", ".join("-" if v is None else f"{v:{fmt}}" for v in values)
-
-
-def _c_rows(v: dict[str, Any]) -> list[str]:
-    """The rows against the C ping-pong (the bus's limit) and make hil's loop phase."""
-    logged = v["logged"]
-    if v.get("c_ratio") is None:
-        return [f"| hil_vs_c_pingpong | not measured | >= {v.get('c_goal', C_GOAL)} | the C "
-                f"ping-pong did not run: {v.get('reason') or 'see the VM output'} |"]
-    by = v.get("c_by_third") or {}
-    rows = [
-        f"| hil_vs_c_pingpong | {v['c_ratio']:.2f} | >= {v['c_goal']} | vcan0 in the VM, one "
-        f"boot: median of the HIL segments with nothing else on vcan0, each over the mean of "
-        f"the C ping-pongs (`firmware/host/porpoise_pingpong.c`, raw AF_CAN) just before "
-        f"and after it; every segment's ratio {_rates(v['c_ratios'], '.2f')} "
-        f"(beside: {', '.join(v.get('thirds') or [])}); C ping-pong "
-        f"{_rates(v['c_pingpong_round_trips_per_s'])} round trips/s |",
-        f"| hil_idle_socket_vs_c_pingpong | {_rates([by.get('idle')], '.2f')} | - | the "
-        f"segments with a third socket on vcan0 that never reads (the kernel's copy of every "
-        f"frame, no process woken) |",
-        f"| hil_logger_vs_c_pingpong | {_rates([by.get('logger')], '.2f')} | - | the segments "
-        f"with the run's logger (`hil/run/logger.py`) as the third socket; its CPU to the end "
-        f"of each capture {_rates(v.get('logger_cpu_s') or [], '.1f')} s |"]
-    if v.get("c_logged_ratio") is not None:
-        phases = logged.get("phases_s") or {}
-        rows += [
-            f"| hil_logged_vs_c_pingpong | {v['c_logged_ratio']:.2f} | >= {v['c_logged_goal']} "
-            f"| the logged `porpoise hil` run ({logged['cycles_per_s']:.0f} cycles/s) over the "
-            f"C ping-pongs around it; log complete: {logged.get('log_complete')} |",
-            f"| make_hil_loop_s | {phases.get('loop', float('nan')):.1f} s | <= 30 s | "
-            f"`phases_s.loop` of that run, `make hil`'s default scenario "
-            f"({logged['cycles']} cycles); its other phases in the VM: start "
-            f"{phases.get('start', float('nan')):.1f} s, after "
-            f"{phases.get('after', float('nan')):.1f} s (the co-simulation and plots: `make "
-            f"hil` does those on the host) |"]
-    return rows
-
-
-def _vcan_rows(v: dict[str, Any]) -> list[str]:
-    if v["ratio"] is None:
-        return [f"| hil_vs_pingpong | not measured | >= 0.7 | {v['reason']} |"]
-    ratios = [r for r in v["ratios"] if r is not None]
-    logged = v["logged"]
-    rows = [*_c_rows(v),
-        f"| hil_vs_pingpong | {v['ratio']:.2f} | >= 0.7 | the same segments ({len(ratios)}, "
-        f"{v['hil_cycles'][0]} cycles each, ECU and plant processes), the median of those with "
-        f"nothing else on vcan0, each over the mean of python-can's ping-pongs "
-        f"(`hil/bench/pingpong.py`) just before and after it; every segment's ratio "
-        f"{_rates(v['ratios'], '.2f')}; HIL "
-        f"{_rates(v['hil_cycles_per_s'])} cycles/s; ping-pong "
-        f"{_rates(v['pingpong_round_trips_per_s'])} round trips/s |",
-    ]
-    if v["logged_ratio"] is None:
-        rows.append(f"| hil_logged_vs_pingpong | not measured | - | "
-                    f"{logged.get('error', 'the run failed')} |")
-    else:
-        rows.append(
-            f"| hil_logged_vs_pingpong | {v['logged_ratio']:.2f} | - | a whole `porpoise hil` "
-            f"run after the segments: {logged['cycles_per_s']:.0f} cycles/s "
-            f"({logged['cycles']} cycles, bit-identical to the co-simulation: "
-            f"{logged['bit_identical_to_cosim']}) with its logger, a third socket "
-            f"on vcan0 (docs/hil.md) |")
-    return rows
 
 
 def _rss_rows(results: dict[str, Any]) -> list[str]:
@@ -399,9 +358,10 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         f"height deviation {pc['max_floor_height_deviation_m'] * 1e6:.2f} um |",
         _replay_row(results["replay"]),
         ecu_row(results["ecu_cycle"]),
+        receive_path_row(results.get("c_receive_path")),
         plant_row(results["plant_cycle"]),
         *pil_rows(results.get("pil") or {"ok": None, "reason": "not run"}),
-        *_vcan_rows(results["hil_vs_pingpong_detail"]),
+        *vcan_rows(results["hil_vs_pingpong_detail"]),
         *_rss_rows(results), "",
         "Ratios are measured side by side in the same run on a shared, noisy machine.", "",
     ]
