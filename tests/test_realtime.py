@@ -3,6 +3,8 @@ time scale paces the plant (hil/nodes/plant.py)."""
 
 from __future__ import annotations
 
+import can
+import numpy as np
 import pytest
 
 from hil.run.realtime import RealtimeLimits, judge_realtime
@@ -63,7 +65,7 @@ def test_the_time_scale_paces_the_plant_no_faster_than_asked():
     from plant_sim.scenarios import parse_scenario
 
     cfg = SimConfig(profile=parse_scenario("const:250"), hold_s=0.0, duration_s=0.02,
-                    controller=ControllerKind.FIXED)
+                    controller=ControllerKind.FIXED, run_up_from_kmh=250.0)  # no run-up
     scale = 0.05  # 500 cycles/s
     report, _ = run_pair(cfg, calibration=shipped_calibration(), mode=LoopMode.REALTIME,
                          time_scale=scale)
@@ -106,3 +108,60 @@ def test_porpoise_plant_judges_its_realtime_run_unless_its_caller_does(
     argv = ["plant", "--scenario", "const:250", "--mode", "realtime", "--json"]
     assert main(argv + (["--loop-only"] if loop_only else [])) == code
     assert ("is invalid" in capsys.readouterr().err) is not loop_only
+
+
+def _slow_ecu(bus, *, delay_s: float, stop) -> None:
+    """Answers each SensorData frame ``delay_s`` after it arrives, with a force in newtons of
+    the frame's cycle + 1 (so that the plant's log says which answer acted when)."""
+    import time
+
+    from hil.frames.codec import loop_codec
+
+    codec, i = loop_codec(), 0
+    while not stop.is_set():
+        m = bus.recv(0.05)
+        if m is None or m.arbitration_id != codec.sensor_id:
+            continue
+        time.sleep(delay_s)
+        cycle = codec.decode_sensor(m.data).cycle
+        bus.send(can.Message(arbitration_id=codec.actuator_id, is_extended_id=False,
+                             data=codec.encode_actuator(counter=i % 15, cycle_echo=cycle,
+                                                        force=cycle + 1)))
+        i += 1
+
+
+def test_an_answer_later_than_the_step_but_within_the_period_is_not_missing():
+    # 50 cycles/s: the ECU answers 3 ms after each frame, long after the plant's step,
+    # well inside the 20 ms period: the plant has every answer by the next cycle's start,
+    # and the answer to k acts in step k + 1 (the design's one-sample delay), not k + 2
+    import threading
+
+    from hil.frames.run_control import LoopMode
+    from hil.loop.simulation import ControllerKind, SimConfig
+    from hil.nodes.plant import PlantNode
+    from plant_sim.scenarios import parse_scenario
+
+    cfg = SimConfig(profile=parse_scenario("const:250"), hold_s=0.0, duration_s=0.005,
+                    controller=ControllerKind.FIXED, run_up_from_kmh=250.0)  # no run-up
+    plant_bus = can.Bus(interface="virtual", channel="rt-slow-ecu")
+    ecu_bus = can.Bus(interface="virtual", channel="rt-slow-ecu")
+    stop = threading.Event()
+    ecu = threading.Thread(target=_slow_ecu, args=(ecu_bus,),
+                           kwargs={"delay_s": 0.003, "stop": stop})
+    ecu.start()
+    try:
+        report = PlantNode(bus=plant_bus, config=cfg, time_scale=0.005).run(
+            mode=LoopMode.REALTIME)
+    finally:
+        stop.set()
+        ecu.join()
+        plant_bus.shutdown()
+        ecu_bus.shutdown()
+    # every answer arrived and was taken by the next cycle's start, but perhaps the first
+    # (the first cycle runs cold: its first frames through python-can's virtual bus)
+    assert report.commands.size == 50 and report.actuator["missing_commands"] <= 1
+    acted = report.result.force_n[1:]  # the force of step k: the answer to k - 1, k N
+    assert (acted == np.arange(1, 50)).sum() >= 48
+    assert report.latencies_s.size == 50
+    lat = report.latencies_s
+    assert (lat >= 0.003).all() and (lat > 0.0205).sum() <= 1

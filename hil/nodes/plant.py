@@ -10,9 +10,10 @@ Per cycle ``k`` it calls the same compiled :func:`~hil.loop.plant_step.plant_sen
   :class:`~hil.nodes.actuator_monitor.ActuatorMonitor`, which holds, then applies 0 N).
   Deterministic: the run is bit-identical to the co-simulation of the same firmware,
   plant and seed.
-* **realtime**: it paces itself to the wall clock at 10 kHz and applies the latest valid
-  command received; it measures the achieved rate, the cycle latency (sensor frame sent to
-  the matching command received) and deadline misses.
+* **realtime**: it paces itself to the wall clock at 10 kHz (or ``time_scale`` times it)
+  and applies the latest valid command received by the start of the next cycle (the ECU's
+  deadline is one period); it measures the achieved rate, the cycle latency (sensor frame
+  sent to the matching command in hand), deadline misses and missing commands.
 
 Every 10 cycles (1 ms) a ``PlantTruth`` frame carries speed, floor height, floor C_L and the
 stall flag for logs and plots. The node talks only to a :class:`can.BusABC`.
@@ -231,20 +232,48 @@ class PlantNode:
         if mode is LoopMode.LOCKSTEP and isinstance(self.port, RawPort):
             self._run_on_wire(self.port, progress)
             return self.finish()
-        n, dt = self.config.n_steps, self.config.dt_s
+        if mode is LoopMode.REALTIME:
+            self._run_realtime(progress)
+            return self.finish()
+        n = self.config.n_steps
         for k in range(n):
-            if mode is LoopMode.REALTIME:
-                period = dt / self.time_scale
-                self._misses += self._pace(self._t_start + k * period, period)
             self.sense(k)
             self.advance(k)
-            if mode is LoopMode.LOCKSTEP:
-                self.apply(k, self._wait_reply(k))
-            else:
-                self.monitor.take(k, self._drain(k))
+            self.apply(k, self._wait_reply(k))
             if progress and k % PROGRESS_EVERY == 0:
                 progress(k, n)
         return self.finish()
+
+    def _run_realtime(self, progress: Callable[[int, int], None] | None) -> None:
+        """Paced to the wall clock; the ECU has until the next cycle starts to answer.
+
+        After step ``k`` the commands that have arrived are taken at once (the answer to
+        ``k`` is often there: the step's integration takes longer than the ECU's reply); if
+        none has, the plant looks again when cycle ``k + 1`` starts, before it senses: the
+        command for step ``k + 1`` is the newest one received by then. A cycle whose
+        command came in neither look is a missing one (the monitor holds, then goes
+        passive). A latency is the time from a SensorData frame sent to the look that found
+        its answer: exact to the integration's length when found at once, at most one
+        period otherwise.
+        """
+        n = self.config.n_steps
+        period = self.config.dt_s / self.time_scale
+        taken = True
+        for k in range(n):
+            self._misses += self._pace(self._t_start + k * period, period)
+            if not taken:
+                self.monitor.take(k - 1, self._drain(k - 1))
+            self.sense(k)
+            self.advance(k)
+            newest = self._drain(k)
+            taken = newest is not None
+            if taken:
+                self.monitor.take(k, newest)
+            if progress and k % PROGRESS_EVERY == 0:
+                progress(k, n)
+        if not taken:
+            self._pace(self._t_start + n * period, period)
+            self.monitor.take(n - 1, self._drain(n - 1))
 
     def _run_on_wire(self, raw: RawPort, progress: Callable[[int, int], None] | None) -> None:
         """Lockstep on the raw socket: the cycles in compiled runs of up to
