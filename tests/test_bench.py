@@ -152,3 +152,45 @@ def test_a_log_with_more_than_one_run_is_refused_for_the_receive_path_timing(tmp
     bus.shutdown()
     with pytest.raises(BenchError, match="expected one run"):
         _received_frames(log)
+
+
+def _session(impl, *, lockstep_rate, realtime):
+    return {"impl": impl, "ok": True, "realtime": realtime,
+            "lockstep": {"ok": True, "cycles": 10000, "cycles_per_s": lockstep_rate,
+                         "missing_commands": 0},
+            "c_pingpongs_around": [4000.0, 6000.0], "pingpongs_around": [300.0, 500.0]}
+
+
+def _rt(scale, *, valid, misses, missing=0):
+    return {"time_scale": scale, "cycles": 4000, "target_cycles_per_s": scale * 1e4,
+            "cycles_per_s": scale * 1e4 * 0.99, "deadline_misses": misses,
+            "missing_commands": missing, "valid": valid, "reason": None,
+            "latency_ms": {"p50": 0.5, "p99": 2.0, "max": 3.0}}
+
+
+def test_each_ecu_session_is_over_its_own_pingpongs_and_the_held_scale_has_no_miss():
+    from hil.bench.ecu_compare import ecu_rows, summarise_sessions
+
+    c = _session("c", lockstep_rate=2500.0, realtime=[
+        _rt(0.02, valid=True, misses=0), _rt(0.05, valid=True, misses=3),
+        _rt(0.1, valid=False, misses=400)])
+    model = _session("model", lockstep_rate=1500.0, realtime=[
+        _rt(0.02, valid=False, misses=0, missing=90), _rt(0.05, valid=False, misses=900)])
+    s = summarise_sessions([c, model])
+    assert s[0]["hil_vs_c_pingpong"] == pytest.approx(0.5)
+    assert s[0]["hil_vs_pingpong"] == pytest.approx(6.25)
+    assert s[0]["held_time_scale"] == 0.02  # 0.05 was valid but missed 3 deadlines
+    assert s[1]["held_time_scale"] is None
+    rows = ecu_rows(s)
+    assert any(r.startswith("| hil_vs_c_pingpong (ECU c) | 0.50 |") for r in rows)
+    assert any(r.startswith("| realtime held (ECU model) | - |") for r in rows)
+    assert sum(r.startswith("| realtime x") for r in rows) == 5
+
+
+def test_a_failed_ecu_session_is_not_measured_with_its_reason():
+    from hil.bench.ecu_compare import ecu_rows, summarise_sessions
+
+    s = summarise_sessions([{"impl": "c", "ok": False, "error": "ReplyTimeoutError: gone"}])
+    assert ecu_rows(s) == ["| hil_ecu_c | not measured | - | ReplyTimeoutError: gone |"]
+    assert ecu_rows([]) == ["| hil_ecu_c_vs_model | not measured | - | the ECU sessions did "
+                            "not run |"]

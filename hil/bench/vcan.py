@@ -17,6 +17,8 @@ figures are the medians of the segments' ratios, reported with their range.
 * HIL segment: a ``porpoise ecu`` process and the plant node in another process
   (:func:`segment`), the very loop of ``porpoise hil``, without a logger, as the ping-pongs
   have none: two sockets on vcan0 in all three;
+* after them, one session per ECU (C, model; :mod:`hil.bench.ecu_compare`): lockstep and
+  realtime runs against one ECU process, each session followed by its pair of ping-pongs;
 * logged HIL: a whole ``porpoise hil`` run of ``make hil``'s default scenario, with its
   logger (a third socket on vcan0), its bit-identity check against the co-simulation, its
   phases (``phases_s``: the loop is ``make hil``'s) and its peak memory; reported as
@@ -189,9 +191,31 @@ def guest(folder: Path, *, c_pingpong: Path | None,
     c_pingpongs.append(_c_pingpong(c_pingpong))
     pingpongs.append(_pingpong(folder, f"pingpong_{segments + 1}"))
     result = {"pingpongs": pingpongs, "c_pingpongs": c_pingpongs, "segments": runs,
-              "logged": logged}
+              "logged": logged, "ecu_sessions": _ecu_sessions(folder, c_pingpong,
+                                                              c_pingpongs[-1], pingpongs[-1])}
     (folder / "result.json").write_text(json.dumps(result, indent=1))
     return result
+
+
+def _rate(p: dict[str, Any]) -> float | None:
+    return p["round_trips_per_s"] if p.get("ok") else None
+
+
+def _ecu_sessions(folder: Path, c_pingpong: Path | None, c_before: dict[str, Any],
+                  before: dict[str, Any]) -> list[dict[str, Any]]:
+    """After the logged run: each ECU's session (:mod:`hil.bench.ecu_compare`), each
+    followed by its own pair of ping-pongs."""
+    from hil.bench.ecu_compare import ECU_IMPLS, run_session
+
+    sessions = []
+    for impl in ECU_IMPLS:
+        s = run_session(folder, impl)
+        c_after, after = _c_pingpong(c_pingpong), _pingpong(folder, f"pingpong_ecu_{impl}")
+        s["c_pingpongs_around"] = [_rate(c_before), _rate(c_after)]
+        s["pingpongs_around"] = [_rate(before), _rate(after)]
+        sessions.append(s)
+        c_before, before = c_after, after
+    return sessions
 
 
 def _pair_ratios(runs: list[dict[str, Any]], pingpongs: list[dict[str, Any]]
@@ -227,6 +251,8 @@ def _against(runs: list[dict[str, Any]], logged: dict[str, Any],
 
 def summarise(raw: dict[str, Any]) -> dict[str, Any]:
     """The ratios and their inputs from the guest's ``result.json``."""
+    from hil.bench.ecu_compare import summarise_sessions
+
     runs, logged = raw["segments"], raw["logged"]
     py = _against(runs, logged, raw["pingpongs"])
     c = _against(runs, logged, raw.get("c_pingpongs") or [{"ok": False}] * len(raw["pingpongs"]))
@@ -244,6 +270,7 @@ def summarise(raw: dict[str, Any]) -> dict[str, Any]:
         "c_logged_goal": C_LOGGED_GOAL,
         "peak_rss_mb": logged.get("peak_rss_mb"),
         "bit_identical": logged.get("bit_identical_to_cosim"),
+        "ecu_sessions": summarise_sessions(raw.get("ecu_sessions") or []),
     }
     if not measured:
         failed = next((r for r in runs if not r.get("ok")), None)
@@ -264,8 +291,8 @@ def bench_hil_vs_pingpong(*, progress: Callable[[str], None],
     with tempfile.TemporaryDirectory(prefix="porpoise-bench-vcan-") as tmp:
         folder = Path(tmp)
         progress(f"hil_vs_c_pingpong: {SEGMENTS} HIL segments and a logged HIL run between "
-                 f"{SEGMENTS + 2} pairs of ping-pongs (C, python-can) over vcan0 (in the VM: "
-                 "about 10 minutes)")
+                 f"{SEGMENTS + 2} pairs of ping-pongs (C, python-can) over vcan0, then the C "
+                 "and the model ECU in lockstep and realtime (in the VM: about 13 minutes)")
         try:  # built here: the guest sees the host's files and C library
             c_argv = ["--c-pingpong", str(build_c_pingpong())]
         except CFirmwareError as exc:  # no compiler: the rest is still measured
@@ -292,6 +319,9 @@ def main(argv: list[str] | None = None) -> int:
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--guest", type=Path, help="folder for result.json")
     g.add_argument("--segment", type=Path, help="one HIL segment's result file")
+    g.add_argument("--ecu-session", type=Path, help="one ECU session's result file")
+    p.add_argument("--ecu", choices=("c", "model"), default="c",
+                   help="the ECU of the session (--ecu-session)")
     p.add_argument("--third", choices=[t.value for t in Third], default=Third.NONE.value,
                    help="what else is on vcan0 during the segment (--segment)")
     p.add_argument("--c-pingpong", type=Path, help="the C ping-pong executable (--guest)")
@@ -299,6 +329,10 @@ def main(argv: list[str] | None = None) -> int:
     sys.dont_write_bytecode = True  # the tree is read-only inside the VM
     if args.segment:
         segment(args.segment, Third(args.third))
+    elif args.ecu_session:
+        from hil.bench.ecu_compare import ecu_session
+
+        ecu_session(args.ecu_session, args.ecu)
     else:
         guest(args.guest, c_pingpong=args.c_pingpong)
     return 0

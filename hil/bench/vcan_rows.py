@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from hil.bench.ecu_compare import ecu_rows
 from hil.bench.vcan import C_GOAL
 
 
@@ -71,4 +72,4 @@ def vcan_rows(v: dict[str, Any]) -> list[str]:
             f"({logged['cycles']} cycles, bit-identical to the co-simulation: "
             f"{logged['bit_identical_to_cosim']}) with its logger, a third socket "
             f"on vcan0 (docs/hil.md) |")
-    return rows
+    return rows + ecu_rows(v.get("ecu_sessions"))

@@ -1,0 +1,187 @@
+"""The C ECU beside the model ECU over vcan0, in the same VM boot (part of ``porpoise bench``).
+
+For each ECU (``porpoise ecu --impl c``: the C executable on raw SocketCAN; ``--impl
+model``: the Python node with the compiled firmware model) one ECU process serves a series
+of runs of the plant node here, each started by its own RunControl START (the ECU resets):
+
+* one lockstep run of :data:`hil.bench.vcan.SEGMENT_RUN` (10 000 cycles): its rate over the
+  ping-pongs just before and after the session (``hil_vs_c_pingpong``, ``hil_vs_pingpong``
+  of that ECU);
+* realtime runs at each of :data:`REALTIME_SCALES` (simulated time at that many times wall
+  time, :func:`realtime_cycles` cycles each: about :data:`REALTIME_WALL_S` of wall time,
+  500 to 10 000 cycles): achieved rate, latency from a SensorData frame
+  sent to its ActuatorCmd received (p50, p99, max), deadline misses, missing commands and
+  the verdict of :func:`hil.run.realtime.judge_realtime`.
+
+``held`` is the largest scale whose run was valid with no deadline miss at all.
+
+Like :mod:`hil.bench.vcan`'s guest, the session runs in its own process
+(``python -m hil.bench.vcan --ecu-session FILE --ecu IMPL``).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+REALTIME_SCALES = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+REALTIME_WALL_S = 4.0
+ECU_IMPLS = ("c", "model")
+
+
+def realtime_cycles(time_scale: float, *, dt_s: float = 1e-4) -> int:
+    """Cycles of the realtime run at ``time_scale``: :data:`REALTIME_WALL_S` of wall time
+    at the paced rate, within 500 .. 10 000."""
+    return max(500, min(10_000, round(REALTIME_WALL_S * time_scale / dt_s)))
+
+
+def _latency_ms(latencies_s: Any) -> dict[str, float | None]:
+    import numpy as np
+
+    if len(latencies_s) == 0:
+        return {"p50": None, "p99": None, "max": None}
+    lat = np.asarray(latencies_s) * 1e3
+    return {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
+            "max": float(lat.max())}
+
+
+def ecu_session(out: Path, impl: str) -> dict[str, Any]:
+    """One ECU process (``impl``), a lockstep run and the realtime sweep; results to ``out``."""
+    import can
+
+    from hil.bench.vcan import SEGMENT_RUN
+    from hil.errors import HilError
+    from hil.frames.run_control import LoopMode, RunCommand, RunController, wait_for_calibration_id
+    from hil.loop.simulation import ControllerKind, SimConfig
+    from hil.nodes.plant import PlantNode
+    from hil.run.hil_run import stop_processes, wait_ready
+    from hil.run.realtime import judge_realtime
+    from plant_sim.scenarios import parse_scenario
+
+    scenario, hold, duration = SEGMENT_RUN
+    lockstep = SimConfig(profile=parse_scenario(scenario), hold_s=hold, duration_s=duration,
+                         controller=ControllerKind.FIXED)
+    ready = out.with_suffix(".ready")
+    ecu = subprocess.Popen([sys.executable, "-B", "-m", "hil", "ecu", "--impl", impl,
+                            "--interface", "socketcan", "--channel", "vcan0", "--json",
+                            "--timeout", "120", "--ready-file", str(ready)],
+                           stdout=subprocess.DEVNULL, text=True)
+    bus = can.Bus(interface="socketcan", channel="vcan0")
+    result: dict[str, Any] = {"impl": impl, "realtime": []}
+    try:
+        wait_ready(ecu, ready, timeout_s=600)
+        ctl = RunController(bus)
+
+        def start(run_id: int, mode: LoopMode) -> None:
+            ctl.send(RunCommand.START, run_id=run_id, mode=mode)
+            wait_for_calibration_id(bus, timeout_s=60)
+
+        node = PlantNode(bus=bus, config=lockstep)
+        start(1, LoopMode.LOCKSTEP)
+        rep = node.run(mode=LoopMode.LOCKSTEP)
+        result["lockstep"] = {"ok": rep.actuator["missing_commands"] == 0,
+                              "cycles": int(rep.commands.size),
+                              "cycles_per_s": rep.cycles_per_s,
+                              "missing_commands": rep.actuator["missing_commands"]}
+        for i, scale in enumerate(REALTIME_SCALES, start=2):
+            realtime = SimConfig(profile=parse_scenario(scenario), hold_s=0.0,
+                                 duration_s=realtime_cycles(scale) * 1e-4,
+                                 controller=ControllerKind.FIXED,
+                                 run_up_from_kmh=1e3)  # no run-up: a few seconds each
+            start(i, LoopMode.REALTIME)
+            rep = node.run(mode=LoopMode.REALTIME)
+            missing = int(rep.actuator["missing_commands"] or 0)
+            verdict = judge_realtime(cycles=int(rep.commands.size), wall_s=rep.wall_s,
+                                     deadline_misses=rep.deadline_misses,
+                                     missing_commands=missing, dt_s=realtime.dt_s,
+                                     time_scale=scale)
+            result["realtime"].append({
+                "time_scale": scale, "cycles": int(rep.commands.size),
+                "target_cycles_per_s": verdict.target_cycles_per_s,
+                "cycles_per_s": verdict.achieved_cycles_per_s,
+                "deadline_misses": rep.deadline_misses, "missing_commands": missing,
+                "latency_ms": _latency_ms(rep.latencies_s), "valid": verdict.valid,
+                "reason": verdict.reason()})
+        ctl.send(RunCommand.STOP)
+        result["ok"] = True
+    except (HilError, can.CanError, OSError) as exc:  # reported: the bench goes on
+        result.update(ok=False, error=f"{type(exc).__name__}: {exc}")
+    finally:
+        bus.shutdown()
+        stop_processes([ecu], close_pipes=False)
+    out.write_text(json.dumps(result))
+    return result
+
+
+def run_session(folder: Path, impl: str) -> dict[str, Any]:
+    """:func:`ecu_session` in its own process (as the guest runs every part)."""
+    out = folder / f"ecu_{impl}.json"
+    r = subprocess.run([sys.executable, "-B", "-m", "hil.bench.vcan", "--ecu-session",
+                        str(out), "--ecu", impl], check=False, capture_output=True, text=True)
+    if not out.exists():
+        return {"impl": impl, "ok": False, "error": r.stderr.strip()[-400:]}
+    return dict(json.loads(out.read_text()))
+
+
+def held_scale(realtime: list[dict[str, Any]]) -> float | None:
+    """The largest time scale whose run was valid with no deadline miss (None: none)."""
+    held = [r["time_scale"] for r in realtime if r["valid"] and r["deadline_misses"] == 0]
+    return max(held) if held else None
+
+
+def _ratio(rate: float | None, around: list[float | None]) -> float | None:
+    measured = [a for a in around if a]
+    return rate / (sum(measured) / len(measured)) if rate and measured else None
+
+
+def summarise_sessions(sessions: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each session with its lockstep ratios and the scale it held."""
+    out = []
+    for s in sessions:
+        lock = s.get("lockstep") or {}
+        rate = lock.get("cycles_per_s") if lock.get("ok") else None
+        out.append({**s, "hil_vs_c_pingpong": _ratio(rate, s.get("c_pingpongs_around", [])),
+                    "hil_vs_pingpong": _ratio(rate, s.get("pingpongs_around", [])),
+                    "held_time_scale": held_scale(s.get("realtime", []))})
+    return out
+
+
+def _fmt(v: float | None, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def ecu_rows(sessions: list[dict[str, Any]] | None) -> list[str]:
+    """BENCHMARKS.md rows: lockstep ratios per ECU, then the realtime table's rows."""
+    if not sessions:
+        return ["| hil_ecu_c_vs_model | not measured | - | the ECU sessions did not run |"]
+    rows = []
+    for s in sessions:
+        if not s.get("ok"):
+            rows.append(f"| hil_ecu_{s['impl']} | not measured | - | {s.get('error')} |")
+            continue
+        lock = s["lockstep"]
+        rows.append(
+            f"| hil_vs_c_pingpong (ECU {s['impl']}) | {_fmt(s['hil_vs_c_pingpong'], '.2f')} | "
+            f"- | one ECU process (`porpoise ecu --impl {s['impl']}`), lockstep "
+            f"{lock['cycles']} cycles at {lock['cycles_per_s']:.0f} cycles/s over the C "
+            f"ping-pongs around the session; over python-can's: "
+            f"{_fmt(s['hil_vs_pingpong'], '.2f')} (`hil_vs_pingpong`) |")
+    for s in sessions:
+        if not s.get("ok"):
+            continue
+        for r in s["realtime"]:
+            lat = r["latency_ms"]
+            rows.append(
+                f"| realtime x{r['time_scale']:g} (ECU {s['impl']}) | "
+                f"{r['cycles_per_s']:.0f} of {r['target_cycles_per_s']:.0f} cycles/s | "
+                f"{'valid' if r['valid'] else 'invalid'} | latency p50 "
+                f"{_fmt(lat['p50'], '.2f')} ms, p99 {_fmt(lat['p99'], '.2f')} ms, max "
+                f"{_fmt(lat['max'], '.2f')} ms; {r['deadline_misses']} of {r['cycles']} "
+                f"deadlines missed, {r['missing_commands']} commands missing |")
+        rows.append(f"| realtime held (ECU {s['impl']}) | "
+                    f"{_fmt(s['held_time_scale'], 'g')} | - | the largest time scale valid "
+                    f"with no deadline miss (of {', '.join(map(str, REALTIME_SCALES))}) |")
+    return rows
