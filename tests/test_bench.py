@@ -194,3 +194,48 @@ def test_a_failed_ecu_session_is_not_measured_with_its_reason():
     assert ecu_rows(s) == ["| hil_ecu_c | not measured | - | ReplyTimeoutError: gone |"]
     assert ecu_rows([]) == ["| hil_ecu_c_vs_model | not measured | - | the ECU sessions did "
                             "not run |"]
+
+
+def test_a_realtime_sweep_run_paces_a_fresh_plant_at_its_own_scale():
+    # the sweep's rows on python-can's virtual bus, the model ECU in a thread: each run is
+    # its own plant node at its own scale (one ECU, a START per run, as in the VM)
+    import threading
+    import time
+
+    import can
+
+    from firmware_model.calibration import shipped_calibration
+    from hil.bench.ecu_compare import realtime_config, realtime_cycles, realtime_run
+    from hil.frames.run_control import (
+        LoopMode,
+        RunCommand,
+        RunController,
+        wait_for_calibration_id,
+    )
+    from hil.nodes.ecu import EcuNode
+
+    buses = [can.Bus(interface="virtual", channel="sweep-rows") for _ in range(3)]
+    ecu_bus, plant_bus, ctl_bus = buses
+    ecu = EcuNode(bus=ecu_bus, calibration=shipped_calibration())
+    thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": 10.0}, daemon=True)
+    thread.start()
+    ctl = RunController(ctl_bus)
+    rows = []
+    try:
+        assert realtime_config(0.02).n_steps == realtime_cycles(0.02) == 800  # 4 s
+        assert realtime_cycles(0.001) == 500 and realtime_cycles(1.0) == 10_000
+        for i, scale in enumerate((0.05, 0.1), start=1):
+            ctl.send(RunCommand.START, run_id=i, mode=LoopMode.REALTIME)
+            wait_for_calibration_id(plant_bus, timeout_s=10.0)
+            t0 = time.perf_counter()
+            rows.append(realtime_run(plant_bus, time_scale=scale, cycles=100))
+            assert time.perf_counter() - t0 >= 99 * 1e-4 / scale  # paced, not free-running
+        ctl.send(RunCommand.STOP)
+        thread.join(timeout=10.0)
+    finally:
+        for bus in buses:
+            bus.shutdown()
+    for row, scale in zip(rows, (0.05, 0.1), strict=True):
+        assert row["time_scale"] == scale and row["cycles"] == 100
+        assert row["target_cycles_per_s"] == pytest.approx(scale * 1e4)
+        assert row["latency_ms"]["p50"] is not None and row["deadline_misses"] >= 0

@@ -48,6 +48,42 @@ def _latency_ms(latencies_s: Any) -> dict[str, float | None]:
             "max": float(lat.max())}
 
 
+def realtime_config(time_scale: float, *, cycles: int | None = None) -> Any:
+    """The :class:`~hil.loop.simulation.SimConfig` of the realtime run at ``time_scale``:
+    ``cycles`` (default :func:`realtime_cycles`) of :data:`hil.bench.vcan.SEGMENT_RUN`'s
+    scenario, no run-up (shorter than the firmware's 1 s warm-up: the runs time the path,
+    not control)."""
+    from hil.bench.vcan import SEGMENT_RUN
+    from hil.loop.simulation import ControllerKind, SimConfig
+    from plant_sim.scenarios import parse_scenario
+
+    return SimConfig(profile=parse_scenario(SEGMENT_RUN[0]), hold_s=0.0,
+                     duration_s=(cycles or realtime_cycles(time_scale)) * 1e-4,
+                     controller=ControllerKind.FIXED, run_up_from_kmh=1e3)
+
+
+def realtime_run(bus: Any, *, time_scale: float, cycles: int | None = None
+                 ) -> dict[str, Any]:
+    """One realtime run of a fresh plant node on ``bus`` (the ECU started by the caller):
+    its row of the sweep (``cycles``: as :func:`realtime_config`)."""
+    from hil.frames.run_control import LoopMode
+    from hil.nodes.plant import PlantNode
+    from hil.run.realtime import judge_realtime
+
+    config = realtime_config(time_scale, cycles=cycles)
+    rep = PlantNode(bus=bus, config=config, time_scale=time_scale).run(mode=LoopMode.REALTIME)
+    missing = int(rep.actuator["missing_commands"] or 0)
+    verdict = judge_realtime(cycles=int(rep.commands.size), wall_s=rep.wall_s,
+                             deadline_misses=rep.deadline_misses, missing_commands=missing,
+                             dt_s=config.dt_s, time_scale=time_scale)
+    return {"time_scale": time_scale, "cycles": int(rep.commands.size),
+            "target_cycles_per_s": verdict.target_cycles_per_s,
+            "cycles_per_s": verdict.achieved_cycles_per_s,
+            "deadline_misses": rep.deadline_misses, "missing_commands": missing,
+            "latency_ms": _latency_ms(rep.latencies_s), "valid": verdict.valid,
+            "reason": verdict.reason()}
+
+
 def ecu_session(out: Path, impl: str) -> dict[str, Any]:
     """One ECU process (``impl``), a lockstep run and the realtime sweep; results to ``out``."""
     import can
@@ -58,7 +94,6 @@ def ecu_session(out: Path, impl: str) -> dict[str, Any]:
     from hil.loop.simulation import ControllerKind, SimConfig
     from hil.nodes.plant import PlantNode
     from hil.run.hil_run import stop_processes, wait_ready
-    from hil.run.realtime import judge_realtime
     from plant_sim.scenarios import parse_scenario
 
     scenario, hold, duration = SEGMENT_RUN
@@ -87,24 +122,8 @@ def ecu_session(out: Path, impl: str) -> dict[str, Any]:
                               "cycles_per_s": rep.cycles_per_s,
                               "missing_commands": rep.actuator["missing_commands"]}
         for i, scale in enumerate(REALTIME_SCALES, start=2):
-            realtime = SimConfig(profile=parse_scenario(scenario), hold_s=0.0,
-                                 duration_s=realtime_cycles(scale) * 1e-4,
-                                 controller=ControllerKind.FIXED,
-                                 run_up_from_kmh=1e3)  # no run-up: a few seconds each
             start(i, LoopMode.REALTIME)
-            rep = node.run(mode=LoopMode.REALTIME)
-            missing = int(rep.actuator["missing_commands"] or 0)
-            verdict = judge_realtime(cycles=int(rep.commands.size), wall_s=rep.wall_s,
-                                     deadline_misses=rep.deadline_misses,
-                                     missing_commands=missing, dt_s=realtime.dt_s,
-                                     time_scale=scale)
-            result["realtime"].append({
-                "time_scale": scale, "cycles": int(rep.commands.size),
-                "target_cycles_per_s": verdict.target_cycles_per_s,
-                "cycles_per_s": verdict.achieved_cycles_per_s,
-                "deadline_misses": rep.deadline_misses, "missing_commands": missing,
-                "latency_ms": _latency_ms(rep.latencies_s), "valid": verdict.valid,
-                "reason": verdict.reason()})
+            result["realtime"].append(realtime_run(bus, time_scale=scale))
         ctl.send(RunCommand.STOP)
         result["ok"] = True
     except (HilError, can.CanError, OSError) as exc:  # reported: the bench goes on
