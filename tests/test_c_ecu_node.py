@@ -94,10 +94,10 @@ def _python_ecu(frames: list[can.Message]) -> tuple[list[bytes], dict]:
         "rejected_frames": {k.value: v for k, v in r.items()}}
 
 
-def _c_ecu(exe, frames: list[can.Message]) -> tuple[list[bytes], dict]:
+def _c_ecu(exe, frames: list[can.Message], *extra: str) -> tuple[list[bytes], dict]:
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
     with a, b:
-        proc = subprocess.Popen([str(exe), "--fd", str(b.fileno()), "--timeout", "1"],
+        proc = subprocess.Popen([str(exe), "--fd", str(b.fileno()), "--timeout", "1", *extra],
                                 pass_fds=[b.fileno()], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
         for m in frames:
@@ -154,6 +154,26 @@ def test_any_run_with_bad_frames_and_resets_is_the_python_nodes(exe, kinds, cont
     got, got_stats = _c_ecu(exe, frames)
     assert got == want
     assert got_stats == want_stats
+
+
+def test_status_each_frame_follows_every_sensor_frame_answered_or_refused(exe):
+    # the fault harness's lockstep with the executable: one EcuStatus per SensorData frame
+    # of the run; what else it sends is the Python node's, frame for frame
+    kinds = ["", "crc", "dlc", ""] + [""] * 100
+    frames = _run(kinds, controls={})
+    got, stats = _c_ecu(exe, frames, "--status-each-frame")
+    ids = [int.from_bytes(f[:4], "little") for f in got]
+    status, act = message(DB, Frame.ECU_STATUS).frame_id, CODEC.actuator_id
+    assert ids[:8] == [0x700, act, status, status, status, act, status, act]
+    assert ids.count(status) == len(kinds) + 1  # + the last one at STOP
+    want, want_stats = _python_ecu(frames)
+    assert [f for f in got if int.from_bytes(f[:4], "little") != status] == [
+        f for f in want if int.from_bytes(f[:4], "little") != status]
+    assert stats == want_stats
+    state_of = message(DB, Frame.ECU_STATUS)
+    refused = [state_of.decode(f[8:16], decode_choices=False) for f in got[3:5]]
+    assert [r["EcuStatus_RejBadCrc"] for r in refused] == [1, 1]
+    assert [r["EcuStatus_RejBadDlc"] for r in refused] == [0, 1]
 
 
 def test_refused_run_control_frames_are_counted_and_ignored(exe):

@@ -23,3 +23,25 @@ def test_a_fault_over_vcan0_is_judged_as_on_the_virtual_bus(vcan_session):
     assert fault["accounted"] and fault["recovered"] and fault["detect_cycles"] == 0
     log = Path(fault["log"])
     assert log.exists() and log.stat().st_size > 10_000
+
+
+VERDICT = ("survived", "reached_state", "detect_cycles", "recovered", "accounted",
+           "passive_cycles", "min_floor_height_mm", "max_force_n", "cycles")
+
+
+def test_the_c_ecu_executable_survives_the_fault_with_the_model_ecus_verdict(vcan_session):
+    # the executable as its own process on vcan0 (hil/faults/external_ecu.py), against the
+    # in-process model ECU on python-can's virtual bus here: the same fault, the same verdict
+    from firmware_model.calibration import shipped_calibration
+    from hil.faults.spec import parse_fault
+    from hil.faults.suite import run_suite
+    from vcan_session import VCAN_FAULT
+
+    vcan_session.report("faults-c-exe")
+    rep = json.loads((vcan_session.out / "faults-c-exe" / "summary.json").read_text())
+    assert (rep["interface"], rep["channel"], rep["ecu"]) == ("socketcan", "vcan0", "c-exe")
+    [c_exe] = rep["faults"]
+    assert c_exe["name"] == VCAN_FAULT and not c_exe["problems"]
+    [model] = run_suite([parse_fault(VCAN_FAULT)], calibration=shipped_calibration(),
+                        interface="virtual", channel="vcan-fault-model", log_dir=None)
+    assert {k: c_exe[k] for k in VERDICT} == {k: getattr(model, k) for k in VERDICT}

@@ -55,6 +55,8 @@ frame (tests/test_hil_vcan.py)."""
 C_ECU_ARGV = HIL_ARGV.replace("$OUT/hil ", "$OUT/hil-c ") + " --ecu-impl c"
 """The same run with the C ECU executable (firmware/host/porpoise_ecu_node.c)."""
 C_PINGPONG_ROUND_TRIPS = 5000
+VCAN_FAULT = "corrupt-crc:2,duration=40"
+"""The fault run over vcan0, by the in-process ECU and by the C ECU executable."""
 TX_PACKETS = "/sys/class/net/vcan0/statistics/tx_packets"
 
 STEPS: tuple[Step, ...] = (
@@ -65,8 +67,11 @@ STEPS: tuple[Step, ...] = (
     Step("play", f'head -n {PLAYED_LINES} "$(readlink -f $OUT/hil/latest)/can.log" '
          "> $OUT/short.log && $PY -m hil play $OUT/short.log --interface socketcan "
          "--channel vcan0 --player canplayer --json"),
-    Step("faults", "$PY -m hil faults --channel vcan0 --only corrupt-crc:2,duration=40 "
+    Step("faults", f"$PY -m hil faults --channel vcan0 --only {VCAN_FAULT} "
          "--out $OUT/faults --json --timeout 1500"),
+    # the same fault with the C ECU executable as its own process (hil/faults/external_ecu.py)
+    Step("faults-c-exe", f"$PY -m hil faults --channel vcan0 --ecu c-exe --only {VCAN_FAULT} "
+         "--out $OUT/faults-c-exe --json --timeout 1500"),
     # a logger with a tiny receive buffer, stopped for 3 s once the loop runs (vcan0 has
     # carried 2 000 more frames): it must lose frames, and the run must say its log is
     # incomplete

@@ -3,6 +3,7 @@
  * (`porpoise ecu --impl c`, `make hil ECU=c`).
  *
  *   porpoise_ecu_node CHANNEL [--timeout S] [--ready-file PATH] [--rcvbuf BYTES]
+ *                     [--status-each-frame]
  *   porpoise_ecu_node --fd N [--timeout S] ...     (a socket already open: the host tests)
  *
  * It speaks the protocol of the Python ECU node (hil/nodes/ecu.py), frame for frame:
@@ -11,8 +12,10 @@
  *     the calibration (CalibrationId: PORPOISE_CAL_HASH32 and the DBC's version), STOP ends
  *     the run with a last EcuStatus and the process; a refused one is counted and ignored;
  *   - SensorData during a run: porpoise_ecu_on_sensor_frame (the receive interrupt's work),
- *     the ActuatorCmd answer, an EcuStatus every 100 answered frames; outside a run it is
- *     checked on the same receiver and ignored;
+ *     the ActuatorCmd answer, an EcuStatus every 100 answered frames (with
+ *     --status-each-frame: after every SensorData frame of the run, answered or refused, so
+ *     that the fault harness, hil/faults/external_ecu.py, knows the frame handled and the
+ *     state it left); outside a run it is checked on the same receiver and ignored;
  *   - as the acceptance (hil/frames/acceptance.py) screens: error, remote and CAN FD frames
  *     and the DBC's frames of other nodes are ignored; a 29-bit identifier or one not in the
  *     DBC is counted in EcuStatus_RejUnknownId.
@@ -59,6 +62,7 @@ typedef struct {
     uint32_t run_controls;
     uint32_t run_control_rejected;
     uint32_t unknown_id;
+    int status_each_frame;
 } node_t;
 
 static int send_frame(const node_t *n, uint32_t id, const uint8_t *data, uint8_t len)
@@ -161,13 +165,14 @@ static int on_sensor(node_t *n, const uint8_t *data, uint32_t len)
     }
     code = porpoise_ecu_on_sensor_frame(&n->ecu, data, len, out);
     if (code > PORPOISE_RX_OK_SOME_LOST) {
-        return 0; /* counted by the receive path */
+        return (n->status_each_frame != 0) ? send_status(n) : 0; /* counted by the path */
     }
     if (send_frame(n, PORPOISE_ID_ACTUATOR_CMD, out, PORPOISE_ACTUATOR_DLC) != 0) {
         return -1;
     }
     n->cycles = porpoise_count_up(n->cycles);
-    return ((n->cycles % STATUS_EVERY) == 0u) ? send_status(n) : 0;
+    return ((n->status_each_frame != 0) || ((n->cycles % STATUS_EVERY) == 0u)) ? send_status(n)
+                                                                                : 0;
 }
 
 static int known_id(uint32_t id)
@@ -298,6 +303,7 @@ typedef struct {
     int fd;
     double timeout_s;
     int rcvbuf;
+    int status_each_frame;
 } options_t;
 
 static int parse(int argc, char **argv, options_t *o)
@@ -307,6 +313,7 @@ static int parse(int argc, char **argv, options_t *o)
     o->fd = -1;
     o->timeout_s = 60.0;
     o->rcvbuf = DEFAULT_RCVBUF;
+    o->status_each_frame = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
@@ -322,6 +329,8 @@ static int parse(int argc, char **argv, options_t *o)
         } else if ((strcmp(a, "--rcvbuf") == 0) && (v != NULL)) {
             o->rcvbuf = (int)strtol(v, NULL, 10);
             i++;
+        } else if (strcmp(a, "--status-each-frame") == 0) {
+            o->status_each_frame = 1;
         } else if ((a[0] != '-') && (o->channel == NULL)) {
             o->channel = a;
         } else {
@@ -331,7 +340,7 @@ static int parse(int argc, char **argv, options_t *o)
     }
     if (((o->channel == NULL) == (o->fd < 0)) || !(o->timeout_s > 0.0)) {
         fprintf(stderr, "usage: porpoise_ecu_node CHANNEL|--fd N [--timeout S > 0] "
-                        "[--ready-file PATH] [--rcvbuf BYTES]\n");
+                        "[--ready-file PATH] [--rcvbuf BYTES] [--status-each-frame]\n");
         return -1;
     }
     return 0;
@@ -354,6 +363,7 @@ int main(int argc, char **argv)
     }
     porpoise_e2e_rx_init(&n.control_rx, PORPOISE_E2E_DEFAULT_MAX_NO_NEW_OR_REPEATED_DATA,
                          PORPOISE_E2E_DEFAULT_SYNC_COUNTER_INIT);
+    n.status_each_frame = o.status_each_frame;
     n.fd = (o.fd >= 0) ? o.fd : open_channel(o.channel, o.rcvbuf);
     if (n.fd < 0) {
         return 2;

@@ -34,9 +34,10 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--vm", choices=[v.value for v in VmPolicy], default=VmPolicy.AUTO.value,
                    help="socketcan: use a virtual machine when the kernel has no CAN")
     add_calibration(p)
-    p.add_argument("--ecu", choices=("model", "c"), default="model",
+    p.add_argument("--ecu", choices=("model", "c", "c-exe"), default="model",
                    help="the ECU node's firmware: the compiled model, or the C receive path "
-                   "(firmware/, through its binding)")
+                   "(firmware/, through its binding); c-exe: the C ECU executable as its own "
+                   "process on SocketCAN (--only faults that need no timer)")
     p.add_argument("--out", default="out/faults", help="summary, table and logs folder")
     p.add_argument("--timeout", type=float, default=VM_TIMEOUT_S, help="VM run [s]")
     add_json(p)

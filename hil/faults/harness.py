@@ -32,6 +32,7 @@ from firmware_model.calibration import Calibration
 from firmware_model.supervisor import EcuState, SupervisorLimits
 from hil.errors import HilError
 from hil.faults.bus import ACTUATOR_FAULTS, SENSOR_FAULTS, FaultyBus
+from hil.faults.external_ecu import EXTERNAL_ECU, check_external
 from hil.faults.spec import FaultKind, FaultSpec
 from hil.frames.codec import Rejection, loop_codec
 from hil.frames.port import FramePath
@@ -103,6 +104,7 @@ class FaultHarness:
         self._actuator_faults = [f for f in faults if f.kind in ACTUATOR_FAULTS]
         self._buses: list[FaultyBus] = []  # every bus of the run, for the frame ledger
         self._dead: list[FaultyBus] = []  # buses already shut down (a killed ECU's)
+        self._external: Counter[int] = Counter()  # what an ECU process sent (c-exe)
 
     # -- buses --------------------------------------------------------------------------------
     def _bus(self, faults: list[FaultSpec], target_id: int) -> FaultyBus:
@@ -112,7 +114,13 @@ class FaultHarness:
         return bus
 
     def _total_on_wire(self) -> int:
-        return sum(sum(b.on_wire.values()) for b in self._buses)
+        return sum(sum(b.on_wire.values()) for b in self._buses) + sum(self._external.values())
+
+    def _wire_counts(self) -> Counter[int]:
+        on_wire: Counter[int] = Counter(self._external)
+        for bus in self._buses:
+            on_wire.update(bus.on_wire)
+        return on_wire
 
     def _receiver(self, bus: FaultyBus) -> _Receiver:
         return _Receiver(bus, baseline=self._total_on_wire())
@@ -150,6 +158,9 @@ class FaultHarness:
     def run(self) -> HarnessRun:
         """Run the whole scenario; buses are shut down afterwards, whatever happens."""
         try:
+            if self.ecu == EXTERNAL_ECU:
+                check_external(self.fault, interface=self.interface)
+                return self._run_external()
             return self._run()
         finally:
             for bus in self._buses:
@@ -214,9 +225,7 @@ class FaultHarness:
         finally:
             if writer is not None:
                 writer.stop()
-        on_wire: Counter[int] = Counter()
-        for bus in self._buses:
-            on_wire.update(bus.on_wire)
+        on_wire = self._wire_counts()
         received = sum(e.stats.frames_received for e in ecus)
         accounted = sum(e.stats.accounted(e.sensor_rx.rejected) for e in ecus)
         unknown = sum(e.sensor_rx.rejected[Rejection.UNKNOWN_ID] for e in ecus)
@@ -225,6 +234,68 @@ class FaultHarness:
                           ecu_frames_accounted=accounted,
                           ecu_frames_delivered=sum(r.taken for r in receivers),
                           ecu_unknown_counted=unknown, log_path=self._log_path)
+
+    def _run_external(self) -> HarnessRun:
+        """:meth:`_run` with the C ECU executable as the ECU (:mod:`hil.faults.external_ecu`)."""
+        from hil.faults.external_ecu import ExternalEcu, accounted
+
+        n = self.config.n_steps
+        plant_bus = self._bus(self._sensor_faults, self.codec.sensor_id)
+        injector, monitor = self._bus([], -1), self._bus([], -1)
+        plant_rx, mon_rx = self._receiver(plant_bus), self._receiver(monitor)
+        out_dir = self._log_path.parent if self._log_path else Path(".")
+        ecu = ExternalEcu(channel=self.channel, out_dir=out_dir)
+        self._external = ecu.on_wire
+        plant = PlantNode(bus=plant_bus, config=self.config, codec=self.codec,
+                          frame_path=FramePath.PYTHON_CAN)
+        ctl = RunController(injector)
+        trace = CycleTrace(np.zeros(n, dtype=np.int8), np.zeros(n, dtype=bool),
+                           np.full(n, np.nan))
+        logged: Counter[int] = Counter()
+        max_cmd = 0
+        writer = can.Logger(str(self._log_path)) if self._log_path else None
+        sensor_id = self.codec.sensor_id
+        try:
+            ctl.send(RunCommand.START, run_id=1)
+            ecu.announced()
+            plant.begin()
+            for k in range(n):
+                for bus in self._buses:
+                    bus.cycle = k
+                sent = plant_bus.on_wire[sensor_id]
+                plant_bus.release()
+                plant.sense(k)
+                plant.advance(k)
+                self._inject(injector, k)
+                trace.ecu_state[k] = ecu.settle(plant_bus.on_wire[sensor_id] - sent)
+                command = None
+                for msg in self._pending(plant_rx):
+                    if (force := plant.command_for(k, msg)) is not None:
+                        command = force
+                plant.apply(k, command)
+                trace.passive[k] = plant.monitor.passive
+                for msg in self._pending(mon_rx):
+                    logged[msg.arbitration_id] += 1
+                    max_cmd = max(max_cmd, self._observe(msg, k, trace))
+                    if writer is not None:
+                        writer.on_message_received(msg)
+            on_wire = self._wire_counts()
+            ctl.send(RunCommand.STOP)
+            report = ecu.stop()
+        except BaseException:
+            ecu.kill()
+            raise
+        finally:
+            if writer is not None:
+                writer.stop()
+        delivered = sum(sum(b.on_wire.values()) for b in self._buses)  # STOP included
+        return HarnessRun(plant=plant.finish(), trace=trace, max_command_counts=max_cmd,
+                          on_wire=on_wire, logged=logged,
+                          ecu_frames_received=int(report["frames_received"]),
+                          ecu_frames_accounted=accounted(report),
+                          ecu_frames_delivered=delivered,
+                          ecu_unknown_counted=int(report["rejected_frames"]["unknown_id"]),
+                          log_path=self._log_path)
 
     def _inject(self, injector: FaultyBus, k: int) -> None:
         f = self.fault

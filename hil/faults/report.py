@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from firmware_model.discretise import ActuatorSpec
-from hil.faults.spec import CATALOGUE, FaultKind, parse_fault
+from hil.faults.external_ecu import EXTERNAL_ECU, ExternalEcuError, check_external
+from hil.faults.spec import CATALOGUE, FaultKind, FaultSpec, parse_fault
 from hil.faults.suite import FaultResult, run_suite
 
 
@@ -59,6 +60,20 @@ def _vm_argv(args: argparse.Namespace) -> list[str]:
     return forwarded
 
 
+def _check_external(specs: list[FaultSpec] | None, *, interface: str,
+                    progress: Callable[[str], None]) -> None:
+    """``--ecu c-exe``: refuse what the executable cannot run, before anything starts;
+    build it here (a VM finds it in the build cache)."""
+    from hil.run.c_ecu_process import c_ecu_executable
+
+    if specs is None:
+        raise ExternalEcuError(f"--ecu {EXTERNAL_ECU} runs the faults given with --only "
+                               "(the whole suite needs the in-process ECU: --ecu c)")
+    for spec in specs:
+        check_external(spec, interface=interface)
+    progress(f"C ECU: {c_ecu_executable()}")
+
+
 def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
                ) -> tuple[dict[str, Any], str] | int:
     """The suite (or the ``--only`` faults): the JSON report and the markdown table; an
@@ -71,6 +86,8 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
     specs = [parse_fault(s) for s in args.only] if args.only else None  # bad input first
     if args.interface is None:
         args.interface = "socketcan" if args.channel else "virtual"
+    if args.ecu == EXTERNAL_ECU:
+        _check_external(specs, interface=args.interface, progress=progress)
     channel = args.channel or ("vcan0" if args.interface == "socketcan"
                                else f"porpoise-faults-{uuid.uuid4().hex[:8]}")
     if args.interface == "socketcan":
