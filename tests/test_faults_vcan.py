@@ -32,10 +32,11 @@ VERDICT = ("survived", "reached_state", "detect_cycles", "recovered", "accounted
 def test_the_c_ecu_executable_survives_the_fault_with_the_model_ecus_verdict(vcan_session):
     # the executable as its own process on vcan0 (hil/faults/external_ecu.py), against the
     # in-process model ECU on python-can's virtual bus here: the same fault, the same verdict
+    from vcan_session import VCAN_FAULT
+
     from firmware_model.calibration import shipped_calibration
     from hil.faults.spec import parse_fault
     from hil.faults.suite import run_suite
-    from vcan_session import VCAN_FAULT
 
     vcan_session.report("faults-c-exe")
     rep = json.loads((vcan_session.out / "faults-c-exe" / "summary.json").read_text())
