@@ -210,18 +210,9 @@ class FaultHarness:
                     for msg in self._pending(ecu_rx):
                         ecu.handle(msg)
                     ecu.timer_tick()
-                command = None
-                for msg in self._pending(plant_rx):
-                    if (force := plant.command_for(k, msg)) is not None:
-                        command = force
-                plant.apply(k, command)
                 trace.ecu_state[k] = int(ecu.state) if ecu_rx is not None else EcuState.INIT
-                trace.passive[k] = plant.monitor.passive
-                for msg in self._pending(mon_rx):
-                    logged[msg.arbitration_id] += 1
-                    max_cmd = max(max_cmd, self._observe(msg, k, trace))
-                    if writer is not None:
-                        writer.on_message_received(msg)
+                max_cmd = max(max_cmd, self._end_cycle(k, plant, plant_rx, mon_rx, trace,
+                                                       logged, writer))
         finally:
             if writer is not None:
                 writer.stop()
@@ -268,17 +259,8 @@ class FaultHarness:
                 plant.advance(k)
                 self._inject(injector, k)
                 trace.ecu_state[k] = ecu.settle(plant_bus.on_wire[sensor_id] - sent)
-                command = None
-                for msg in self._pending(plant_rx):
-                    if (force := plant.command_for(k, msg)) is not None:
-                        command = force
-                plant.apply(k, command)
-                trace.passive[k] = plant.monitor.passive
-                for msg in self._pending(mon_rx):
-                    logged[msg.arbitration_id] += 1
-                    max_cmd = max(max_cmd, self._observe(msg, k, trace))
-                    if writer is not None:
-                        writer.on_message_received(msg)
+                max_cmd = max(max_cmd, self._end_cycle(k, plant, plant_rx, mon_rx, trace,
+                                                       logged, writer))
             on_wire = self._wire_counts()
             ctl.send(RunCommand.STOP)
             report = ecu.stop()
@@ -296,6 +278,24 @@ class FaultHarness:
                           ecu_frames_delivered=delivered,
                           ecu_unknown_counted=int(report["rejected_frames"]["unknown_id"]),
                           log_path=self._log_path)
+
+    def _end_cycle(self, k: int, plant: PlantNode, plant_rx: _Receiver, mon_rx: _Receiver,
+                   trace: CycleTrace, logged: Counter[int], writer: can.Listener | None) -> int:
+        """Steps 4 and 5 of cycle ``k`` (module docstring): the plant takes the command
+        answering ``k``, the monitor logs the cycle's frames; the largest |force| logged."""
+        command = None
+        for msg in self._pending(plant_rx):
+            if (force := plant.command_for(k, msg)) is not None:
+                command = force
+        plant.apply(k, command)
+        trace.passive[k] = plant.monitor.passive
+        largest = 0
+        for msg in self._pending(mon_rx):
+            logged[msg.arbitration_id] += 1
+            largest = max(largest, self._observe(msg, k, trace))
+            if writer is not None:
+                writer.on_message_received(msg)
+        return largest
 
     def _inject(self, injector: FaultyBus, k: int) -> None:
         f = self.fault
