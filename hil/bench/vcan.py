@@ -281,7 +281,7 @@ def summarise(raw: dict[str, Any]) -> dict[str, Any]:
 
 
 def bench_hil_vs_pingpong(*, progress: Callable[[str], None],
-                          timeout_s: float = 2400.0) -> dict[str, Any]:
+                          timeout_s: float = 4800.0) -> dict[str, Any]:
     """Run :func:`guest` where vcan0 is up (the VM here); never raises for a failed run."""
     from firmware import CFirmwareError
     from hil.bench.c_pingpong import build_c_pingpong
@@ -292,7 +292,7 @@ def bench_hil_vs_pingpong(*, progress: Callable[[str], None],
         folder = Path(tmp)
         progress(f"hil_vs_c_pingpong: {SEGMENTS} HIL segments and a logged HIL run between "
                  f"{SEGMENTS + 2} pairs of ping-pongs (C, python-can) over vcan0, then the C "
-                 "and the model ECU in lockstep and realtime (in the VM: about 13 minutes)")
+                 "and the model ECU in lockstep and realtime (in the VM: 15 to 40 minutes)")
         try:  # built here: the guest sees the host's files and C library
             c_argv = ["--c-pingpong", str(build_c_pingpong())]
         except CFirmwareError as exc:  # no compiler: the rest is still measured
