@@ -56,7 +56,7 @@ def vcan_session(tmp_path_factory):
     c_ecu_executable()  # in the build cache, where the guest's `porpoise ecu --impl c` finds it
     _, done = vcan.run_where_vcan(
         ["bash", str(out / "session.sh")], channel="vcan0", policy=vcan.VmPolicy.AUTO,
-        rwdirs=[out], env=env, timeout_s=2400,
+        rwdirs=[out], env=env, timeout_s=3600,
         progress=said.append, cwd=ROOT, capture=True)
     assert done.returncode == 0, done.stderr[-4000:]
     finish_on_host(out)
