@@ -1,0 +1,37 @@
+"""``porpoise faults --ecu c-exe`` refuses what the C ECU executable cannot run, before
+anything starts (its runs over vcan0 are in tests/test_faults_vcan.py)."""
+
+import pytest
+
+from hil.cli import main
+from hil.faults.external_ecu import EXTERNAL_FAULTS, ExternalEcuError, accounted, check_external
+from hil.faults.spec import FaultKind, parse_fault
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--only", "corrupt-crc"], "expected --interface socketcan, got virtual"),
+    (["--channel", "vcan0", "--vm", "never"], "runs the faults given with --only"),
+    (["--channel", "vcan0", "--vm", "never", "--only", "drop"], "drop needs the ECU's timer"),
+    (["--channel", "vcan0", "--vm", "never", "--only", "ecu-restart"], "ecu-restart needs"),
+])
+def test_porpoise_faults_c_exe_refuses_with_the_reason(argv, needle, capsys):
+    assert main(["faults", "--ecu", "c-exe", *argv]) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_the_allowed_faults_keep_one_sensor_frame_per_cycle_and_need_no_timer():
+    for kind in FaultKind:
+        spec = parse_fault(kind.value)
+        if kind in EXTERNAL_FAULTS:
+            check_external(spec, interface="socketcan")
+        else:
+            with pytest.raises(ExternalEcuError, match="needs the ECU's timer"):
+                check_external(spec, interface="socketcan")
+    assert FaultKind.DROP not in EXTERNAL_FAULTS and FaultKind.CORRUPT_CRC in EXTERNAL_FAULTS
+
+
+def test_the_executables_report_accounts_for_every_frame_it_handled():
+    report = {"cycles": 90, "ignored": 4, "run_controls": 2, "run_control_rejected": 1,
+              "rejected_frames": {"unknown_id": 3, "bad_dlc": 0, "bad_crc": 45,
+                                  "wrong_sequence": 0}}
+    assert accounted(report) == 90 + 4 + 2 + 1 + 3 + 45
