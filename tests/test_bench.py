@@ -239,3 +239,35 @@ def test_a_realtime_sweep_run_paces_a_fresh_plant_at_its_own_scale():
         assert row["time_scale"] == scale and row["cycles"] == 100
         assert row["target_cycles_per_s"] == pytest.approx(scale * 1e4)
         assert row["latency_ms"]["p50"] is not None and row["deadline_misses"] >= 0
+
+
+def test_a_guest_cut_off_keeps_what_it_measured(tmp_path, monkeypatch):
+    import json
+
+    from hil.bench import vcan
+
+    class CutOffError(Exception):
+        pass
+
+    monkeypatch.setattr(vcan, "_c_pingpong", lambda exe: {"ok": True,
+                                                         "round_trips_per_s": 4000.0})
+    monkeypatch.setattr(vcan, "_pingpong", lambda folder, name: {"ok": True,
+                                                                "round_trips_per_s": 400.0})
+    monkeypatch.setattr(vcan, "_segment", lambda folder, name, third: {
+        "ok": True, "cycles": 10000, "cycles_per_s": 3000.0, "third": third.value})
+
+    def cut(folder):
+        raise CutOffError  # the VM's timeout, as far as the guest can tell
+
+    monkeypatch.setattr(vcan, "_logged_hil", cut)
+    with pytest.raises(CutOffError):
+        vcan.guest(tmp_path, c_pingpong=None, segments=3)
+    raw = json.loads((tmp_path / "result.json").read_text())
+    assert len(raw["segments"]) == 3 and len(raw["pingpongs"]) == 4
+    assert raw["logged"]["ok"] is False and "cut off" in raw["logged"]["error"]
+    s = summarise(raw)
+    assert s["c_ratio"] == pytest.approx(0.75) and s["logged_ratio"] is None
+    s["cut_off"] = "the VM run exited with 124 before its end"
+    rows = vcan_rows(s)
+    assert rows[-1].startswith("| vcan_run | cut off |")
+    assert any(r.startswith("| hil_logged_vs_pingpong | not measured |") for r in rows)

@@ -179,21 +179,33 @@ def _children_peak_rss_mb() -> float:
 
 def guest(folder: Path, *, c_pingpong: Path | None,
           segments: int = SEGMENTS) -> dict[str, Any]:
-    """Inside the VM: the interleaved sequence of the module docstring."""
-    c_pingpongs = [_c_pingpong(c_pingpong)]
-    pingpongs = [_pingpong(folder, "pingpong_0")]
-    runs = []
+    """Inside the VM: the interleaved sequence of the module docstring. ``result.json`` is
+    rewritten after every part, so that a run cut off by the VM's timeout keeps what it
+    measured (the parts not reached say so)."""
+    c_pingpongs: list[dict[str, Any]] = []
+    pingpongs: list[dict[str, Any]] = []
+    runs: list[dict[str, Any]] = []
+    sessions: list[dict[str, Any]] = []
+    result = {"pingpongs": pingpongs, "c_pingpongs": c_pingpongs, "segments": runs,
+              "logged": {"ok": False, "error": "not reached: the VM run was cut off before"},
+              "ecu_sessions": sessions}
+
+    def save() -> None:
+        (folder / "result.json").write_text(json.dumps(result, indent=1))
+
+    def pair(name: str) -> None:
+        c_pingpongs.append(_c_pingpong(c_pingpong))
+        pingpongs.append(_pingpong(folder, name))
+        save()
+
+    pair("pingpong_0")
     for i in range(1, segments + 1):
         runs.append(_segment(folder, f"segment_{i}", THIRDS[(i - 1) % len(THIRDS)]))
-        c_pingpongs.append(_c_pingpong(c_pingpong))
-        pingpongs.append(_pingpong(folder, f"pingpong_{i}"))
-    logged = _logged_hil(folder)
-    c_pingpongs.append(_c_pingpong(c_pingpong))
-    pingpongs.append(_pingpong(folder, f"pingpong_{segments + 1}"))
-    result = {"pingpongs": pingpongs, "c_pingpongs": c_pingpongs, "segments": runs,
-              "logged": logged, "ecu_sessions": _ecu_sessions(folder, c_pingpong,
-                                                              c_pingpongs[-1], pingpongs[-1])}
-    (folder / "result.json").write_text(json.dumps(result, indent=1))
+        pair(f"pingpong_{i}")
+    result["logged"] = _logged_hil(folder)
+    pair(f"pingpong_{segments + 1}")
+    _ecu_sessions(folder, c_pingpong, c_pingpongs[-1], pingpongs[-1], into=sessions,
+                  save=save)
     return result
 
 
@@ -202,20 +214,20 @@ def _rate(p: dict[str, Any]) -> float | None:
 
 
 def _ecu_sessions(folder: Path, c_pingpong: Path | None, c_before: dict[str, Any],
-                  before: dict[str, Any]) -> list[dict[str, Any]]:
+                  before: dict[str, Any], *, into: list[dict[str, Any]],
+                  save: Callable[[], None]) -> None:
     """After the logged run: each ECU's session (:mod:`hil.bench.ecu_compare`), each
-    followed by its own pair of ping-pongs."""
+    followed by its own pair of ping-pongs, appended to ``into`` (``save`` after each)."""
     from hil.bench.ecu_compare import ECU_IMPLS, run_session
 
-    sessions = []
     for impl in ECU_IMPLS:
         s = run_session(folder, impl)
         c_after, after = _c_pingpong(c_pingpong), _pingpong(folder, f"pingpong_ecu_{impl}")
         s["c_pingpongs_around"] = [_rate(c_before), _rate(c_after)]
         s["pingpongs_around"] = [_rate(before), _rate(after)]
-        sessions.append(s)
+        into.append(s)
+        save()
         c_before, before = c_after, after
-    return sessions
 
 
 def _pair_ratios(runs: list[dict[str, Any]], pingpongs: list[dict[str, Any]]
@@ -310,7 +322,10 @@ def bench_hil_vs_pingpong(*, progress: Callable[[str], None],
         if not result.exists():
             return {"ratio": None, "reason": f"not measured: the VM run exited with "
                     f"{r.returncode}: {r.stderr.strip()[-300:]}"}
-        return summarise(json.loads(result.read_text()))
+        summary = summarise(json.loads(result.read_text()))
+        if r.returncode != 0:  # cut off (124: the timeout) or failed: what it measured
+            summary["cut_off"] = f"the VM run exited with {r.returncode} before its end"
+        return summary
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -72,4 +72,8 @@ def vcan_rows(v: dict[str, Any]) -> list[str]:
             f"({logged['cycles']} cycles, bit-identical to the co-simulation: "
             f"{logged['bit_identical_to_cosim']}) with its logger, a third socket "
             f"on vcan0 (docs/hil.md) |")
-    return rows + ecu_rows(v.get("ecu_sessions"))
+    rows += ecu_rows(v.get("ecu_sessions"))
+    if v.get("cut_off"):
+        rows.append(f"| vcan_run | cut off | - | {v['cut_off']}: the rows above hold what it "
+                    "measured, the parts not reached say so |")
+    return rows
