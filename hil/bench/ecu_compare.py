@@ -4,7 +4,7 @@ For each ECU (``porpoise ecu --impl c``: the C executable on raw SocketCAN; ``--
 model``: the Python node with the compiled firmware model) one ECU process serves a series
 of runs of the plant node here, each started by its own RunControl START (the ECU resets):
 
-* one lockstep run of :data:`hil.bench.vcan.SEGMENT_RUN` (10 000 cycles): its rate over the
+* one lockstep run of :data:`hil.bench.segment.SEGMENT_RUN` (10 000 cycles): its rate over the
   ping-pongs just before and after the session (``hil_vs_c_pingpong``, ``hil_vs_pingpong``
   of that ECU);
 * realtime runs at each of :data:`REALTIME_SCALES` (simulated time at that many times wall
@@ -26,6 +26,8 @@ import subprocess
 import sys
 from pathlib import Path
 from typing import Any
+
+from hil.bench.segment import SEGMENT_RUN
 
 REALTIME_SCALES = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 REALTIME_WALL_S = 4.0
@@ -50,10 +52,9 @@ def _latency_ms(latencies_s: Any) -> dict[str, float | None]:
 
 def realtime_config(time_scale: float, *, cycles: int | None = None) -> Any:
     """The :class:`~hil.loop.simulation.SimConfig` of the realtime run at ``time_scale``:
-    ``cycles`` (default :func:`realtime_cycles`) of :data:`hil.bench.vcan.SEGMENT_RUN`'s
+    ``cycles`` (default :func:`realtime_cycles`) of :data:`hil.bench.segment.SEGMENT_RUN`'s
     scenario, no run-up (shorter than the firmware's 1 s warm-up: the runs time the path,
     not control)."""
-    from hil.bench.vcan import SEGMENT_RUN
     from hil.loop.simulation import ControllerKind, SimConfig
     from plant_sim.scenarios import parse_scenario
 
@@ -88,7 +89,6 @@ def ecu_session(out: Path, impl: str) -> dict[str, Any]:
     """One ECU process (``impl``), a lockstep run and the realtime sweep; results to ``out``."""
     import can
 
-    from hil.bench.vcan import SEGMENT_RUN
     from hil.errors import HilError
     from hil.frames.run_control import LoopMode, RunCommand, RunController, wait_for_calibration_id
     from hil.loop.simulation import ControllerKind, SimConfig

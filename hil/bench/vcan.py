@@ -44,7 +44,8 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-SEGMENT_RUN = ("barcelona-straight", 0.4, 0.6)  # scenario, hold, duration: 10 000 cycles
+from hil.bench.segment import SEGMENT_RUN
+
 SEGMENTS = 9
 IDLE_RCVBUF = 64 << 20  # the idle socket's buffer: a whole segment's frames, never read
 
