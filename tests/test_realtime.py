@@ -165,3 +165,24 @@ def test_an_answer_later_than_the_step_but_within_the_period_is_not_missing():
     assert report.latencies_s.size == 50
     lat = report.latencies_s
     assert (lat >= 0.003).all() and (lat > 0.0205).sum() <= 1
+
+
+def test_a_plant_report_is_judged_and_summarised_from_its_own_fields():
+    from firmware_model.calibration import shipped_calibration
+    from hil.frames.run_control import LoopMode
+    from hil.loop.simulation import ControllerKind, SimConfig
+    from hil.nodes.session import run_pair
+    from hil.run.realtime import judge_report
+    from plant_sim.scenarios import parse_scenario
+
+    cfg = SimConfig(profile=parse_scenario("const:250"), hold_s=0.0, duration_s=0.01,
+                    controller=ControllerKind.FIXED, run_up_from_kmh=250.0)
+    report, _ = run_pair(cfg, calibration=shipped_calibration(), mode=LoopMode.REALTIME,
+                         time_scale=0.1)
+    v = judge_report(report, time_scale=0.1)
+    assert v == judge_realtime(cycles=100, wall_s=report.wall_s,
+                               deadline_misses=report.deadline_misses,
+                               missing_commands=report.actuator["missing_commands"],
+                               dt_s=DT, time_scale=0.1)
+    lat = report.latency_percentiles_s()
+    assert lat is not None and lat["p50"] <= lat["p99"] <= lat["max"] == report.latencies_s.max()

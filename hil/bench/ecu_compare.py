@@ -40,16 +40,6 @@ def realtime_cycles(time_scale: float, *, dt_s: float = 1e-4) -> int:
     return max(500, min(10_000, round(REALTIME_WALL_S * time_scale / dt_s)))
 
 
-def _latency_ms(latencies_s: Any) -> dict[str, float | None]:
-    import numpy as np
-
-    if len(latencies_s) == 0:
-        return {"p50": None, "p99": None, "max": None}
-    lat = np.asarray(latencies_s) * 1e3
-    return {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
-            "max": float(lat.max())}
-
-
 def realtime_config(time_scale: float, *, cycles: int | None = None) -> Any:
     """The :class:`~hil.loop.simulation.SimConfig` of the realtime run at ``time_scale``:
     ``cycles`` (default :func:`realtime_cycles`) of :data:`hil.bench.segment.SEGMENT_RUN`'s
@@ -69,19 +59,20 @@ def realtime_run(bus: Any, *, time_scale: float, cycles: int | None = None
     its row of the sweep (``cycles``: as :func:`realtime_config`)."""
     from hil.frames.run_control import LoopMode
     from hil.nodes.plant import PlantNode
-    from hil.run.realtime import judge_realtime
+    from hil.run.realtime import judge_report
 
     config = realtime_config(time_scale, cycles=cycles)
     rep = PlantNode(bus=bus, config=config, time_scale=time_scale).run(mode=LoopMode.REALTIME)
-    missing = int(rep.actuator["missing_commands"] or 0)
-    verdict = judge_realtime(cycles=int(rep.commands.size), wall_s=rep.wall_s,
-                             deadline_misses=rep.deadline_misses, missing_commands=missing,
-                             dt_s=config.dt_s, time_scale=time_scale)
+    verdict = judge_report(rep, time_scale=time_scale)
+    lat = rep.latency_percentiles_s()
     return {"time_scale": time_scale, "cycles": int(rep.commands.size),
             "target_cycles_per_s": verdict.target_cycles_per_s,
             "cycles_per_s": verdict.achieved_cycles_per_s,
-            "deadline_misses": rep.deadline_misses, "missing_commands": missing,
-            "latency_ms": _latency_ms(rep.latencies_s), "valid": verdict.valid,
+            "deadline_misses": rep.deadline_misses,
+            "missing_commands": verdict.missing_commands,
+            "latency_ms": {k: None if lat is None else lat[k] * 1e3
+                           for k in ("p50", "p99", "max")},
+            "valid": verdict.valid,
             "reason": verdict.reason()}
 
 

@@ -72,6 +72,7 @@ class ExternalEcu:
 
     def __init__(self, *, channel: str, out_dir: Path) -> None:
         from hil.run.c_ecu_process import c_ecu_executable
+        from hil.run.hil_run import wait_ready
 
         db = load_database()
         self._status = message(db, Frame.ECU_STATUS)
@@ -86,13 +87,11 @@ class ExternalEcu:
         self._proc = subprocess.Popen(
             [str(c_ecu_executable()), channel, "--status-each-frame", "--timeout", "60",
              "--ready-file", str(ready)], stdout=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 30.0
-        while not ready.exists():
-            if self._proc.poll() is not None or time.monotonic() > deadline:
-                self._watch.shutdown()
-                raise ExternalEcuError(f"the C ECU did not start on {channel} (exit code "
-                                       f"{self._proc.poll()})")
-            time.sleep(0.01)
+        try:
+            wait_ready(self._proc, ready, timeout_s=30.0)
+        except HilError:
+            self.kill()
+            raise
 
     def _next_own(self, what: str) -> can.Message:
         deadline = time.monotonic() + SETTLE_TIMEOUT_S

@@ -77,6 +77,15 @@ class PlantRunReport:
         """Achieved loop rate."""
         return self.commands.size / self.wall_s if self.wall_s > 0 else 0.0
 
+    def latency_percentiles_s(self) -> dict[str, float] | None:
+        """Realtime: ``p50``, ``p99`` and ``max`` of :attr:`latencies_s` [s] (None: none)."""
+        if self.latencies_s.size == 0:
+            return None
+        lat = self.latencies_s
+        return {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
+                "max": float(lat.max())}
+
+
 
 @dataclass
 class PlantNode:

@@ -16,8 +16,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from can_dbc import Frame, load_database
 from can_dbc.database import message
 from firmware_model.calibration import Calibration
@@ -34,7 +32,7 @@ from hil.loop.simulation import SimConfig
 from hil.nodes.plant import PlantNode, PlantRunReport
 from hil.nodes.session import CalibrationMismatchError, open_bus
 from hil.run.finish import finish_run, save_loop
-from hil.run.realtime import judge_realtime
+from hil.run.realtime import judge_report
 from hil.run.run_config import calibration_from
 
 
@@ -64,13 +62,12 @@ def _final_ecu_status(bus: Any, *, wait_s: float) -> dict[str, int] | None:
 
 
 def _latency(report: PlantRunReport) -> dict[str, Any]:
-    lat = report.latencies_s * 1e6
-    if lat.size == 0:
+    lat = report.latency_percentiles_s()
+    if lat is None:
         return {"latency_us": None, "deadline_misses": report.deadline_misses}
-    return {"latency_us": {"p50": float(np.percentile(lat, 50)),
-                           "p99": float(np.percentile(lat, 99)), "max": float(lat.max())},
+    return {"latency_us": {k: v * 1e6 for k, v in lat.items()},
             "deadline_misses": report.deadline_misses,
-            "commands_received": int(lat.size)}
+            "commands_received": int(report.latencies_s.size)}
 
 
 def run_plant(args: argparse.Namespace, config: SimConfig,
@@ -124,10 +121,7 @@ def _summarise(args: argparse.Namespace, config: SimConfig, cal: Calibration,
         **_latency(report),
     }
     if report.mode is LoopMode.REALTIME:
-        verdict = judge_realtime(cycles=int(report.commands.size), wall_s=report.wall_s,
-                                 deadline_misses=report.deadline_misses,
-                                 missing_commands=int(report.actuator["missing_commands"] or 0),
-                                 dt_s=config.dt_s, time_scale=args.time_scale)
+        verdict = judge_report(report, time_scale=args.time_scale)
         summary.update(verdict.as_dict())
         if not verdict.valid:
             progress(f"plant: {verdict.reason()}")

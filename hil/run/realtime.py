@@ -78,3 +78,13 @@ def judge_realtime(*, cycles: int, wall_s: float, deadline_misses: int,
                            achieved_cycles_per_s=cycles / wall_s if wall_s > 0 else 0.0,
                            deadline_misses=deadline_misses, missing_commands=missing_commands,
                            cycles=cycles, limits=limits or RealtimeLimits())
+
+
+def judge_report(report: Any, *, time_scale: float,
+                 limits: RealtimeLimits | None = None) -> RealtimeVerdict:
+    """:func:`judge_realtime` on a realtime :class:`~hil.nodes.plant.PlantRunReport`."""
+    return judge_realtime(cycles=int(report.commands.size), wall_s=report.wall_s,
+                          deadline_misses=report.deadline_misses,
+                          missing_commands=int(report.actuator["missing_commands"] or 0),
+                          dt_s=report.result.config.dt_s, time_scale=time_scale,
+                          limits=limits)
