@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hil.bench.segment import SEGMENT_RUN
+from hil.bench.segment import SEGMENT_RUN, segment_config
 
 REALTIME_SCALES = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 REALTIME_WALL_S = 4.0
@@ -82,14 +82,10 @@ def ecu_session(out: Path, impl: str) -> dict[str, Any]:
 
     from hil.errors import HilError
     from hil.frames.run_control import LoopMode, RunCommand, RunController, wait_for_calibration_id
-    from hil.loop.simulation import ControllerKind, SimConfig
     from hil.nodes.plant import PlantNode
     from hil.run.hil_run import stop_processes, wait_ready
-    from plant_sim.scenarios import parse_scenario
 
-    scenario, hold, duration = SEGMENT_RUN
-    lockstep = SimConfig(profile=parse_scenario(scenario), hold_s=hold, duration_s=duration,
-                         controller=ControllerKind.FIXED)
+    lockstep = segment_config()
     ready = out.with_suffix(".ready")
     ecu = subprocess.Popen([sys.executable, "-B", "-m", "hil", "ecu", "--impl", impl,
                             "--interface", "socketcan", "--channel", "vcan0", "--json",

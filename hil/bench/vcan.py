@@ -44,7 +44,7 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from hil.bench.segment import SEGMENT_RUN
+from hil.bench.segment import segment_config
 
 SEGMENTS = 9
 IDLE_RCVBUF = 64 << 20  # the idle socket's buffer: a whole segment's frames, never read
@@ -141,14 +141,10 @@ def segment(out: Path, third: Third = Third.NONE) -> dict[str, Any]:
     import can
 
     from hil.frames.run_control import LoopMode, RunCommand, RunController, wait_for_calibration_id
-    from hil.loop.simulation import ControllerKind, SimConfig
     from hil.nodes.plant import PlantNode
     from hil.run.hil_run import stop_processes, wait_ready
-    from plant_sim.scenarios import parse_scenario
 
-    scenario, hold, duration = SEGMENT_RUN
-    config = SimConfig(profile=parse_scenario(scenario), hold_s=hold, duration_s=duration,
-                       controller=ControllerKind.FIXED)
+    config = segment_config()
     ready = out.with_suffix(".ready")
     ecu = subprocess.Popen([sys.executable, "-B", "-m", "hil", "ecu", "--interface",
                             "socketcan", "--channel", "vcan0", "--json", "--timeout", "120",
