@@ -271,3 +271,47 @@ def test_a_guest_cut_off_keeps_what_it_measured(tmp_path, monkeypatch):
     rows = vcan_rows(s)
     assert rows[-1].startswith("| vcan_run | cut off |")
     assert any(r.startswith("| hil_logged_vs_pingpong | not measured |") for r in rows)
+
+
+@pytest.mark.parametrize("missing", [None, "ecu", "pingpong"])
+def test_the_guests_c_executables_are_built_before_the_boot(monkeypatch, missing):
+    """The guest's tree and cache are read-only: the C ECU must be in the cache at boot
+    (a fresh machine's bench found none and its C ECU session exited with 2)."""
+    import subprocess
+
+    from firmware.build import ToolMissingError
+    from hil.bench import c_pingpong, vcan
+    from hil.run import c_ecu_process
+    from hil.run import vcan as door
+
+    events: list[str] = []
+
+    def built(what):
+        def build():
+            if what == missing:
+                raise ToolMissingError(f"no gcc for the {what}")
+            events.append(what)
+            return f"/cache/{what}"
+        return build
+
+    def boot(argv, **kw):
+        events.append("boot")
+        events.append(" ".join(argv))
+        return None, subprocess.CompletedProcess(argv, 1, "", "no result")
+
+    monkeypatch.setattr(c_pingpong, "build_c_pingpong", built("pingpong"))
+    monkeypatch.setattr(c_ecu_process, "c_ecu_executable", built("ecu"))
+    monkeypatch.setattr(door, "run_where_vcan", boot)
+    said: list[str] = []
+    rep = vcan.bench_hil_vs_pingpong(progress=said.append)
+    assert rep["ratio"] is None and "not measured" in rep["reason"]
+    boot_at = events.index("boot")
+    if missing is None:
+        assert events[:boot_at] == ["pingpong", "ecu"]
+        assert "--c-pingpong /cache/pingpong" in events[boot_at + 1]
+    elif missing == "ecu":
+        assert events[:boot_at] == ["pingpong"]
+        assert any("C ECU's session: not measured: no gcc for the ecu" in s for s in said)
+    else:  # nothing C is measured, the rest still is
+        assert events[:boot_at] == [] and "--c-pingpong" not in events[boot_at + 1]
+        assert any("not measured: no gcc for the pingpong" in s for s in said)

@@ -289,11 +289,33 @@ def summarise(raw: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _host_builds(progress: Callable[[str], None]) -> list[str]:
+    """Build the guest's C executables here, the guest's argv for them.
+
+    The guest sees the host's files read-only: it finds in the build cache only what was
+    built before the boot (the C ping-pong, passed by path, and the C ECU that
+    ``porpoise ecu --impl c`` takes from the cache). Without a compiler the rest is still
+    measured and the rows say why not.
+    """
+    from firmware import CFirmwareError
+    from hil.bench.c_pingpong import build_c_pingpong
+    from hil.run.c_ecu_process import c_ecu_executable
+
+    try:
+        c_argv = ["--c-pingpong", str(build_c_pingpong())]
+    except CFirmwareError as exc:
+        progress(f"hil_vs_c_pingpong: not measured: {exc}")
+        return []
+    try:
+        progress(f"C ECU: {c_ecu_executable()}")
+    except CFirmwareError as exc:  # its session fails in the guest and says so
+        progress(f"the C ECU's session: not measured: {exc}")
+    return c_argv
+
+
 def bench_hil_vs_pingpong(*, progress: Callable[[str], None],
                           timeout_s: float = 4800.0) -> dict[str, Any]:
     """Run :func:`guest` where vcan0 is up (the VM here); never raises for a failed run."""
-    from firmware import CFirmwareError
-    from hil.bench.c_pingpong import build_c_pingpong
     from hil.errors import HilError
     from hil.run.vcan import VmPolicy, run_where_vcan
 
@@ -302,11 +324,7 @@ def bench_hil_vs_pingpong(*, progress: Callable[[str], None],
         progress(f"hil_vs_c_pingpong: {SEGMENTS} HIL segments and a logged HIL run between "
                  f"{SEGMENTS + 2} pairs of ping-pongs (C, python-can) over vcan0, then the C "
                  "and the model ECU in lockstep and realtime (in the VM: 15 to 40 minutes)")
-        try:  # built here: the guest sees the host's files and C library
-            c_argv = ["--c-pingpong", str(build_c_pingpong())]
-        except CFirmwareError as exc:  # no compiler: the rest is still measured
-            progress(f"hil_vs_c_pingpong: not measured: {exc}")
-            c_argv = []
+        c_argv = _host_builds(progress)
         try:
             _, r = run_where_vcan([sys.executable, "-m", "hil.bench.vcan", "--guest",
                                    str(folder), *c_argv],
