@@ -3,16 +3,28 @@
 from __future__ import annotations
 
 import sys
+from types import MappingProxyType
 
-NODE_COMMANDS = frozenset({"ecu", "plant"})
-"""Subcommands that never read or write a ``.mf4`` log."""
+NOT_IMPORTED = MappingProxyType({
+    "ecu": ("asammdf", "scipy"),
+    "plant": ("asammdf",),
+})
+"""Modules a node process never needs and must not pay for, by subcommand.
 
-if len(sys.argv) > 1 and sys.argv[1] in NODE_COMMANDS:
-    # python-can imports asammdf (if installed) at ``import can``, for .mf4 logs only:
-    # 0.4 s here, 10 s inside the emulated VM, for every node process. A ``None`` entry
-    # makes that import fail, as if asammdf were not installed; the nodes log nothing.
-    sys.modules.setdefault("asammdf", None)  # type: ignore[arg-type]
+Each import costs seconds inside the emulated VM, for every node process. python-can
+imports asammdf (if installed) at ``import can``, for ``.mf4`` logs only: the nodes log
+nothing. numba's cache load imports ``numba.np.linalg``, which asks scipy for its BLAS
+flavour (scipy.linalg: 0.5 s here, 10 s of CPU in the VM); the ECU's compiled code uses no
+BLAS and the ECU never designs or discretises (the modules that do import scipy inside
+their functions), while the plant needs scipy (optimize, interpolate). A ``None`` entry in
+``sys.modules`` makes the import fail as if the module were not installed
+(tests/test_ecu_start.py runs the ECU's paths so).
+"""
 
-from hil.cli import main  # noqa: E402  (after the entry above, on purpose)
+if len(sys.argv) > 1:
+    for _name in NOT_IMPORTED.get(sys.argv[1], ()):
+        sys.modules.setdefault(_name, None)  # type: ignore[arg-type]
+
+from hil.cli import main  # noqa: E402  (after the entries above, on purpose)
 
 sys.exit(main())

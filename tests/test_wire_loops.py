@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from bad_frames import KINDS, sensor_frame
 from can.interfaces.socketcan.socketcan import build_can_frame
+from ecu_paths import python_can_ecu, wire_ecu
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -156,42 +157,12 @@ def test_both_paths_put_the_same_bytes_on_the_wire_for_a_whole_run():
 
 
 # -- bad frames: the ECU's wire loop judges them as python-can's path does -----------------
-def _python_can_ecu(frames: list[can.Message]) -> tuple[EcuNode, list[bytes]]:
-    bus = NullBus()
-    ecu = EcuNode(bus=bus, calibration=CAL)
-    ecu.reset()
-    for m in frames:
-        ecu.handle(m)
-    return ecu, [build_can_frame(m) for m in bus.sent]
-
-
-def _wire_ecu(frames: list[can.Message]) -> tuple[EcuNode, list[bytes]]:
-    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
-    with a, b:
-        ecu = EcuNode(bus=NullBus(keep_sent=False), calibration=CAL, use_port=RawPort(sock=b))
-        ecu.reset()
-        thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": 5.0}, daemon=True)
-        thread.start()
-        for m in frames:
-            a.send(build_can_frame(m))
-        sent = []
-        a.settimeout(0.3)
-        try:
-            while True:
-                sent.append(a.recv(72))
-        except TimeoutError:
-            pass
-        b.shutdown(socket.SHUT_RD)
-        thread.join(timeout=5.0)
-    return ecu, sent
-
-
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.sampled_from(KINDS), min_size=1, max_size=160))
 def test_bad_frames_on_the_wire_are_judged_as_on_python_cans_path(kinds):
     frames = [sensor_frame(k, kind) for k, kind in enumerate(kinds)]
-    ref, ref_sent = _python_can_ecu(frames)
-    got, got_sent = _wire_ecu(frames)
+    ref, ref_sent = python_can_ecu(frames)
+    got, got_sent = wire_ecu(frames)
     assert got_sent == ref_sent
     assert got.sensor_rx.rejected == ref.sensor_rx.rejected
     for name in ("cycles", "frames_received", "ignored", "run_controls"):
@@ -202,7 +173,7 @@ def test_bad_frames_on_the_wire_are_judged_as_on_python_cans_path(kinds):
 @pytest.mark.parametrize("kind", KINDS[1:])
 def test_each_bad_frame_kind_alone_between_good_ones(kind):
     frames = [sensor_frame(0), sensor_frame(1, kind), sensor_frame(2)]
-    ref, ref_sent = _python_can_ecu(frames)
-    got, got_sent = _wire_ecu(frames)
+    ref, ref_sent = python_can_ecu(frames)
+    got, got_sent = wire_ecu(frames)
     assert got_sent == ref_sent and got.sensor_rx.rejected == ref.sensor_rx.rejected
     assert got.stats.ignored == ref.stats.ignored
