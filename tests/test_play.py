@@ -63,7 +63,9 @@ def test_a_recorded_run_plays_against_a_live_ecu_and_every_command_matches(
     assert rep["commands_checked"] == len(_ids(run_log, "010")) > 10_000
     assert rep["mismatches"] == 0 and rep["missing"] == 0 and rep["unexpected"] == 0
     assert rep["first_mismatch"] is None
-    assert rep["wall_s"] >= rep["log_span_s"] > 0.5  # played at the logged timing
+    # played at the logged timing; the span is the recording's wall time, whatever this
+    # machine's speed (a fast one records the 10 600 cycles in under 0.5 s)
+    assert rep["wall_s"] >= rep["log_span_s"] > 0.0
     assert 0 <= rep["lag_ms"]["p50"] <= rep["lag_ms"]["max"]
     assert all(g["gap_s"] > rep["max_gap_s"] == g["played_s"] for g in rep["shortened_gaps"])
 

@@ -173,7 +173,10 @@ def test_the_command_reports_frames_cycles_and_spans(lockstep, tmp_path, capsys)
     assert main(["log", "retime", str(lockstep[0]), "--out", str(out), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["frames"] == len(out.read_text().splitlines()) and rep["cycles"] == 3000
-    assert rep["span_after_s"] < rep["span_before_s"] and rep["period_us"] == 100
+    assert rep["period_us"] == 100  # 3000 cycles in simulated time, whatever the recording's
+    period_s = rep["period_us"] * 1e-6
+    assert rep["span_after_s"] == pytest.approx(rep["cycles"] * period_s, abs=2 * period_s)
+    assert rep["span_after_s"] != rep["span_before_s"]
     assert main(["log", "retime", str(out), "--out", str(out)]) == 2
     assert "expected a new file" in capsys.readouterr().err
     assert main(["log"]) == 2 and "expected an action: retime" in capsys.readouterr().err
