@@ -1,9 +1,11 @@
 """Nonlinear quarter-car dynamics of eq. (2.1) in the state of eq. (2.4).
 
 State ``x = [z_s - z_u, z_s' - z_u', z_u, z_u']``; input the actuator force ``u`` [N]
-(positive pushes the masses apart); disturbance the airspeed ``v`` [m/s]. The derivative
-follows the appendix's plant function, which keeps the ``+k_t/m_u (x3 - l_t)`` term that
-eq. (2.6) drops (errata point 1).
+(positive pushes the masses apart); disturbances the airspeed ``v`` [m/s] and the road
+height ``r`` under the tyre [m] (a kerb, :mod:`plant_sim.kerbs`: the tyre spring acts on
+``z_u - r``; 0 on the flat track, where every result is bit-identical to the study's form).
+The derivative follows the appendix's plant function, which keeps the ``+k_t/m_u (x3 - l_t)``
+term that eq. (2.6) drops (errata point 1).
 
 Integration is a fixed-step classical RK4 (:func:`rk4_step`). Two discontinuous events are
 handled *between* steps, never inside the four RK4 stages, so each stage sees a smooth
@@ -36,7 +38,7 @@ State4 = tuple[float, float, float, float]
 
 @jit
 def derivative(
-    x1: float, x2: float, x3: float, x4: float, u: float, v: float, stalled: bool,
+    x1: float, x2: float, x3: float, x4: float, u: float, v: float, r: float, stalled: bool,
     c: PlantConstants,
 ) -> State4:
     """State derivative of the nonlinear plant (appendix 5.2, ``F_trial``).
@@ -49,6 +51,8 @@ def derivative(
         Actuator force [N].
     v : float
         Airspeed [m/s].
+    r : float
+        Road height under the tyre [m].
     stalled : bool
         Hysteresis flag of the floor.
     c : PlantConstants
@@ -62,8 +66,9 @@ def derivative(
     z = x1 + x3 - c.h
     fz = aero_force(z, x2 + x4, stalled, v, c)
     spring = c.ks * (x1 - c.ls) + c.cs * x2
-    dx2 = c.mr * (u - spring) + c.kt * (x3 - c.lt) / c.mu - fz / c.ms
-    dx4 = -c.g + (spring - u) / c.mu - c.kt * (x3 - c.lt) / c.mu
+    tyre_z = x3 - r  # x3 itself on the flat track (r = 0.0): the same bits
+    dx2 = c.mr * (u - spring) + c.kt * (tyre_z - c.lt) / c.mu - fz / c.ms
+    dx4 = -c.g + (spring - u) / c.mu - c.kt * (tyre_z - c.lt) / c.mu
     return x2, dx2, x4, dx4
 
 
@@ -79,31 +84,31 @@ def sprung_acceleration(
 
 
 @jit
-def tyre_force(x3: float, c: PlantConstants) -> float:
-    """Vertical tyre force on the ground [N]; ``<= 0`` means the tyre has lifted off."""
-    return c.kt * (c.lt - x3)
+def tyre_force(x3: float, r: float, c: PlantConstants) -> float:
+    """Vertical tyre force on the ground (road height ``r``) [N]; ``<= 0`` means the tyre
+    has lifted off."""
+    return c.kt * (c.lt - (x3 - r))
 
 
 @jit
 def rk4_step(
     x1: float, x2: float, x3: float, x4: float, u: float,
-    v0: float, v_mid: float, v1: float, stalled: bool, dt: float, c: PlantConstants,
+    v0: float, v_mid: float, v1: float, r0: float, r_mid: float, r1: float, stalled: bool,
+    dt: float, c: PlantConstants,
 ) -> State4:
     """One classical RK4 step of length ``dt`` with the force held and the flag frozen.
 
-    ``v0``, ``v_mid`` and ``v1`` are the airspeeds at the start, middle and end of the step.
+    ``v0``, ``v_mid`` and ``v1`` are the airspeeds at the start, middle and end of the step,
+    ``r0``, ``r_mid`` and ``r1`` the road heights there.
     """
-    k1 = derivative(x1, x2, x3, x4, u, v0, stalled, c)
+    k1 = derivative(x1, x2, x3, x4, u, v0, r0, stalled, c)
     h2 = 0.5 * dt
-    k2 = derivative(
-        x1 + h2 * k1[0], x2 + h2 * k1[1], x3 + h2 * k1[2], x4 + h2 * k1[3], u, v_mid, stalled, c
-    )
-    k3 = derivative(
-        x1 + h2 * k2[0], x2 + h2 * k2[1], x3 + h2 * k2[2], x4 + h2 * k2[3], u, v_mid, stalled, c
-    )
-    k4 = derivative(
-        x1 + dt * k3[0], x2 + dt * k3[1], x3 + dt * k3[2], x4 + dt * k3[3], u, v1, stalled, c
-    )
+    k2 = derivative(x1 + h2 * k1[0], x2 + h2 * k1[1], x3 + h2 * k1[2], x4 + h2 * k1[3], u,
+                    v_mid, r_mid, stalled, c)
+    k3 = derivative(x1 + h2 * k2[0], x2 + h2 * k2[1], x3 + h2 * k2[2], x4 + h2 * k2[3], u,
+                    v_mid, r_mid, stalled, c)
+    k4 = derivative(x1 + dt * k3[0], x2 + dt * k3[1], x3 + dt * k3[2], x4 + dt * k3[3], u,
+                    v1, r1, stalled, c)
     s = dt / 6.0
     return (
         x1 + s * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),

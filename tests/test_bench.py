@@ -315,3 +315,13 @@ def test_the_guests_c_executables_are_built_before_the_boot(monkeypatch, missing
     else:  # nothing C is measured, the rest still is
         assert events[:boot_at] == [] and "--c-pingpong" not in events[boot_at + 1]
         assert any("not measured: no gcc for the pingpong" in s for s in said)
+
+
+def test_python_control_integrates_the_same_derivative_to_the_same_floor_height():
+    """The python-control reference calls the plant's derivative with its every argument
+    (a new plant input must reach it too, or the bench breaks only when it runs)."""
+    from hil.bench.report import bench_python_control
+
+    rep = bench_python_control(duration_s=0.05, repeats=1)
+    assert rep["max_floor_height_deviation_m"] < 1e-6
+    assert rep["python_control_wall_s"] > 0 and rep["ours_wall_s"] > 0

@@ -165,6 +165,9 @@ def _other_value(action):
     """A value of ``action`` that is not its default, as it is written on a command line."""
     if action.nargs == 0:
         return None
+    written = {"gust": "8:60@1.5", "kerb": "sausage40@0.1"}  # options with a syntax of their own
+    if action.dest in written:
+        return written[action.dest]
     if action.choices:
         return str(next(c for c in action.choices if c != action.default))
     if action.type is int:
@@ -180,7 +183,8 @@ def test_every_run_option_round_trips_through_its_argv():
     actions = run_option_actions()
     assert {a.dest for a in actions} >= {"scenario", "duration", "accel_scale", "ref_raise",
                                          "noise_scale", "seed", "hold", "delay",
-                                         "accel_bandwidth", "controller", "startup"}
+                                         "accel_bandwidth", "controller", "startup", "wind",
+                                         "gust", "altitude", "temperature", "kerb"}
     argv = []
     for a in actions:
         value = _other_value(a)

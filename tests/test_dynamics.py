@@ -23,7 +23,7 @@ C = P.constants()
 @pytest.mark.parametrize("kmh", [0.0, 1.0, 100.0, 250.0, 280.0, 285.0])
 def test_open_loop_equilibrium_is_a_fixed_point(kmh):
     x = open_loop_equilibrium(kmh / 3.6, P)
-    d = derivative(x[0], x[1], x[2], x[3], 0.0, kmh / 3.6, False, C)
+    d = derivative(x[0], x[1], x[2], x[3], 0.0, kmh / 3.6, 0.0, False, C)
     assert np.abs(d).max() < 1e-9
     assert x[0] + x[2] - C.h > C.z_stall
 
@@ -37,7 +37,7 @@ def test_static_equilibrium_is_the_unloaded_heights():
 def test_design_operating_point_is_a_fixed_point_with_u_star():
     op = operating_point(P)
     x = op.x_star
-    d = derivative(x[0], x[1], x[2], x[3], op.u_star_n, op.v_star_mps, False, C)
+    d = derivative(x[0], x[1], x[2], x[3], op.u_star_n, op.v_star_mps, 0.0, False, C)
     assert np.abs(d).max() < 1e-9
     assert x[0] + x[2] - C.h == pytest.approx(C.z_max)
 
@@ -58,7 +58,7 @@ def test_rk4_is_fourth_order():
     def run(dt, n):
         x = tuple(x0)
         for _ in range(n):
-            x = rk4_step(*x, 0.0, 55.0, 55.0, 55.0, False, dt, C)
+            x = rk4_step(*x, 0.0, 55.0, 55.0, 55.0, 0.0, 0.0, 0.0, False, dt, C)
         return np.array(x)
 
     ref = run(1.25e-5, 800)
@@ -88,13 +88,13 @@ def test_no_impact_at_or_above_ground(dz):
 @pytest.mark.parametrize(("x3", "lifted"), [(0.1, False), (C.lt - 1e-9, False), (C.lt, True),
                                              (C.lt + 1e-9, True)])
 def test_tyre_force_sign_marks_lift_off(x3, lifted):
-    assert (tyre_force(x3, C) <= 0.0) is lifted
+    assert (tyre_force(x3, 0.0, C) <= 0.0) is lifted
 
 
 @settings(max_examples=50)
 @given(kmh=st.floats(0, 280), u=st.floats(-20000, 20000))
 def test_sprung_acceleration_matches_the_derivative(kmh, u):
     x = open_loop_equilibrium(kmh / 3.6, P)
-    d = derivative(x[0], x[1], x[2], x[3], u, kmh / 3.6, False, C)
+    d = derivative(x[0], x[1], x[2], x[3], u, kmh / 3.6, 0.0, False, C)
     a = sprung_acceleration(x[0], x[1], x[2], x[3], u, kmh / 3.6, False, C)
     assert a == pytest.approx(d[1] + d[3], abs=1e-6)

@@ -10,7 +10,11 @@ from hil.frames.run_control import LoopMode, RunCommand, RunController
 from hil.loop.simulation import ControllerKind, SimConfig
 from hil.nodes.ecu import EcuNode, EcuState
 from hil.nodes.session import compare_with_cosim, cosim_reference, run_pair
+from plant_sim.atmosphere import Atmosphere
+from plant_sim.environment import Environment
+from plant_sim.kerbs import parse_kerb
 from plant_sim.scenarios import parse_scenario
+from plant_sim.wind import Wind, parse_gust
 
 CAL = shipped_calibration()
 
@@ -30,6 +34,19 @@ def test_lockstep_run_is_bit_identical_to_the_cosimulation():
     assert np.array_equal(report.result.floor_height_m, ref.floor_height_m)
     assert np.any(report.commands != 0)  # the firmware did act (RUN after 1 s of warm-up)
     assert sum(ecu.sensor_rx.rejected.values()) == 0
+
+
+def test_with_wind_thin_air_and_a_kerb_the_lockstep_run_stays_bit_identical():
+    env = Environment(wind=Wind(headwind_mps=-6.0, gust=parse_gust("7:40@0.05")),
+                      atmosphere=Atmosphere(altitude_m=2285.0),
+                      kerbs=(parse_kerb("sausage40@0.15"),))
+    cfg = _config(environment=env)
+    report, _ = run_pair(cfg, calibration=CAL)
+    ref = cosim_reference(cfg, calibration=CAL)
+    assert compare_with_cosim(report.commands, ref).bit_identical
+    assert np.array_equal(report.result.tyre_force_n, ref.tyre_force_n)
+    calm = cosim_reference(_config(), calibration=CAL)
+    assert not np.array_equal(ref.floor_height_m, calm.floor_height_m)  # the inputs did act
 
 
 def test_a_corrupted_command_breaks_bit_identity_detectably():

@@ -49,14 +49,15 @@ def test_an_entry_point_computes_what_the_dispatcher_does():
     from hil.loop.plant_step import plant_advance
 
     (ps_a, c), (ps_b, _) = _plant_state(), _plant_state()
-    step = jit.entry_point(plant_advance, ps_a, 0.0, 0.0, 0.0, 1e-4, c)
+    step = jit.entry_point(plant_advance, ps_a, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e-4, c)
     for k in range(50):
         force = 300.0 * np.sin(k / 5)
         ps_a.acting[0] = ps_b.acting[0] = force
-        step(ps_a, 60.0, 60.1, 60.2, 1e-4, c)
-        plant_advance(ps_b, 60.0, 60.1, 60.2, 1e-4, c)
+        step(ps_a, 60.0, 60.1, 60.2, 0.0, 0.0, 0.0, 1e-4, c)
+        plant_advance(ps_b, 60.0, 60.1, 60.2, 0.0, 0.0, 0.0, 1e-4, c)
     assert np.array_equal(ps_a.x, ps_b.x) and ps_a.x[0] != 0.1
-    assert step(ps_a, 60, 60, 60, 1e-4, c) is None  # ints where floats are declared: converted
+    # ints where floats are declared: converted
+    assert step(ps_a, 60, 60, 60, 0, 0, 0, 1e-4, c) is None
 
 
 def test_without_numba_an_entry_point_is_the_function_itself():

@@ -34,7 +34,11 @@ from hil.loop.simulation import ControllerKind, SimConfig
 from hil.nodes.ecu import EcuNode
 from hil.nodes.plant import PlantNode
 from hil.nodes.session import compare_with_cosim, cosim_reference, run_pair, run_socket_pair
+from plant_sim.atmosphere import Atmosphere
+from plant_sim.environment import Environment
+from plant_sim.kerbs import parse_kerb
 from plant_sim.scenarios import parse_scenario
+from plant_sim.wind import Wind
 
 CAL = shipped_calibration()
 CODEC = loop_codec()
@@ -63,8 +67,13 @@ def test_the_command_line_offers_every_frame_path():
     assert tuple(p.value for p in FramePath) == FRAME_PATHS
 
 
-def test_the_wire_loops_are_bit_identical_to_the_cosimulation():
-    cfg = _config()
+WINDY_KERB = Environment(wind=Wind(headwind_mps=8.0), atmosphere=Atmosphere(altitude_m=760.0),
+                         kerbs=(parse_kerb("flat25@0.02"),))
+
+
+@pytest.mark.parametrize("env", [Environment(), WINDY_KERB], ids=["study", "wind-air-kerb"])
+def test_the_wire_loops_are_bit_identical_to_the_cosimulation(env):
+    cfg = _config(environment=env)
     report, ecu = run_socket_pair(cfg, calibration=CAL)
     assert report.frame_path == "raw"
     ref = cosim_reference(cfg, calibration=CAL)

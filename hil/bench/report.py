@@ -109,7 +109,7 @@ def bench_python_control(*, duration_s: float, repeats: int) -> dict[str, float]
     f = getattr(derivative, "py_func", derivative)
 
     def updfcn(t: float, x: np.ndarray, u: np.ndarray, _p: Any) -> np.ndarray:
-        return np.array(f(x[0], x[1], x[2], x[3], 0.0, u[0], False, c))
+        return np.array(f(x[0], x[1], x[2], x[3], 0.0, u[0], 0.0, False, c))
 
     sys_nl = ct.nlsys(updfcn, None, inputs=1, states=4, outputs=4, name="quarter_car")
     T = np.arange(round(duration_s / 1e-4) + 1) * 1e-4

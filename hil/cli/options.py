@@ -102,6 +102,30 @@ def add_mode(parser: argparse.ArgumentParser) -> None:
                         "0.05 where 10 kHz cannot be held, as in the VM)")
 
 
+def _gust(text: str) -> str:
+    """``--gust``: checked here (a clear usage error), kept as text (forwarded whole)."""
+    from plant_sim.errors import ParameterError
+    from plant_sim.wind import parse_gust
+
+    try:
+        parse_gust(text)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text.strip()
+
+
+def _kerb(text: str) -> str:
+    """``--kerb``: checked here, kept as text (as :func:`_gust`)."""
+    from plant_sim.errors import ParameterError
+    from plant_sim.kerbs import parse_kerb
+
+    try:
+        parse_kerb(text)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text.strip()
+
+
 def _positive(text: str) -> float:
     value = float(text)
     if not value > 0:
@@ -157,6 +181,23 @@ def _declare_run_options(g: argparse._ArgumentGroup, d: RunDefaults) -> None:
                    help="float reference or the fixed-point firmware")
     g.add_argument("--startup", choices=("ecu", "study"), default="ecu",
                    help="ecu: warm-up + bumpless; study: observer at the true state")
+    _declare_environment(g)
+
+
+def _declare_environment(g: argparse._ArgumentGroup) -> None:
+    """Wind, air and kerbs (docs/environment.md); the defaults are the study's."""
+    g.add_argument("--wind", type=float, default=0.0, metavar="M_PER_S",
+                   help="constant headwind [m/s], negative for a tailwind; default calm")
+    g.add_argument("--gust", type=_gust, default=None, metavar="A:L@T",
+                   help="1-cosine gust: amplitude A m/s over L m of the path, entered T s "
+                   "after the trace's start (e.g. 8:60@1.5)")
+    g.add_argument("--altitude", type=float, default=0.0, metavar="M",
+                   help="altitude above sea level [m] (ISA air density); default 0")
+    g.add_argument("--temperature", type=float, default=None, metavar="C",
+                   help="ambient temperature [degC]; default the ISA one at the altitude")
+    g.add_argument("--kerb", type=_kerb, action="append", default=None, metavar="PROFILE@T",
+                   help="a kerb (flat25, sausage40) at T s or, as PROFILE@Dm, D m after the "
+                   "trace's start; repeat for more")
 
 
 def run_option_actions() -> list[argparse.Action]:

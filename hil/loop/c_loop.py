@@ -25,15 +25,15 @@ from plant_sim.sensors import SensorConstants
 
 
 @jit
-def run_loop_c(ps: PlantState, v_half: np.ndarray, noise: np.ndarray, dt: float,
-               c: PlantConstants, s: SensorConstants, step: Any, instance: int,
+def run_loop_c(ps: PlantState, v_half: np.ndarray, r_half: np.ndarray, noise: np.ndarray,
+               dt: float, c: PlantConstants, s: SensorConstants, step: Any, instance: int,
                delay: int, force_lsb: float, log: np.ndarray, counts: np.ndarray,
                commands: np.ndarray) -> None:
     """Run ``log.shape[0]`` closed-loop samples with the C step.
 
     Parameters
     ----------
-    ps, v_half, noise, dt, c, s, force_lsb, log, counts, commands
+    ps, v_half, r_half, noise, dt, c, s, force_lsb, log, counts, commands
         As :func:`hil.loop.cosim_kernel.run_loop`.
     step : CStepFunction
         ``porpoise_ctrl_step`` as a first-class function (typed ``Any``: it is callable
@@ -46,7 +46,8 @@ def run_loop_c(ps: PlantState, v_half: np.ndarray, noise: np.ndarray, dt: float,
     pending = 0.0
     inst = np.uint64(instance)
     for i in range(log.shape[0]):
-        a_cnt, p_cnt = plant_sense(ps, v_half[2 * i], noise[i, 0], noise[i, 1], c, s, log, i)
+        a_cnt, p_cnt = plant_sense(ps, v_half[2 * i], r_half[2 * i], noise[i, 0], noise[i, 1],
+                                   c, s, log, i)
         command = float(step(inst, np.int32(a_cnt), np.int32(p_cnt)))
         force = command * force_lsb
         if delay == 0:
@@ -58,15 +59,17 @@ def run_loop_c(ps: PlantState, v_half: np.ndarray, noise: np.ndarray, dt: float,
         counts[i, 0] = a_cnt
         counts[i, 1] = p_cnt
         commands[i] = command
-        plant_advance(ps, v_half[2 * i], v_half[2 * i + 1], v_half[2 * i + 2], dt, c)
+        plant_advance(ps, v_half[2 * i], v_half[2 * i + 1], v_half[2 * i + 2],
+                      r_half[2 * i], r_half[2 * i + 1], r_half[2 * i + 2], dt, c)
 
 
-def run_c(ps: PlantState, v_half: np.ndarray, noise: np.ndarray, dt: float,
-          c: PlantConstants, s: SensorConstants, calibration: Calibration, force_lsb: float,
-          log: np.ndarray, counts: np.ndarray, commands: np.ndarray) -> CController:
+def run_c(ps: PlantState, v_half: np.ndarray, r_half: np.ndarray, noise: np.ndarray,
+          dt: float, c: PlantConstants, s: SensorConstants, calibration: Calibration,
+          force_lsb: float, log: np.ndarray, counts: np.ndarray,
+          commands: np.ndarray) -> CController:
     """:func:`run_loop_c` on a fresh C controller of ``calibration``; returns it (its state
     after the run)."""
     ctrl = CController(calibration)
-    run_loop_c(ps, v_half, noise, dt, c, s, CStepFunction(), ctrl.address, calibration.delay,
-               force_lsb, log, counts, commands)
+    run_loop_c(ps, v_half, r_half, noise, dt, c, s, CStepFunction(), ctrl.address,
+               calibration.delay, force_lsb, log, counts, commands)
     return ctrl

@@ -32,7 +32,8 @@ FLOAT, FIXED = 0, 1
 
 @jit
 def run_loop(
-    ps: PlantState, v_half: np.ndarray, noise: np.ndarray, dt: float, closed_loop: bool,
+    ps: PlantState, v_half: np.ndarray, r_half: np.ndarray, noise: np.ndarray, dt: float,
+    closed_loop: bool,
     c: PlantConstants, s: SensorConstants, k: DiscreteController, ctrl: FloatState,
     kind: int, fk: FixedCoefficients, fw: FirmwareState, force_lsb: float,
     log: np.ndarray, counts: np.ndarray, commands: np.ndarray,
@@ -45,6 +46,8 @@ def run_loop(
         Plant state, updated in place.
     v_half : numpy.ndarray
         Airspeed at every half step, length ``2 n + 1``.
+    r_half : numpy.ndarray
+        Road height under the tyre at every half step, length ``2 n + 1``.
     noise : numpy.ndarray
         Unit normal noise ``(n, 2)``.
     dt : float
@@ -72,7 +75,8 @@ def run_loop(
     pending = 0.0  # force commanded, acting from the next sample (delay 1)
     delay = fk.delay if kind == FIXED else k.delay  # the firmware's delay is its calibration's
     for i in range(log.shape[0]):
-        a_cnt, p_cnt = plant_sense(ps, v_half[2 * i], noise[i, 0], noise[i, 1], c, s, log, i)
+        a_cnt, p_cnt = plant_sense(ps, v_half[2 * i], r_half[2 * i], noise[i, 0], noise[i, 1],
+                                   c, s, log, i)
         command = 0.0
         if closed_loop:
             if kind == FIXED:
@@ -90,4 +94,5 @@ def run_loop(
         counts[i, 0] = a_cnt
         counts[i, 1] = p_cnt
         commands[i] = command
-        plant_advance(ps, v_half[2 * i], v_half[2 * i + 1], v_half[2 * i + 2], dt, c)
+        plant_advance(ps, v_half[2 * i], v_half[2 * i + 1], v_half[2 * i + 2],
+                      r_half[2 * i], r_half[2 * i + 1], r_half[2 * i + 2], dt, c)

@@ -50,16 +50,17 @@ def plant_init(x0: np.ndarray, *, v0: float, c: PlantConstants) -> PlantState:
 
 
 @jit_inline
-def plant_sense(ps: PlantState, v: float, n_acc: float, n_pot: float, c: PlantConstants,
-                s: SensorConstants, log: np.ndarray, k: int) -> tuple[int, int]:
-    """Sensor counts at ``t_k``; fills row ``k`` of ``log`` (all but the force column)."""
-    return _sense(ps.x, ps.stalled, ps.acc_filter, ps.acting, v, n_acc, n_pot, c, s, log, k)
+def plant_sense(ps: PlantState, v: float, r: float, n_acc: float, n_pot: float,
+                c: PlantConstants, s: SensorConstants, log: np.ndarray, k: int) -> tuple[int, int]:
+    """Sensor counts at ``t_k`` (airspeed ``v``, road height ``r``); fills row ``k`` of
+    ``log`` (all but the force column)."""
+    return _sense(ps.x, ps.stalled, ps.acc_filter, ps.acting, v, r, n_acc, n_pot, c, s, log, k)
 
 
 @jit_inline
 def _sense(x: np.ndarray, stalled_flag: np.ndarray, acc_filter: np.ndarray,
-           acting: np.ndarray, v: float, n_acc: float, n_pot: float, c: PlantConstants,
-           s: SensorConstants, log: np.ndarray, k: int) -> tuple[int, int]:
+           acting: np.ndarray, v: float, r: float, n_acc: float, n_pot: float,
+           c: PlantConstants, s: SensorConstants, log: np.ndarray, k: int) -> tuple[int, int]:
     """:func:`plant_sense` on the fields of its :class:`PlantState` (passed one by one, as
     :func:`firmware_model.controller.fw_step` does: compiled, it is faster)."""
     x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
@@ -77,25 +78,26 @@ def _sense(x: np.ndarray, stalled_flag: np.ndarray, acc_filter: np.ndarray,
     log[k, 3] = floor_cl(z, x2 + x4, stalled, c)
     log[k, 4] = 1.0 if stalled else 0.0
     log[k, 5] = v
-    log[k, 6] = tyre_force(x3, c)
+    log[k, 6] = tyre_force(x3, r, c)
     return a_cnt, p_cnt
 
 
 @jit_inline
-def plant_advance(ps: PlantState, v0: float, v_mid: float, v1: float, dt: float,
-                  c: PlantConstants) -> None:
-    """One RK4 step with the acting force, then the ground impact and the flag update."""
-    _advance(ps.x, ps.stalled, ps.acting, ps.impacts, v0, v_mid, v1, dt, c)
+def plant_advance(ps: PlantState, v0: float, v_mid: float, v1: float, r0: float,
+                  r_mid: float, r1: float, dt: float, c: PlantConstants) -> None:
+    """One RK4 step with the acting force (airspeeds ``v*`` and road heights ``r*`` at the
+    step's start, middle and end), then the ground impact and the flag update."""
+    _advance(ps.x, ps.stalled, ps.acting, ps.impacts, v0, v_mid, v1, r0, r_mid, r1, dt, c)
 
 
 @jit_inline
 def _advance(x: np.ndarray, stalled_flag: np.ndarray, acting: np.ndarray,
-             impacts: np.ndarray, v0: float, v_mid: float, v1: float, dt: float,
-             c: PlantConstants) -> None:
+             impacts: np.ndarray, v0: float, v_mid: float, v1: float, r0: float,
+             r_mid: float, r1: float, dt: float, c: PlantConstants) -> None:
     """:func:`plant_advance` on the fields of its :class:`PlantState` (as :func:`_sense`)."""
     stalled = stalled_flag[0] != 0
-    x1, x2, x3, x4 = rk4_step(x[0], x[1], x[2], x[3], acting[0], v0, v_mid, v1, stalled,
-                              dt, c)
+    x1, x2, x3, x4 = rk4_step(x[0], x[1], x[2], x[3], acting[0], v0, v_mid, v1, r0, r_mid,
+                              r1, stalled, dt, c)
     x1, x2, x3, x4, hit = ground_impact(x1, x2, x3, x4, c)
     if hit:
         impacts[0] += 1

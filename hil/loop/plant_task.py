@@ -41,13 +41,15 @@ def check_reply(rx: np.ndarray, data_id: int, max_delta_counter: int,
 
 
 @jit
-def sense_frame(ps: PlantState, v_half: np.ndarray, noise: np.ndarray, c: PlantConstants,
-                s: SensorConstants, log: np.ndarray, counts: np.ndarray, k: int,
-                data_id: int, out: bytearray) -> None:
-    """Cycle ``k``: :func:`~hil.loop.plant_step.plant_sense` at ``t_k`` (speed ``v_half[2k]``,
-    noise row ``k``), the counts into ``counts[k]`` and the SensorData payload (counter
-    ``k`` mod 15, cycle index ``k`` mod 2**16) into the 8-byte ``out``."""
-    a, p = plant_sense(ps, v_half[2 * k], noise[k, 0], noise[k, 1], c, s, log, k)
+def sense_frame(ps: PlantState, v_half: np.ndarray, r_half: np.ndarray, noise: np.ndarray,
+                c: PlantConstants, s: SensorConstants, log: np.ndarray, counts: np.ndarray,
+                k: int, data_id: int, out: bytearray) -> None:
+    """Cycle ``k``: :func:`~hil.loop.plant_step.plant_sense` at ``t_k`` (airspeed
+    ``v_half[2k]``, road height ``r_half[2k]``, noise row ``k``), the counts into
+    ``counts[k]`` and the SensorData payload (counter ``k`` mod 15, cycle index ``k`` mod
+    2**16) into the 8-byte ``out``."""
+    a, p = plant_sense(ps, v_half[2 * k], r_half[2 * k], noise[k, 0], noise[k, 1], c, s, log,
+                       k)
     counts[k, 0] = a
     counts[k, 1] = p
     pack_sensor(out, data_id, k, k, a, p)

@@ -92,7 +92,7 @@ def _answer(fd: int, k: int, rx: np.ndarray, ids: np.ndarray, rx_state: np.ndarr
 
 @jit
 def lockstep_cycles(fd: int, k0: int, k1: int, ps: PlantState, v_half: np.ndarray,
-                    noise: np.ndarray, c: PlantConstants, s: SensorConstants,
+                    r_half: np.ndarray, noise: np.ndarray, c: PlantConstants, s: SensorConstants,
                     log: np.ndarray, counts: np.ndarray, commands: np.ndarray, dt: float,
                     force_lsb: float, ids: np.ndarray, rx_state: np.ndarray,
                     monitor: np.ndarray, layout: np.ndarray, tx_sensor: np.ndarray,
@@ -103,7 +103,8 @@ def lockstep_cycles(fd: int, k0: int, k1: int, ps: PlantState, v_half: np.ndarra
     is missing (its sensor frame sent, its step integrated); ``WRITE_FAILED`` the cycle
     whose frame was refused."""
     for k in range(k0, k1):
-        a, p = plant_sense(ps, v_half[2 * k], noise[k, 0], noise[k, 1], c, s, log, k)
+        a, p = plant_sense(ps, v_half[2 * k], r_half[2 * k], noise[k, 0], noise[k, 1], c, s,
+                           log, k)
         counts[k, 0] = a
         counts[k, 1] = p
         pack_sensor(tx_sensor[DATA_OFFSET:], ids[WireSlot.SENSOR_DATA_ID], k, k, a, p)
@@ -112,7 +113,8 @@ def lockstep_cycles(fd: int, k0: int, k1: int, ps: PlantState, v_half: np.ndarra
         force = monitor[MonitorSlot.FORCE] * force_lsb
         ps.acting[0] = force
         log[k, 2] = force
-        plant_advance(ps, v_half[2 * k], v_half[2 * k + 1], v_half[2 * k + 2], dt, c)
+        plant_advance(ps, v_half[2 * k], v_half[2 * k + 1], v_half[2 * k + 2],
+                      r_half[2 * k], r_half[2 * k + 1], r_half[2 * k + 2], dt, c)
         if k % TRUTH_EVERY == 0:
             truth_frame(tx_truth[DATA_OFFSET:], layout, log[k], monitor[MonitorSlot.PASSIVE], k)
             if wire_write(fd, tx_truth) < 0:

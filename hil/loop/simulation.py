@@ -46,6 +46,7 @@ from hil.loop.cosim_kernel import FIXED, FLOAT, N_LOG, run_loop
 from hil.loop.metrics import SimMetrics, compute_metrics
 from hil.loop.plant_step import plant_init
 from plant_sim.dynamics import starting_equilibrium
+from plant_sim.environment import Environment
 from plant_sim.params import PlantConstants, PlantParams
 from plant_sim.scenarios import SpeedProfile, sample_with_hold
 from plant_sim.sensors import SensorConstants, SensorSuite
@@ -103,6 +104,8 @@ class SimConfig:
         Traces starting faster than this are preceded by a run-up from this speed.
     run_up_accel_mps2 : float
         Mean acceleration of the run-up.
+    environment : Environment
+        Wind, air and kerbs (:mod:`plant_sim.environment`); the default is the study's.
     """
 
     profile: SpeedProfile
@@ -123,6 +126,7 @@ class SimConfig:
     plant: PlantParams = field(default_factory=PlantParams)
     actuator: ActuatorSpec = field(default_factory=ActuatorSpec)
     discretisation: Discretisation = Discretisation.ZOH
+    environment: Environment = field(default_factory=Environment)
 
     def __post_init__(self) -> None:
         duration = self.trace_duration_s
@@ -177,7 +181,7 @@ class SimConfig:
 
 
 def speed_samples(config: SimConfig) -> np.ndarray:
-    """Airspeed at every half step of the run: run-up, hold, then the trace [m/s]."""
+    """Ground speed at every half step of the run: run-up, hold, then the trace [m/s]."""
     v_half = sample_with_hold(config.profile, hold_s=config.pre_roll_s, dt_s=config.dt_s,
                               n_steps=config.n_steps)
     run_up = config.run_up_s
@@ -217,7 +221,8 @@ class SimResult:
 class PlantRun:
     """Everything the plant side of a run needs, prepared outside the loop."""
 
-    v_half: np.ndarray
+    v_half: np.ndarray  # airspeed at every half step [m/s]
+    r_half: np.ndarray  # road height under the tyre at every half step [m]
     noise: np.ndarray
     x0: np.ndarray
     v_used_mps: float
@@ -226,12 +231,16 @@ class PlantRun:
 
 
 def prepare_plant(config: SimConfig) -> PlantRun:
-    """Speed samples, seeded noise, initial equilibrium and constants of a run."""
-    v_half = speed_samples(config)
-    x0, v_used = starting_equilibrium(float(v_half[0]), config.plant)
-    return PlantRun(v_half=v_half, noise=config.sensors.standard_normals(config.n_steps,
-                                                                         seed=config.seed),
-                    x0=x0, v_used_mps=v_used, plant=config.plant.constants(),
+    """The plant's inputs (airspeed, road height), seeded noise, initial equilibrium and
+    constants of a run (the air density of its environment)."""
+    env = config.environment
+    inputs = env.inputs(speed_samples(config), dt_s=0.5 * config.dt_s,
+                        trace_start_s=config.pre_roll_s)
+    params = env.plant_params(config.plant)
+    x0, v_used = starting_equilibrium(float(inputs.airspeed_mps[0]), params)
+    return PlantRun(v_half=inputs.airspeed_mps, r_half=inputs.road_m,
+                    noise=config.sensors.standard_normals(config.n_steps, seed=config.seed),
+                    x0=x0, v_used_mps=v_used, plant=params.constants(),
                     sensors=config.sensors.constants(dt_s=config.dt_s))
 
 
@@ -307,12 +316,13 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
     if config.controller is ControllerKind.C and config.closed_loop and calibration is not None:
         from hil.loop.c_loop import run_c  # builds the C firmware on first use
 
-        c_state = run_c(ps, run.v_half, run.noise, config.dt_s, run.plant, run.sensors,
-                        calibration, config.actuator.lsb_n, log, counts, commands).state()
+        c_state = run_c(ps, run.v_half, run.r_half, run.noise, config.dt_s, run.plant,
+                        run.sensors, calibration, config.actuator.lsb_n, log, counts,
+                        commands).state()
         fw.diag[:] = c_state[-len(Diag):]
     else:
         run_loop(
-            ps, run.v_half, run.noise, config.dt_s, config.closed_loop, run.plant,
+            ps, run.v_half, run.r_half, run.noise, config.dt_s, config.closed_loop, run.plant,
             run.sensors, coeffs, state, kind, fk, fw, config.actuator.lsb_n, log, counts,
             commands,
         )

@@ -118,10 +118,10 @@ class PlantNode:
         """Compile (or load) the plant functions before the run, not in its first cycle."""
         pc, sc = self.config.plant.constants(), self.config.sensors.constants(dt_s=1e-4)
         ps = plant_init(np.array([0.1, 0.0, 0.1, 0.0]), v0=0.0, c=pc)
-        entry_point(sense_frame, ps, np.zeros(2), np.zeros((1, 2)), pc, sc,
+        entry_point(sense_frame, ps, np.zeros(2), np.zeros(2), np.zeros((1, 2)), pc, sc,
                     np.empty((1, N_LOG)), np.empty((1, 2), np.int64), 0, 0,
                     bytearray(SENSOR_SIZE))
-        entry_point(plant_advance, ps, 0.0, 0.0, 0.0, 1e-4, pc)
+        entry_point(plant_advance, ps, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e-4, pc)
         self._truth_frame = entry_point(truth_frame, np.zeros(TRUTH_SIZE, np.uint8),
                                         self._truth_layout, np.zeros(N_LOG), 0, 0)
 
@@ -183,10 +183,11 @@ class PlantNode:
         self._log = np.empty((n, N_LOG))
         # resolved once for this run's objects: no numba dispatch in the cycle
         self._counts = np.empty((n, 2), dtype=np.int64)
-        self._sense_args = (self._ps, prep.v_half, prep.noise, prep.plant, prep.sensors,
-                            self._log, self._counts)
+        self._sense_args = (self._ps, prep.v_half, prep.r_half, prep.noise, prep.plant,
+                            prep.sensors, self._log, self._counts)
         self._sense = entry_point(sense_frame, *self._sense_args, 0, 0, bytearray(SENSOR_SIZE))
-        self._advance = entry_point(plant_advance, self._ps, 0.0, 0.0, 0.0, 0.0, prep.plant)
+        self._advance = entry_point(plant_advance, self._ps, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                    prep.plant)
         self._commands = np.zeros(n, dtype=np.int64)
         self._sent_at = np.zeros(n)
         self._latencies: list[float] = []
@@ -208,9 +209,9 @@ class PlantNode:
         prep, force = self._prep, self.monitor.force * self.config.actuator.lsb_n
         self._ps.acting[0] = force
         self._log[k, 2] = force
-        v = prep.v_half
-        self._advance(self._ps, v[2 * k], v[2 * k + 1], v[2 * k + 2], self.config.dt_s,
-                      prep.plant)
+        v, r = prep.v_half, prep.r_half
+        self._advance(self._ps, v[2 * k], v[2 * k + 1], v[2 * k + 2], r[2 * k], r[2 * k + 1],
+                      r[2 * k + 2], self.config.dt_s, prep.plant)
         if k % TRUTH_EVERY == 0:
             self._send_truth(k, self._log[k], passive=self.monitor.passive)
 
@@ -297,8 +298,9 @@ class PlantNode:
                                                self.actuator_rx.max_delta_counter)
         monitor = np.zeros(len(MonitorSlot), dtype=np.int64)
         rejected = np.zeros(len(RxCode), dtype=np.int64)
-        args = (self._ps, prep.v_half, prep.noise, prep.plant, prep.sensors, self._log,
-                self._counts, self._commands, self.config.dt_s, self.config.actuator.lsb_n,
+        args = (self._ps, prep.v_half, prep.r_half, prep.noise, prep.plant, prep.sensors,
+                self._log, self._counts, self._commands, self.config.dt_s,
+                self.config.actuator.lsb_n,
                 ids, self.actuator_rx.e2e.state, monitor, self._truth_layout,
                 frame_buffer(c.sensor_id, SENSOR_SIZE), frame_buffer(self._truth_id, TRUTH_SIZE),
                 np.zeros(CANFD_MTU, dtype=np.uint8), rejected)

@@ -20,6 +20,7 @@ from hil.errors import SimulationError
 
 if TYPE_CHECKING:
     from hil.loop.simulation import SimConfig
+    from plant_sim.environment import Environment
 
 
 def calibration_from(args: argparse.Namespace) -> Calibration:
@@ -53,6 +54,27 @@ def hil_config(args: argparse.Namespace) -> SimConfig:
                    controller=ControllerKind.FIXED)
 
 
+def environment(args: argparse.Namespace) -> Environment:
+    """The :class:`~plant_sim.environment.Environment` of ``--wind``, ``--gust``,
+    ``--altitude``, ``--temperature`` and ``--kerb``.
+
+    Raises
+    ------
+    ParameterError
+        A value out of its range.
+    """
+    from plant_sim.atmosphere import Atmosphere
+    from plant_sim.environment import Environment
+    from plant_sim.kerbs import parse_kerb
+    from plant_sim.wind import Wind, parse_gust
+
+    return Environment(
+        wind=Wind(headwind_mps=args.wind, gust=parse_gust(args.gust) if args.gust else None),
+        atmosphere=Atmosphere(altitude_m=args.altitude, temperature_c=args.temperature),
+        kerbs=tuple(parse_kerb(k) for k in args.kerb or ()),
+    )
+
+
 def sim_config(args: argparse.Namespace, *, closed_loop: bool,
                design: DesignInputs | None = None) -> SimConfig:
     """A :class:`~hil.loop.simulation.SimConfig` from the run and tuning options.
@@ -76,7 +98,7 @@ def sim_config(args: argparse.Namespace, *, closed_loop: bool,
         noise_scale=args.noise_scale,
     )
     optional: dict[str, Any] = {} if args.hold is None else {"hold_s": args.hold}
-    return SimConfig(
+    return SimConfig(environment=environment(args),
         profile=parse_scenario(args.scenario, accel_scale=args.accel_scale),
         closed_loop=closed_loop, duration_s=args.duration, seed=args.seed,
         delay_samples=args.delay, ref_raise_m=args.ref_raise, sensors=sensors,

@@ -34,7 +34,8 @@ def run_report(r: SimResult, *, wall_s: float) -> dict[str, Any]:
         "noise_scale": c.sensors.noise_scale,
         "ref_raise_m": c.ref_raise_m,
         "delay_samples": c.delay_samples,
-        "start_speed_kmh": float(r.speed_mps[0] * 3.6),
+        "environment": c.environment.describe(),
+        "start_speed_kmh": float(r.speed_mps[0] * 3.6),  # airspeed (not ground speed: wind)
         "start_equilibrium_speed_kmh": r.start_speed_used_mps * 3.6,
         "samples": int(r.t_s.size),
         "wall_time_s": wall_s,

@@ -27,7 +27,7 @@ def numerical_jacobians(d: ControllerDesign, *, rel_step: float = 1e-6) -> tuple
     x0, u0, v0 = d.op.x_star, d.op.u_star_n, d.op.v_star_mps
 
     def f(x: np.ndarray, u: float, v: float) -> np.ndarray:
-        return np.array(derivative(x[0], x[1], x[2], x[3], u, v, False, c))
+        return np.array(derivative(x[0], x[1], x[2], x[3], u, v, 0.0, False, c))
 
     A = np.empty((4, 4))
     for j in range(4):
