@@ -64,7 +64,7 @@ def page(summary):
 def test_stdout_is_one_json_object_and_the_bars_go_to_stderr(run, summary):
     _, proc = run
     assert proc.stdout.count("\n") == 1 and proc.stdout.lstrip().startswith("{")
-    for stage in ("scenarios", "robustness", "sweep", "offline checks"):
+    for stage in ("scenarios", "robustness", "sweep", "offline checks", "wind, altitude, kerbs"):
         done = [ln for ln in proc.stderr.splitlines() if ln.startswith(stage) and "done" in ln]
         assert done and "[" + "#" * ProgressBar.width + "]" in done[-1], stage
 
@@ -73,7 +73,7 @@ def test_summary_has_the_documented_keys(run, summary):
     out, _ = run
     for key in ("out_dir", "index", "report_json", "quick", "wall_time_s", "figures",
                 "scenarios", "robustness", "sweep", "offline_checks", "reproduced", "checks",
-                "not_reproduced", "all_reproduced"):
+                "not_reproduced", "all_reproduced", "environments"):
         assert key in summary, key
     assert Path(summary["index"]) == out / "index.html"
     assert summary["quick"] is True
@@ -87,6 +87,16 @@ def _png_size(path):
     data = path.read_bytes()
     assert data[:8] == PNG_MAGIC, path
     return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big"), len(data)
+
+
+def test_the_further_work_section_has_a_row_per_run(summary, page):
+    from hil.study.environments import study_size
+
+    rows = summary["environments"]
+    assert len(rows) == study_size(quick=True) and rows[-1]["condition"].endswith("kerbs")
+    section = page[page.index('<h2 id="environments">'):]
+    assert section.count("<tr>") == len(rows) + 1  # the header and a row per run
+    assert all(f"<td>{r['condition']}</td>" in section for r in rows)
 
 
 def test_index_shows_every_listed_png_and_only_those(run, summary, page):

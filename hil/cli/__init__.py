@@ -28,6 +28,7 @@ from hil.cli import (
     cosim,
     design,
     ecu,
+    environments,
     faults,
     log,
     onset,
@@ -55,8 +56,8 @@ EXIT_INTERRUPTED = 130
 """128 + SIGINT, as a shell reports a command stopped by Ctrl-C."""
 
 SUBCOMMANDS = (design, sim, cosim, ecu, plant, hil_command, replay, play, log, faults,
-               scenarios, onset, reproduce, report, check, sil, pil, calibrate, campaign,
-               busload, bench, vcan)
+               scenarios, onset, reproduce, report, environments, check, sil, pil, calibrate,
+               campaign, busload, bench, vcan)
 """In the order ``porpoise --help`` lists them."""
 
 

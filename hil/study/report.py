@@ -9,7 +9,9 @@ with its measured value:
 * the robustness tests of section 3.2.5 (:func:`hil.study.reproduce.robustness_checks`);
 * the sweep test of section 3.2.2 (:func:`hil.study.reproduce.sweep_checks`);
 * the firmware's offline checks and fixed point against float
-  (:func:`hil.study.firmware_checks.run_check`).
+  (:func:`hil.study.firmware_checks.run_check`);
+* the study's further work (section 4.2): the shipped firmware in wind, at altitude and over
+  kerbs (:func:`hil.study.environments.study`; a table, no verdict: the study has none).
 
 The simulations, checks and plots are those of ``porpoise sim``, ``reproduce`` and
 ``check``; this module only runs them, draws the figures and hands a JSON-ready summary to
@@ -157,6 +159,13 @@ def _offline(out: Path, bar: ProgressBar) -> tuple[dict[str, Any], list[Figure]]
             "calibration_hash": rep["calibration_hash"]}, figures
 
 
+def _environments(*, quick: bool, stream: TextIO | None) -> list[dict[str, Any]]:
+    from hil.study.environments import study, study_size
+
+    with ProgressBar("wind, altitude, kerbs", study_size(quick=quick), stream) as bar:
+        return study(quick=quick, progress=bar)
+
+
 def prepare_out_dir(out: Path) -> Path:
     """Create the report folder ``out`` (or reuse it); refuse a file or an unwritable place."""
     blocking = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
@@ -207,8 +216,10 @@ def build_report(out: Path, *, quick: bool = False, stream: TextIO | None = None
     with ProgressBar("offline checks", len(COMPARISON_SCENARIOS) + 3, stream) as bar:
         offline, figs = _offline(out, bar)
         figures += figs
+    environments = _environments(quick=quick, stream=stream)
     summary = _summary(out, quick=quick, scenarios=scenarios, robustness=robustness,
                        sweep=sweep, offline=offline, figures=figures)
+    summary["environments"] = environments
     summary["wall_time_s"] = round(time.perf_counter() - t0, 1)
     write_index(summary, out / "index.html")
     (out / "report.json").write_text(json.dumps(summary, indent=2, allow_nan=False))

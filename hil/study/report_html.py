@@ -126,8 +126,17 @@ def _offline_table(s: dict[str, Any]) -> Table:
                    Verdict(r["passed"], "pass", "FAIL")) for r in s["offline_checks"]["rows"]])
 
 
+def _environments_table(s: dict[str, Any]) -> Table:
+    return Table(("scenario", "condition", "min floor [mm]", "peak accel [g]", "rms accel [g]",
+                  "max force [kN]", "stalled", "tyre lift-off"),
+                 [(r["scenario"], r["condition"], f"{r['min_floor_height_mm']:.1f}",
+                   f"{r['peak_accel_g']:.3f}", f"{r['rms_accel_g']:.3f}",
+                   f"{r['max_force_kn']:.1f}", "yes" if r["stalled"] else "no",
+                   "yes" if r["tyre_lift_off"] else "no") for r in s.get("environments", [])])
+
+
 def _tables(s: dict[str, Any]) -> dict[str, Table]:
-    return {"scenarios": _scenario_table(s),
+    return {"environments": _environments_table(s), "scenarios": _scenario_table(s),
             "scenario_checks": _checks_table(c for sc in s["scenarios"] for c in sc["checks"]),
             "robustness": _robustness_table(s), "sweep": _sweep_table(s),
             "offline": _offline_table(s)}

@@ -1,0 +1,32 @@
+"""``porpoise environments``: the shipped firmware in wind, at altitude and on kerbs."""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING
+
+from hil.cli.output import add_json, emit, progress
+
+if TYPE_CHECKING:
+    from hil.cli.options import Subparsers
+
+
+def add_subparser(subparsers: Subparsers) -> None:
+    """Add ``environments``."""
+    p = subparsers.add_parser(
+        "environments",
+        help="the shipped firmware on every lap, straight and max-accel manoeuvre at sea "
+        "level and 2285 m, calm and in a 10 m/s head- and tailwind, and a lap over kerbs "
+        "(docs/environment.md)")
+    p.add_argument("--quick", action="store_true",
+                   help="one straight and the x1 manoeuvre only")
+    add_json(p)
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from hil.study.environments import markdown, study
+
+    rows = study(quick=args.quick, progress=progress)
+    emit({"rows": rows}, as_json=args.json, text=markdown(rows))
+    return 0

@@ -1,0 +1,154 @@
+"""The study's further work, computed: the shipped firmware in wind, at altitude and on kerbs.
+
+``porpoise environments`` runs the closed loop with the fixed-point firmware (designed, as
+shipped, at sea level in calm air) on every shipped lap and straight and on the study's
+maximum-acceleration manoeuvre at x1, x2 and x3 (x3 also with the study's +4 mm reference
+raise), in each of :data:`CONDITIONS` (sea level and Mexico City's 2285 m, calm and a 10 m/s
+headwind and tailwind), and one lap over kerbs (:data:`KERB_LAP`). Each row gives the
+metrics the study judges a run by. The scheduled firmware of the further work is to join
+these rows as another column (docs/environment.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+from plant_sim.atmosphere import Atmosphere
+from plant_sim.environment import Environment
+from plant_sim.kerbs import parse_kerb
+from plant_sim.wind import Wind
+
+MEXICO_CITY_M = 2285.0
+"""Autodromo Hermanos Rodriguez's altitude, the study's (section 3.2.5 and 4.2) [m]."""
+WIND_MPS = 10.0
+"""The head- and tailwind of the conditions [m/s]."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One environment of the study, with its name in the table."""
+
+    name: str
+    environment: Environment
+
+
+CONDITIONS = tuple(
+    Condition(f"{where}, {how}", Environment(wind=Wind(headwind_mps=w),
+                                            atmosphere=Atmosphere(altitude_m=alt)))
+    for where, alt in (("sea level", 0.0), (f"{MEXICO_CITY_M:g} m", MEXICO_CITY_M))
+    for how, w in (("calm", 0.0), (f"{WIND_MPS:g} m/s headwind", WIND_MPS),
+                   (f"{WIND_MPS:g} m/s tailwind", -WIND_MPS))
+)
+"""Sea level and 2285 m (ISA), each calm, with a headwind and with a tailwind."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """A scenario of the study's table: a name, the scenario and its reference raise."""
+
+    name: str
+    scenario: str
+    ref_raise_m: float = 0.0
+
+
+STRAIGHTS_AND_LAPS = tuple(Case(f"{t}-{k}", f"{t}-{k}")
+                           for t in ("baku", "barcelona", "jeddah", "melbourne")
+                           for k in ("lap", "straight"))
+MANOEUVRES = (Case("max-accel x1", "max-accel:x1"), Case("max-accel x2", "max-accel:x2"),
+              Case("max-accel x3", "max-accel:x3"),
+              Case("max-accel x3, +4 mm", "max-accel:x3", ref_raise_m=0.004))
+CASES = STRAIGHTS_AND_LAPS + MANOEUVRES
+QUICK_CASES = (Case("barcelona-straight", "barcelona-straight"), MANOEUVRES[0])
+"""``--quick``: one straight and the x1 manoeuvre."""
+
+KERB_LAP = Case("barcelona-lap, kerbs", "barcelona-lap")
+KERB_PLACES = (("sausage40", 0.15), ("flat25", 0.32), ("sausage40", 0.50), ("flat25", 0.70),
+               ("sausage40", 0.88))
+"""The kerbs of the kerb run, each at a fraction of its trace's duration: the shipped traces
+have no track map, so where on a lap a corner's kerb lies is not known; these spread five
+kerbs over it."""
+
+
+def kerb_specs(duration_s: float) -> tuple[str, ...]:
+    """The ``--kerb`` specs of :data:`KERB_PLACES` on a trace of ``duration_s``."""
+    return tuple(f"{name}@{fraction * duration_s:.1f}" for name, fraction in KERB_PLACES)
+
+
+def _config(case: Case, env: Environment) -> Any:
+    from hil.loop.simulation import ControllerKind, SimConfig
+    from plant_sim.scenarios import parse_scenario
+
+    return SimConfig(profile=parse_scenario(case.scenario), controller=ControllerKind.FIXED,
+                     ref_raise_m=case.ref_raise_m, environment=env)
+
+
+def row(case: Case, condition: Condition) -> dict[str, Any]:
+    """One run's row: the study's metrics of the closed loop with the shipped firmware."""
+    from hil.loop.simulation import simulate
+
+    m = simulate(_config(case, condition.environment)).metrics
+    return {"scenario": case.name, "condition": condition.name,
+            "min_floor_height_mm": m.min_floor_height_m * 1e3,
+            "peak_accel_g": m.accel_amplitude_g, "rms_accel_g": m.accel_rms_g,
+            "max_force_kn": m.max_force_n / 1e3, "stalled": m.stalled,
+            "tyre_lift_off": m.tyre_lift_off}
+
+
+def study_size(*, quick: bool = False) -> int:
+    """How many runs :func:`study` makes."""
+    return len(QUICK_CASES if quick else CASES) * len(CONDITIONS) + 1
+
+
+def study(*, quick: bool = False, progress: Callable[[str], None] | None = None
+          ) -> list[dict[str, Any]]:
+    """Every row: each case in each condition, then the kerb lap at sea level in calm air."""
+    from plant_sim.scenarios import parse_scenario
+
+    cases = QUICK_CASES if quick else CASES
+    runs = [(c, k) for c in cases for k in CONDITIONS]
+    kerb_case = QUICK_CASES[0] if quick else KERB_LAP
+    duration = parse_scenario(kerb_case.scenario).duration_s
+    kerbs = Condition("sea level, calm, kerbs",
+                      replace(CONDITIONS[0].environment,
+                              kerbs=tuple(parse_kerb(k) for k in kerb_specs(duration))))
+    runs.append((kerb_case, kerbs))
+    rows = []
+    for i, (case, condition) in enumerate(runs, start=1):
+        if progress:
+            progress(f"{i}/{len(runs)} {case.name}, {condition.name}")
+        rows.append(row(case, condition))
+    return rows
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The rows as the README's table."""
+    head = ("| scenario | condition | min floor [mm] | peak accel [g] | rms accel [g] | "
+            "max force [kN] | stalled | tyre lift-off |\n|---|---|---|---|---|---|---|---|")
+    lines = [f"| {r['scenario']} | {r['condition']} | {r['min_floor_height_mm']:.1f} | "
+             f"{r['peak_accel_g']:.3f} | {r['rms_accel_g']:.3f} | {r['max_force_kn']:.1f} | "
+             f"{'yes' if r['stalled'] else 'no'} | {'yes' if r['tyre_lift_off'] else 'no'} |"
+             for r in rows]
+    return "\n".join([head, *lines])
+
+
+def matrix_markdown(rows: list[dict[str, Any]]) -> str:
+    """The rows as one line per scenario, one column per condition: the minimum floor
+    height [mm], with the peak acceleration [g] where the floor stalled."""
+    conditions = list(dict.fromkeys(r["condition"] for r in rows))
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    cell = {(r["scenario"], r["condition"]): r for r in rows}
+
+    def text(r: dict[str, Any] | None) -> str:
+        if r is None:
+            return ""
+        if r["stalled"]:
+            return f"**stall** {r['min_floor_height_mm']:.1f} ({r['peak_accel_g']:.1f} g)"
+        return f"{r['min_floor_height_mm']:.1f}"
+
+    lines = ["| scenario | " + " | ".join(conditions) + " |",
+             "|---|" + "---|" * len(conditions)]
+    lines += [f"| {s} | " + " | ".join(text(cell.get((s, c))) for c in conditions) + " |"
+              for s in scenarios]
+    return "\n".join(lines)

@@ -1,0 +1,103 @@
+"""``porpoise environments`` (hil/study/environments.py): every case in every condition, rows
+that say what the physics says, the kerb lap, and the command line."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hil.study.environments import (
+    CASES,
+    CONDITIONS,
+    KERB_LAP,
+    kerb_specs,
+    markdown,
+    matrix_markdown,
+    study,
+)
+
+
+@pytest.fixture(scope="module")
+def rows():
+    return study(quick=True)
+
+
+def test_the_full_study_covers_every_lap_straight_and_manoeuvre_in_every_condition():
+    names = {c.name for c in CASES}
+    assert {f"{t}-{k}" for t in ("baku", "barcelona", "jeddah", "melbourne")
+            for k in ("lap", "straight")} <= names
+    assert {"max-accel x1", "max-accel x2", "max-accel x3", "max-accel x3, +4 mm"} <= names
+    assert len(CONDITIONS) == 6 and KERB_LAP.scenario == "barcelona-lap"
+    assert kerb_specs(78.75) == ("sausage40@11.8", "flat25@25.2", "sausage40@39.4",
+                                 "flat25@55.1", "sausage40@69.3")
+
+
+def test_the_quick_study_has_a_row_per_case_and_condition_and_the_kerb_run(rows):
+    assert len(rows) == 2 * len(CONDITIONS) + 1
+    assert rows[-1]["condition"] == "sea level, calm, kerbs"
+    for r in rows:
+        assert r["min_floor_height_mm"] > 0 and r["max_force_kn"] >= 0
+        assert 0 <= r["rms_accel_g"] <= r["peak_accel_g"]
+
+
+def _by(rows, scenario):
+    return {r["condition"]: r for r in rows if r["scenario"] == scenario}
+
+
+def test_less_downforce_lets_the_car_ride_higher_and_the_actuator_pulls_it_down_harder(rows):
+    """Below the reference's speed the springs hold the car above the reference height and
+    the actuator pulls it down: the less downforce (tailwind, thin air), the more force."""
+    s = _by(rows, "barcelona-straight")
+    calm, head, tail = (s[f"sea level, {w}"] for w in ("calm", "10 m/s headwind",
+                                                       "10 m/s tailwind"))
+    thin = s["2285 m, calm"]
+    assert head["min_floor_height_mm"] < calm["min_floor_height_mm"] < tail["min_floor_height_mm"]
+    assert head["max_force_kn"] < calm["max_force_kn"] < tail["max_force_kn"]
+    assert thin["min_floor_height_mm"] > calm["min_floor_height_mm"]
+    assert thin["max_force_kn"] > calm["max_force_kn"]
+
+
+def test_kerbs_shake_the_car(rows):
+    s = _by(rows, "barcelona-straight")
+    assert s["sea level, calm, kerbs"]["peak_accel_g"] > s["sea level, calm"]["peak_accel_g"]
+
+
+def test_the_table_has_a_line_per_row(rows):
+    table = markdown(rows).splitlines()
+    assert len(table) == 2 + len(rows) and table[0].startswith("| scenario | condition |")
+
+
+def test_the_command_prints_the_rows_as_json(capsys):
+    from hil.cli import main
+
+    assert main(["environments", "--quick", "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert len(json.loads(out)["rows"]) == 2 * len(CONDITIONS) + 1
+    assert "13/13" in err  # progress on stderr
+
+
+def test_the_matrix_marks_stalls_and_leaves_runs_not_made_empty():
+    rows = [{"scenario": "a", "condition": "calm", "min_floor_height_mm": 21.04,
+             "peak_accel_g": 0.01, "stalled": False},
+            {"scenario": "a", "condition": "wind", "min_floor_height_mm": 12.94,
+             "peak_accel_g": 2.61, "stalled": True},
+            {"scenario": "b", "condition": "kerbs", "min_floor_height_mm": 18.8,
+             "peak_accel_g": 3.7, "stalled": False}]
+    assert matrix_markdown(rows).splitlines() == [
+        "| scenario | calm | wind | kerbs |", "|---|---|---|---|",
+        "| a | 21.0 | **stall** 12.9 (2.6 g) |  |", "| b |  |  | 18.8 |"]
+
+
+def test_the_readme_shows_what_the_study_computes_for_the_quick_scenarios(rows):
+    """The README's matrix is this module's output (for the runs this test can afford)."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    lines = matrix_markdown(rows).splitlines()
+    header, body = lines[0], lines[2:]
+    table = [ln for ln in readme.splitlines() if ln.startswith("| ")]
+    assert header.rsplit(" |", 2)[0] in "\n".join(table)  # the six conditions, in order
+    for line in body[:2]:  # barcelona-straight and max-accel x1 in the six conditions
+        cells = line.split(" | ")[:7]
+        assert any(t.split(" | ")[:7] == cells for t in table), line
