@@ -19,6 +19,10 @@ def add_subparser(subparsers: Subparsers) -> None:
     """Add ``design`` and its options."""
     p = subparsers.add_parser("design", help="linearisation, LQI and observer design")
     add_tuning(p)
+    p.add_argument("--schedule", metavar="KMH,KMH,...",
+                   help="design at each of these speeds instead (each at its own equilibrium, "
+                   "the same reference height) and check the interpolated loop at frozen "
+                   "speeds between them")
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -28,6 +32,20 @@ def _run(args: argparse.Namespace) -> int:
     from hil.run.run_config import design_inputs
     from hil.study.design_report import design_report
 
+    if args.schedule:
+        return _schedule(args)
     rep = design_report(design(design_inputs(args)))
     emit(rep, as_json=args.json, text="\n".join(f"{k}: {rep[k]}" for k in _TEXT_KEYS))
+    return 0
+
+
+def _schedule(args: argparse.Namespace) -> int:
+    from firmware_model.schedule import design_schedule, frozen_speed_sweep, parse_speeds
+    from hil.run.run_config import design_inputs
+    from hil.study.schedule_report import schedule_report, schedule_text
+
+    inputs = design_inputs(args)
+    schedule = design_schedule(parse_speeds(args.schedule), inputs=inputs)
+    rep = schedule_report(schedule, frozen_speed_sweep(schedule, inputs=inputs))
+    emit(rep, as_json=args.json, text=schedule_text(rep))
     return 0

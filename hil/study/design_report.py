@@ -41,7 +41,8 @@ def numerical_jacobians(d: ControllerDesign, *, rel_step: float = 1e-6) -> tuple
     return A, B1, Bv
 
 
-def _pairs(values: np.ndarray) -> list[list[float]]:
+def eigen_pairs(values: np.ndarray) -> list[list[float]]:
+    """Eigenvalues as ``[re, im]`` pairs, sorted (as ``porpoise design`` reports them)."""
     order = np.lexsort((values.imag, values.real))
     return [[float(z.real), float(z.imag)] for z in values[order]]
 
@@ -67,11 +68,11 @@ def design_report(d: ControllerDesign) -> dict[str, Any]:
         "r_star_m": d.op.r_star_m,
         "A": m.A.tolist(), "B1": m.B1.tolist(), "B2": m.B2.tolist(), "C": m.C.tolist(),
         "D1": m.D1.tolist(), "D2": m.D2.tolist(),
-        "eig_A": _pairs(eig_a),
+        "eig_A": eigen_pairs(eig_a),
         "eig_A_study_printed": [[z.real, z.imag] for z in STUDY_EIG_A_PRINTED],
         "eig_A_max_rel_error_vs_printed": _max_rel_error(eig_a, STUDY_EIG_A_PRINTED),
-        "eig_closed_loop": _pairs(d.eig_closed_loop()),
-        "eig_observer": _pairs(d.eig_observer()),
+        "eig_closed_loop": eigen_pairs(d.eig_closed_loop()),
+        "eig_observer": eigen_pairs(d.eig_observer()),
         "K_S": d.K_S[0].tolist(), "K_I": float(d.K_I[0, 0]), "K_O": d.K_O.tolist(),
         "Q": np.diag(d.Q).tolist(), "R": float(d.R[0, 0]),
         "Qd": np.diag(d.Qd).tolist(), "Rd": np.diag(d.Rd).tolist(),

@@ -1,0 +1,196 @@
+"""A speed-scheduled controller: the study's design at each speed of a grid, interpolated.
+
+The study's further work (section 4.2) proposes gain scheduling: softer at low speed, where
+the fixed design shakes the car at start-up, stronger at high speed, against porpoising.
+:func:`design_schedule` runs the whole design (:func:`firmware_model.design.design`) at each
+speed of a grid, each linearised at its own equilibrium with the same reference height, and
+realises each at 10 kHz (:func:`firmware_model.discretise.realise`). Between grid points the
+realisation's tables are interpolated linearly in speed (:func:`interpolate`), and held at
+the ends outside the grid: continuous in speed, so the command has no step where the speed
+crosses a grid point, and the observer state and the integrator carry over unchanged.
+
+:func:`frozen_speed_sweep` is the first of the checks the scheduled firmware needs: at every
+grid point and on a dense sweep between them, the loop of the plant linearised at that speed
+and the controller interpolated there, with the one-sample delay, is stable (spectral radius
+below 1). It is a frozen-speed statement, of the float realisation: it says nothing of the
+speed varying (the rate bound or the joint spectral radius the scheduled firmware must
+state) nor of its quantised tables, which do not exist yet.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from firmware_model.design import ControllerDesign, DesignInputs, design
+from firmware_model.discretise import (
+    SAMPLE_TIME_S,
+    ActuatorSpec,
+    DiscreteController,
+    Discretisation,
+    realise,
+)
+from firmware_model.errors import DesignError
+from plant_sim.sensors import SensorSuite
+
+KMH = 3.6
+"""km/h per m/s."""
+MAX_SPEED_KMH = 400.0
+"""Largest grid speed accepted [km/h] (the scenarios' limit)."""
+INTERPOLATED = ("phi", "g_in", "bias", "k_s", "k_i", "u_star", "ts_ce")
+"""The realisation's fields that change with speed (the rest are the same at every point)."""
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """The designs and realisations at each speed of the grid, in increasing speed."""
+
+    speeds_mps: tuple[float, ...]
+    designs: tuple[ControllerDesign, ...]
+    controllers: tuple[DiscreteController, ...]
+    sensors: SensorSuite
+
+    @property
+    def speeds_kmh(self) -> tuple[float, ...]:
+        """The grid in km/h."""
+        return tuple(v * KMH for v in self.speeds_mps)
+
+
+def parse_speeds(text: str) -> tuple[float, ...]:
+    """The grid of ``--schedule KMH,KMH,...`` in km/h.
+
+    Raises
+    ------
+    DesignError
+        Fewer than two speeds, a speed that is not a number above 0 and at most 400 km/h,
+        or speeds not strictly increasing.
+    """
+    parts = [p.strip() for p in text.split(",") if p.strip()]
+    try:
+        speeds = tuple(float(p) for p in parts)
+    except ValueError:
+        raise DesignError(f"--schedule expects speeds in km/h separated by commas (e.g. "
+                          f"100,200,300), got {text!r}") from None
+    check_grid(speeds)
+    return speeds
+
+
+def check_grid(speeds_kmh: Sequence[float]) -> None:
+    """Refuse a grid of fewer than two speeds, out of (0, 400] km/h or not increasing."""
+    if len(speeds_kmh) < 2:
+        raise DesignError(f"a schedule needs at least two speeds, got {list(speeds_kmh)}")
+    bad = [v for v in speeds_kmh if not (np.isfinite(v) and 0.0 < v <= MAX_SPEED_KMH)]
+    if bad:
+        raise DesignError(f"schedule speeds must lie above 0 and at most {MAX_SPEED_KMH:g} "
+                          f"km/h (the linearisation needs a speed; below the grid the lowest "
+                          f"point's design holds), got {bad}")
+    if any(b <= a for a, b in itertools.pairwise(speeds_kmh)):
+        raise DesignError(f"schedule speeds must increase strictly, got {list(speeds_kmh)}")
+
+
+def design_schedule(speeds_kmh: Sequence[float], *, inputs: DesignInputs | None = None,
+                    sensors: SensorSuite | None = None, actuator: ActuatorSpec | None = None,
+                    ts: float = SAMPLE_TIME_S, method: Discretisation = Discretisation.ZOH,
+                    delay: int = 1) -> Schedule:
+    """The study's design and its realisation at each speed of the grid.
+
+    ``inputs`` gives the plant and tunings (its own ``v_star_mps`` is replaced by each grid
+    speed); the reference height is the same at every speed (the study's ``z_max + h``).
+
+    Raises
+    ------
+    DesignError
+        A bad grid (:func:`check_grid`), or a speed where the design fails.
+    """
+    check_grid(speeds_kmh)
+    base = inputs or DesignInputs()
+    sensors, actuator = sensors or SensorSuite(), actuator or ActuatorSpec()
+    designs, controllers = [], []
+    for v_kmh in speeds_kmh:
+        try:
+            d = design(replace(base, v_star_mps=v_kmh / KMH))
+        except DesignError as exc:
+            raise DesignError(f"the design at {v_kmh:g} km/h failed: {exc}") from exc
+        designs.append(d)
+        controllers.append(realise(d, sensors=sensors, actuator=actuator, ts=ts,
+                                   method=method, delay=delay))
+    return Schedule(speeds_mps=tuple(v / KMH for v in speeds_kmh), designs=tuple(designs),
+                    controllers=tuple(controllers), sensors=sensors)
+
+
+def bracket(speeds_mps: Sequence[float], v_mps: float) -> tuple[int, float]:
+    """The grid interval of ``v_mps`` and the weight of its upper end: ``(i, w)`` with the
+    value ``(1 - w) * at[i] + w * at[i + 1]``; held at the ends outside the grid."""
+    s = np.asarray(speeds_mps)
+    if v_mps <= s[0]:
+        return 0, 0.0
+    if v_mps >= s[-1]:
+        return len(s) - 2, 1.0
+    i = int(np.searchsorted(s, v_mps, side="right")) - 1
+    return i, float((v_mps - s[i]) / (s[i + 1] - s[i]))
+
+
+def interpolate(schedule: Schedule, v_mps: float) -> DiscreteController:
+    """The realisation at ``v_mps``: each speed-dependent table linear between its two grid
+    neighbours (the other fields are the grid's, equal at every point)."""
+    i, w = bracket(schedule.speeds_mps, v_mps)
+    lo, hi = schedule.controllers[i], schedule.controllers[i + 1]
+
+    def mix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray((1.0 - w) * a + w * b)
+
+    return lo._replace(phi=mix(lo.phi, hi.phi), g_in=mix(lo.g_in, hi.g_in),
+                       bias=mix(lo.bias, hi.bias), k_s=mix(lo.k_s, hi.k_s),
+                       k_i=(1.0 - w) * lo.k_i + w * hi.k_i,
+                       u_star=(1.0 - w) * lo.u_star + w * hi.u_star,
+                       ts_ce=mix(lo.ts_ce, hi.ts_ce))
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """:func:`frozen_speed_sweep`'s answer."""
+
+    speeds_kmh: tuple[float, ...]
+    spectral_radii: tuple[float, ...]
+
+    @property
+    def worst(self) -> tuple[float, float]:
+        """The largest spectral radius and the speed [km/h] where it is."""
+        k = int(np.argmax(self.spectral_radii))
+        return self.spectral_radii[k], self.speeds_kmh[k]
+
+    @property
+    def stable(self) -> bool:
+        """Every frozen-speed loop of the sweep is stable."""
+        return self.worst[0] < 1.0
+
+
+def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10,
+                       inputs: DesignInputs | None = None) -> SweepResult:
+    """The spectral radius of the loop at each grid speed and ``points_per_interval - 1``
+    speeds inside each interval: the plant linearised at that speed (its own equilibrium),
+    the controller interpolated there, the realisation's one-sample delay."""
+    from firmware_model.loop_analysis import (
+        discrete_closed_loop,
+        spectral_radius,
+        tilde_realisation,
+    )
+
+    base = inputs or DesignInputs()
+    grid = np.asarray(schedule.speeds_mps)
+    speeds = np.unique(np.concatenate([
+        np.linspace(a, b, points_per_interval + 1) for a, b in itertools.pairwise(grid)
+    ]))
+    acc, pot = schedule.sensors.accelerometer, schedule.sensors.potentiometer
+    radii = []
+    for v in speeds:
+        plant = design(replace(base, v_star_mps=float(v)))
+        dc = interpolate(schedule, float(v))
+        r = tilde_realisation(dc, acc_lsb_mps2=acc.lsb_g * base.params.car.g,
+                              pot_lsb_m=pot.lsb_m)
+        radii.append(spectral_radius(discrete_closed_loop(plant, r, ts=dc.ts, delay=dc.delay)))
+    return SweepResult(speeds_kmh=tuple(float(v) * KMH for v in speeds),
+                       spectral_radii=tuple(radii))
