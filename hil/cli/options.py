@@ -14,6 +14,7 @@ What the options make (a ``SimConfig``, the design inputs, the calibration) is
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeAlias
 
@@ -102,28 +103,30 @@ def add_mode(parser: argparse.ArgumentParser) -> None:
                         "0.05 where 10 kHz cannot be held, as in the VM)")
 
 
-def _gust(text: str) -> str:
-    """``--gust``: checked here (a clear usage error), kept as text (forwarded whole)."""
+def _spec(parse: Callable[[str], object], text: str) -> str:
+    """``text`` checked by ``parse`` here (a clear usage error), kept as text so that it is
+    forwarded whole to the other processes."""
     from plant_sim.errors import ParameterError
-    from plant_sim.wind import parse_gust
 
     try:
-        parse_gust(text)
+        parse(text)
     except ParameterError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
     return text.strip()
+
+
+def _gust(text: str) -> str:
+    """``--gust`` (:func:`plant_sim.wind.parse_gust`)."""
+    from plant_sim.wind import parse_gust
+
+    return _spec(parse_gust, text)
 
 
 def _kerb(text: str) -> str:
-    """``--kerb``: checked here, kept as text (as :func:`_gust`)."""
-    from plant_sim.errors import ParameterError
+    """``--kerb`` (:func:`plant_sim.kerbs.parse_kerb`)."""
     from plant_sim.kerbs import parse_kerb
 
-    try:
-        parse_kerb(text)
-    except ParameterError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text.strip()
+    return _spec(parse_kerb, text)
 
 
 def _positive(text: str) -> float:
