@@ -73,8 +73,10 @@ def test_the_command_prints_the_rows_as_json(capsys):
 
     assert main(["environments", "--quick", "--json"]) == 0
     out, err = capsys.readouterr()
-    assert len(json.loads(out)["rows"]) == 2 * len(CONDITIONS) + 1
-    assert "13/13" in err  # progress on stderr
+    rep = json.loads(out)
+    assert len(rep["rows"]) == 2 * len(CONDITIONS) + 1
+    assert [r["startup"] for r in rep["startup"]] == ["study", "ecu"]
+    assert "13/13" in err and "start-up at 0 km/h" in err  # progress on stderr
 
 
 def test_the_matrix_marks_stalls_and_leaves_runs_not_made_empty():
@@ -101,3 +103,15 @@ def test_the_readme_shows_what_the_study_computes_for_the_quick_scenarios(rows):
     for line in body[:2]:  # barcelona-straight and max-accel x1 in the six conditions
         cells = line.split(" | ")[:7]
         assert any(t.split(" | ")[:7] == cells for t in table), line
+
+
+def test_the_start_up_pulls_the_car_to_the_reference_and_the_ecus_start_is_the_softer():
+    from hil.study.environments import SETTLE_BAND_M, startup_markdown, startup_rows
+
+    study_start, ecu_start = startup_rows()
+    for r in (study_start, ecu_start):
+        assert r["initial_floor_height_mm"] > 50.0  # the static ride height at 0 km/h
+        assert abs(r["final_floor_height_mm"] - 23.0) < SETTLE_BAND_M * 1e3  # z_max + raise 0
+        assert 0.0 < r["settling_time_s"] < 2.0
+    assert ecu_start["peak_accel_g"] < study_start["peak_accel_g"]
+    assert len(startup_markdown([study_start, ecu_start]).splitlines()) == 4

@@ -5,8 +5,9 @@ shipped, at sea level in calm air) on every shipped lap and straight and on the 
 maximum-acceleration manoeuvre at x1, x2 and x3 (x3 also with the study's +4 mm reference
 raise), in each of :data:`CONDITIONS` (sea level and Mexico City's 2285 m, calm and a 10 m/s
 headwind and tailwind), and one lap over kerbs (:data:`KERB_LAP`). Each row gives the
-metrics the study judges a run by. The scheduled firmware of the further work is to join
-these rows as another column (docs/environment.md).
+metrics the study judges a run by. :func:`startup_rows` measures the start-up at 0 km/h
+from the static ride height, the transient the study wants softer. The scheduled firmware of
+the further work is to join these rows as another column (docs/environment.md).
 """
 
 from __future__ import annotations
@@ -152,3 +153,50 @@ def matrix_markdown(rows: list[dict[str, Any]]) -> str:
     lines += [f"| {s} | " + " | ".join(text(cell.get((s, c))) for c in conditions) + " |"
               for s in scenarios]
     return "\n".join(lines)
+
+
+STARTUP_SCENARIO = "const:0:4"
+"""Standing still for 4 s: the controller pulls the car from its static ride height (the
+study's large initial error at start-up) down to the reference."""
+SETTLE_BAND_M = 0.5e-3
+"""Settled: the floor height stays within this of its final value [m]."""
+
+
+def startup_rows() -> list[dict[str, Any]]:
+    """The start-up at 0 km/h with the study's start (observer at the true state, control
+    from the first sample; the float controller, as the study's Simulink) and the ECU's
+    (1 s warm-up, bumpless transfer; the shipped firmware): peak vertical acceleration, time
+    from the controller's take-over until the floor stays within :data:`SETTLE_BAND_M` of
+    its final height, and the largest force."""
+    import numpy as np
+
+    from hil.loop.simulation import ControllerKind, SimConfig, StartUp, simulate
+    from plant_sim.scenarios import parse_scenario
+
+    rows = []
+    for startup, kind in ((StartUp.STUDY, ControllerKind.FLOAT),
+                          (StartUp.ECU, ControllerKind.FIXED)):
+        cfg = SimConfig(profile=parse_scenario(STARTUP_SCENARIO), hold_s=0.0, startup=startup,
+                        controller=kind)
+        r = simulate(cfg)
+        z = r.floor_height_m
+        outside = np.flatnonzero(np.abs(z - z[-1]) > SETTLE_BAND_M)
+        settled_at = (outside[-1] + 1) * cfg.dt_s if outside.size else 0.0
+        takeover = 0.0 if startup is StartUp.STUDY else cfg.warmup_s
+        rows.append({"startup": startup.value, "controller": kind.value,
+                     "initial_floor_height_mm": float(z[0]) * 1e3,
+                     "final_floor_height_mm": float(z[-1]) * 1e3,
+                     "peak_accel_g": r.metrics.accel_amplitude_g,
+                     "settling_time_s": settled_at - takeover,
+                     "max_force_kn": r.metrics.max_force_n / 1e3})
+    return rows
+
+
+def startup_markdown(rows: list[dict[str, Any]]) -> str:
+    """The start-up rows as a table."""
+    head = ("| start-up | floor [mm] from -> to | peak accel [g] | settled within 0.5 mm "
+            "after take-over [s] | max force [kN] |\n|---|---|---|---|---|")
+    lines = [f"| {r['startup']} ({r['controller']}) | {r['initial_floor_height_mm']:.1f} -> "
+             f"{r['final_floor_height_mm']:.1f} | {r['peak_accel_g']:.3f} | "
+             f"{r['settling_time_s']:.2f} | {r['max_force_kn']:.1f} |" for r in rows]
+    return "\n".join([head, *lines])
