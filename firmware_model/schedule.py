@@ -12,9 +12,10 @@ crosses a grid point, and the observer state and the integrator carry over uncha
 :func:`frozen_speed_sweep` is the first of the checks the scheduled firmware needs: at every
 grid point and on a dense sweep between them, the loop of the plant linearised at that speed
 and the controller interpolated there, with the one-sample delay, is stable (spectral radius
-below 1). It is a frozen-speed statement, of the float realisation: it says nothing of the
-speed varying (the rate bound or the joint spectral radius the scheduled firmware must
-state) nor of its quantised tables, which do not exist yet.
+below 1); and, for a speed that varies, a bound on the joint spectral radius of those loops
+(their largest norm in one eigenvector basis: below 1, the loop is stable under arbitrary
+variation of the speed, assuming the plant is its linear design model). Both are of the
+float realisation: the quantised tables do not exist yet.
 """
 
 from __future__ import annotations
@@ -151,10 +152,27 @@ def interpolate(schedule: Schedule, v_mps: float) -> DiscreteController:
 
 @dataclass(frozen=True)
 class SweepResult:
-    """:func:`frozen_speed_sweep`'s answer."""
+    """:func:`frozen_speed_sweep`'s answer.
+
+    ``norms`` bound the loop under a *varying* speed: each is the induced 2-norm of a
+    speed's loop matrix in the eigenvector basis ``V`` of the loop at ``basis_kmh``
+    (``||V^-1 M V||``). For any induced norm the joint spectral radius of a set of matrices
+    is at most their largest norm, so if every loop the speed can select has a norm below 1,
+    the loop is stable however fast and however often the speed changes. The bound is taken
+    over the swept speeds (between them the tables change smoothly), in floating point with
+    ``V``'s condition number ``basis_condition``: a numerical statement, not an interval proof.
+    """
 
     speeds_kmh: tuple[float, ...]
     spectral_radii: tuple[float, ...]
+    norms: tuple[float, ...]
+    basis_kmh: float
+    basis_condition: float
+
+    @property
+    def switching_bound(self) -> float:
+        """The largest norm: a bound on the joint spectral radius of the swept loops."""
+        return max(self.norms)
 
     @property
     def worst(self) -> tuple[float, float]:
@@ -167,12 +185,18 @@ class SweepResult:
         """Every frozen-speed loop of the sweep is stable."""
         return self.worst[0] < 1.0
 
+    @property
+    def stable_while_varying(self) -> bool:
+        """The switching bound is below 1: stable under any variation of the speed."""
+        return self.switching_bound < 1.0
+
 
 def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10,
                        inputs: DesignInputs | None = None) -> SweepResult:
     """The spectral radius of the loop at each grid speed and ``points_per_interval - 1``
     speeds inside each interval: the plant linearised at that speed (its own equilibrium),
-    the controller interpolated there, the realisation's one-sample delay."""
+    the controller interpolated there, the realisation's one-sample delay; and each loop's
+    norm in one basis, for the bound under a varying speed (:class:`SweepResult`)."""
     from firmware_model.loop_analysis import (
         discrete_closed_loop,
         spectral_radius,
@@ -185,12 +209,18 @@ def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10,
         np.linspace(a, b, points_per_interval + 1) for a, b in itertools.pairwise(grid)
     ]))
     acc, pot = schedule.sensors.accelerometer, schedule.sensors.potentiometer
-    radii = []
+    loops = []
     for v in speeds:
         plant = design(replace(base, v_star_mps=float(v)))
         dc = interpolate(schedule, float(v))
         r = tilde_realisation(dc, acc_lsb_mps2=acc.lsb_g * base.params.car.g,
                               pot_lsb_m=pot.lsb_m)
-        radii.append(spectral_radius(discrete_closed_loop(plant, r, ts=dc.ts, delay=dc.delay)))
+        loops.append(discrete_closed_loop(plant, r, ts=dc.ts, delay=dc.delay))
+    k_basis = len(speeds) // 2
+    _, basis = np.linalg.eig(loops[k_basis])
+    inverse = np.linalg.inv(basis)
     return SweepResult(speeds_kmh=tuple(float(v) * KMH for v in speeds),
-                       spectral_radii=tuple(radii))
+                       spectral_radii=tuple(spectral_radius(m) for m in loops),
+                       norms=tuple(float(np.linalg.norm(inverse @ m @ basis, 2)) for m in loops),
+                       basis_kmh=float(speeds[k_basis]) * KMH,
+                       basis_condition=float(np.linalg.cond(basis)))

@@ -125,3 +125,20 @@ def test_a_bad_schedule_on_the_command_line_is_exit_2(capsys):
 
     assert main(["design", "--schedule", "300,100"]) == 2
     assert "increase strictly" in capsys.readouterr().err
+
+
+def test_the_varying_speed_bound_is_a_norm_bound_above_every_spectral_radius(schedule):
+    sweep = frozen_speed_sweep(schedule, points_per_interval=4)
+    assert all(n >= r - 1e-9 for n, r in zip(sweep.norms, sweep.spectral_radii, strict=True))
+    assert sweep.stable_while_varying and sweep.switching_bound < 1.0
+    assert sweep.basis_kmh == pytest.approx(200.0) and sweep.basis_condition > 1.0
+
+
+def test_a_schedule_with_an_unstable_point_has_neither_verdict(schedule):
+    from dataclasses import replace as dc_replace
+
+    bad = schedule.controllers[2]._replace(k_i=-schedule.controllers[2].k_i)  # wrong sign
+    broken = dc_replace(schedule, controllers=(*schedule.controllers[:2], bad))
+    sweep = frozen_speed_sweep(broken, points_per_interval=4)
+    assert not sweep.stable and sweep.worst[1] == pytest.approx(300.0)
+    assert not sweep.stable_while_varying and sweep.switching_bound > 1.0

@@ -39,6 +39,14 @@ def schedule_report(schedule: Schedule, sweep: SweepResult) -> dict[str, Any]:
                                "at_kmh": at, "stable": sweep.stable,
                                "what": "float realisation, one-sample delay, plant linearised "
                                        "at each speed; speed frozen"},
+        "varying_speed": {"switching_bound": sweep.switching_bound,
+                          "stable": sweep.stable_while_varying,
+                          "basis_kmh": sweep.basis_kmh,
+                          "basis_condition": sweep.basis_condition,
+                          "what": "largest norm of the swept loops in the eigenvector basis of "
+                                  "the loop at basis_kmh: a bound on their joint spectral "
+                                  "radius, for arbitrary speed variation (floating point, not "
+                                  "an interval proof)"},
     }
 
 
@@ -55,4 +63,9 @@ def schedule_text(rep: dict[str, Any]) -> str:
     lines.append(f"frozen-speed sweep ({f['speeds']} speeds, {f['what']}): max spectral radius "
                  f"{f['max_spectral_radius']:.6f} at {f['at_kmh']:.1f} km/h: "
                  + ("stable" if f["stable"] else "UNSTABLE"))
+    w = rep["varying_speed"]
+    lines.append(f"varying speed: joint spectral radius <= {w['switching_bound']:.7f} (norms in "
+                 f"the eigenbasis of the {w['basis_kmh']:.1f} km/h loop, condition "
+                 f"{w['basis_condition']:.1e}): "
+                 + ("stable under any speed variation" if w["stable"] else "NO BOUND BELOW 1"))
     return "\n".join(lines)
