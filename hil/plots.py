@@ -85,7 +85,8 @@ def plot_runs(runs: Sequence[tuple[str, SimResult]], path: Path, *, title: str,
     axes[1].set_ylabel("sprung accel. [g]")
     axes[2].set_ylabel("actuator force [kN]")
     axes[3].set_ylabel("floor C_L [-]")
-    axes[4].set_ylabel("speed [km/h]")
+    calm = first.config.environment.wind.calm  # with wind the aero's speed is the airspeed
+    axes[4].set_ylabel("speed [km/h]" if calm else "airspeed [km/h]")
     axes[4].set_xlabel("time [s] (grey: run-up and hold before the trace)")
     axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(title)

@@ -117,6 +117,6 @@ class Atmosphere:
         return rho_sea_level * pressure_ratio * (T0_K / self.temperature_k)
 
     def describe(self) -> str:
-        """One line for reports, e.g. ``2285 m, 0.1 degC (ISA)``."""
+        """One line for reports, e.g. ``2285 m, 0.2 degC (ISA)``."""
         how = "ISA" if self.temperature_c is None else "given"
         return f"{self.altitude_m:g} m, {self.temperature_k - KELVIN:.1f} degC ({how})"

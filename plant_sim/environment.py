@@ -74,6 +74,15 @@ class Environment:
             road_m=road_height(ground_mps, self.kerbs, dt_s=dt_s, trace_start_s=trace_start_s),
         )
 
+    def label(self) -> str:
+        """A short line for a plot's title: what differs from the study's ("" if nothing)."""
+        parts = [] if self.wind.calm else [self.wind.describe()]
+        if not self.atmosphere.is_standard_sea_level:
+            parts.append(self.atmosphere.describe())
+        if self.kerbs:
+            parts.append("kerbs " + ", ".join(k.spec for k in self.kerbs))
+        return "; ".join(parts)
+
     def describe(self) -> dict[str, object]:
         """What a report says of it."""
         return {"wind": self.wind.describe(), "atmosphere": self.atmosphere.describe(),

@@ -231,3 +231,10 @@ def test_the_c_firmware_in_the_loop_answers_as_the_model_with_wind_air_and_a_ker
     assert np.array_equal(runs[0].commands, runs[1].commands)
     assert np.array_equal(runs[0].tyre_force_n, runs[1].tyre_force_n)
     assert np.any(runs[0].commands != 0)
+
+
+def test_a_plot_title_names_what_differs_from_the_studys_air():
+    assert Environment().label() == ""
+    env = Environment(wind=Wind(headwind_mps=5.0), atmosphere=Atmosphere(altitude_m=2285.0),
+                      kerbs=(parse_kerb("sausage40@0.2"),))
+    assert env.label() == "+5 m/s headwind; 2285 m, 0.2 degC (ISA); kerbs sausage40@0.2"

@@ -55,6 +55,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.plot:
         from hil.plots import plot_runs
 
-        report["plot"] = str(plot_runs(runs, Path(args.plot), title=r.config.profile.description))
+        where = r.config.environment.label()
+        title = r.config.profile.description + (f" ({where})" if where else "")
+        report["plot"] = str(plot_runs(runs, Path(args.plot), title=title))
     emit(report, as_json=args.json, text=metrics_text(report))
     return 0
