@@ -132,7 +132,7 @@ def test_the_distance_is_the_trapezoid_of_the_speed():
 
 # -- whole runs ------------------------------------------------------------------------------
 GOLDEN_RUNS = Path(__file__).parent / "files" / "plant_runs.json"
-BASE = plant_digest.config(plant_digest.RUNS["barcelona-straight, firmware"])
+BASE = plant_digest.config(plant_digest.RUNS["barcelona-straight, shipped firmware"])
 
 
 def test_in_the_study_environment_every_run_is_bit_identical_to_the_code_before_it():
