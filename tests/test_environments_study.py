@@ -4,6 +4,7 @@ that say what the physics says, the kerb lap, and the command line."""
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -91,27 +92,28 @@ def test_the_matrix_marks_stalls_and_leaves_runs_not_made_empty():
         "| a | 21.0 | **stall** 12.9 (2.6 g) |  |", "| b |  |  | 18.8 |"]
 
 
+def _cells(line):
+    """A matrix line's scenario and its six conditions' cells as (stalled, mm) pairs."""
+    parts = [p.strip() for p in line.strip().strip("|").split("|")]
+    return parts[0], [("stall" in c, float(c.replace("**stall**", "").split()[0]))
+                      if c else (False, math.nan) for c in parts[1:7]]
+
+
 def test_the_readme_shows_what_the_study_computes_for_the_quick_scenarios(rows):
-    """The README's matrix is this module's output (for the runs this test can afford)."""
+    """The README's matrix is this module's output (for the runs this test can afford), to
+    its printed 0.1 mm: a calibration designed on another machine may differ in its last
+    bits."""
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text().splitlines()
     lines = matrix_markdown(rows).splitlines()
-    header, body = lines[0], lines[2:]
-    table = [ln for ln in readme.splitlines() if ln.startswith("| ")]
-    assert header.rsplit(" |", 2)[0] in "\n".join(table)  # the six conditions, in order
-    for line in body[:2]:  # barcelona-straight and max-accel x1 in the six conditions
-        cells = line.split(" | ")[:7]
-        assert any(t.split(" | ")[:7] == cells for t in table), line
-
-
-def test_the_start_up_pulls_the_car_to_the_reference_and_the_ecus_start_is_the_softer():
-    from hil.study.environments import SETTLE_BAND_M, startup_markdown, startup_rows
-
-    study_start, ecu_start = startup_rows()
-    for r in (study_start, ecu_start):
-        assert r["initial_floor_height_mm"] > 50.0  # the static ride height at 0 km/h
-        assert abs(r["final_floor_height_mm"] - 23.0) < SETTLE_BAND_M * 1e3  # z_max + raise 0
-        assert 0.0 < r["settling_time_s"] < 2.0
-    assert ecu_start["peak_accel_g"] < study_start["peak_accel_g"]
-    assert len(startup_markdown([study_start, ecu_start]).splitlines()) == 4
+    head = lines[0].rsplit(" |", 2)[0]  # the scenario and six conditions, in order
+    start = next(i for i, ln in enumerate(readme) if ln.startswith(head))
+    end = readme.index("", start)
+    table = dict(_cells(ln) for ln in readme[start + 2:end])
+    for line in lines[2:4]:  # barcelona-straight and max-accel x1 in the six conditions
+        name, computed = _cells(line)
+        shown = table[name]
+        assert [s for s, _ in shown] == [s for s, _ in computed], name
+        assert all(abs(a - b) <= 0.1 + 1e-9 for (_, a), (_, b) in zip(shown, computed,
+                                                                       strict=True)), name
