@@ -12,7 +12,7 @@ the further work is to join these rows as another column (docs/environment.md).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -123,15 +123,25 @@ def study(*, quick: bool = False, progress: Callable[[str], None] | None = None
     return rows
 
 
+def _table(head: Sequence[str], body: Iterable[Sequence[str]]) -> str:
+    """A markdown table."""
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(cells) + " |" for cells in body]
+    return "\n".join(lines)
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The rows as the README's table."""
-    head = ("| scenario | condition | min floor [mm] | peak accel [g] | rms accel [g] | "
-            "max force [kN] | stalled | tyre lift-off |\n|---|---|---|---|---|---|---|---|")
-    lines = [f"| {r['scenario']} | {r['condition']} | {r['min_floor_height_mm']:.1f} | "
-             f"{r['peak_accel_g']:.3f} | {r['rms_accel_g']:.3f} | {r['max_force_kn']:.1f} | "
-             f"{'yes' if r['stalled'] else 'no'} | {'yes' if r['tyre_lift_off'] else 'no'} |"
-             for r in rows]
-    return "\n".join([head, *lines])
+    return _table(("scenario", "condition", "min floor [mm]", "peak accel [g]", "rms accel [g]",
+                   "max force [kN]", "stalled", "tyre lift-off"),
+                  ((r["scenario"], r["condition"], f"{r['min_floor_height_mm']:.1f}",
+                    f"{r['peak_accel_g']:.3f}", f"{r['rms_accel_g']:.3f}",
+                    f"{r['max_force_kn']:.1f}", _yes(r["stalled"]), _yes(r["tyre_lift_off"]))
+                   for r in rows))
 
 
 def matrix_markdown(rows: list[dict[str, Any]]) -> str:
@@ -148,11 +158,8 @@ def matrix_markdown(rows: list[dict[str, Any]]) -> str:
             return f"**stall** {r['min_floor_height_mm']:.1f} ({r['peak_accel_g']:.1f} g)"
         return f"{r['min_floor_height_mm']:.1f}"
 
-    lines = ["| scenario | " + " | ".join(conditions) + " |",
-             "|---|" + "---|" * len(conditions)]
-    lines += [f"| {s} | " + " | ".join(text(cell.get((s, c))) for c in conditions) + " |"
-              for s in scenarios]
-    return "\n".join(lines)
+    return _table(("scenario", *conditions),
+                  ((s, *(text(cell.get((s, c))) for c in conditions)) for s in scenarios))
 
 
 STARTUP_SCENARIO = "const:0:4"
@@ -194,9 +201,9 @@ def startup_rows() -> list[dict[str, Any]]:
 
 def startup_markdown(rows: list[dict[str, Any]]) -> str:
     """The start-up rows as a table."""
-    head = ("| start-up | floor [mm] from -> to | peak accel [g] | settled within 0.5 mm "
-            "after take-over [s] | max force [kN] |\n|---|---|---|---|---|")
-    lines = [f"| {r['startup']} ({r['controller']}) | {r['initial_floor_height_mm']:.1f} -> "
-             f"{r['final_floor_height_mm']:.1f} | {r['peak_accel_g']:.3f} | "
-             f"{r['settling_time_s']:.2f} | {r['max_force_kn']:.1f} |" for r in rows]
-    return "\n".join([head, *lines])
+    return _table(("start-up", "floor [mm] from -> to", "peak accel [g]",
+                   "settled within 0.5 mm after take-over [s]", "max force [kN]"),
+                  ((f"{r['startup']} ({r['controller']})",
+                    f"{r['initial_floor_height_mm']:.1f} -> {r['final_floor_height_mm']:.1f}",
+                    f"{r['peak_accel_g']:.3f}", f"{r['settling_time_s']:.2f}",
+                    f"{r['max_force_kn']:.1f}") for r in rows))
