@@ -73,7 +73,7 @@ def test_summary_has_the_documented_keys(run, summary):
     out, _ = run
     for key in ("out_dir", "index", "report_json", "quick", "wall_time_s", "figures",
                 "scenarios", "robustness", "sweep", "offline_checks", "reproduced", "checks",
-                "not_reproduced", "all_reproduced", "environments"):
+                "not_reproduced", "all_reproduced", "environments", "startup"):
         assert key in summary, key
     assert Path(summary["index"]) == out / "index.html"
     assert summary["quick"] is True
@@ -95,8 +95,12 @@ def test_the_further_work_section_has_a_row_per_run(summary, page):
     rows = summary["environments"]
     assert len(rows) == study_size(quick=True) and rows[-1]["condition"].endswith("kerbs")
     section = page[page.index('<h2 id="environments">'):]
-    assert section.count("<tr>") == len(rows) + 1  # the header and a row per run
+    startup = summary["startup"]
+    assert [r["startup"] for r in startup] == ["study", "ecu"]
+    # each table's header and a row per run
+    assert section.count("<tr>") == len(rows) + 1 + len(startup) + 1
     assert all(f"<td>{r['condition']}</td>" in section for r in rows)
+    assert all(f"<td>{r['peak_accel_g']:.3f}</td>" in section for r in startup)
 
 
 def test_index_shows_every_listed_png_and_only_those(run, summary, page):

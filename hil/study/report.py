@@ -159,11 +159,14 @@ def _offline(out: Path, bar: ProgressBar) -> tuple[dict[str, Any], list[Figure]]
             "calibration_hash": rep["calibration_hash"]}, figures
 
 
-def _environments(*, quick: bool, stream: TextIO | None) -> list[dict[str, Any]]:
-    from hil.study.environments import study, study_size
+def _environments(*, quick: bool, stream: TextIO | None
+                  ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    from hil.study.environments import startup_rows, study, study_size
 
-    with ProgressBar("wind, altitude, kerbs", study_size(quick=quick), stream) as bar:
-        return study(quick=quick, progress=bar)
+    with ProgressBar("wind, altitude, kerbs", study_size(quick=quick) + 1, stream) as bar:
+        rows = study(quick=quick, progress=bar)
+        bar("start-up at 0 km/h")
+        return rows, startup_rows()
 
 
 def prepare_out_dir(out: Path) -> Path:
@@ -216,10 +219,10 @@ def build_report(out: Path, *, quick: bool = False, stream: TextIO | None = None
     with ProgressBar("offline checks", len(COMPARISON_SCENARIOS) + 3, stream) as bar:
         offline, figs = _offline(out, bar)
         figures += figs
-    environments = _environments(quick=quick, stream=stream)
+    environments, startup = _environments(quick=quick, stream=stream)
     summary = _summary(out, quick=quick, scenarios=scenarios, robustness=robustness,
                        sweep=sweep, offline=offline, figures=figures)
-    summary["environments"] = environments
+    summary.update(environments=environments, startup=startup)
     summary["wall_time_s"] = round(time.perf_counter() - t0, 1)
     write_index(summary, out / "index.html")
     (out / "report.json").write_text(json.dumps(summary, indent=2, allow_nan=False))

@@ -135,8 +135,18 @@ def _environments_table(s: dict[str, Any]) -> Table:
                    "yes" if r["tyre_lift_off"] else "no") for r in s.get("environments", [])])
 
 
+def _startup_table(s: dict[str, Any]) -> Table:
+    return Table(("start-up", "controller", "floor [mm] from -> to", "peak accel [g]",
+                  "settled within 0.5 mm after take-over [s]", "max force [kN]"),
+                 [(r["startup"], r["controller"],
+                   f"{r['initial_floor_height_mm']:.1f} -> {r['final_floor_height_mm']:.1f}",
+                   f"{r['peak_accel_g']:.3f}", f"{r['settling_time_s']:.2f}",
+                   f"{r['max_force_kn']:.1f}") for r in s.get("startup", [])])
+
+
 def _tables(s: dict[str, Any]) -> dict[str, Table]:
-    return {"environments": _environments_table(s), "scenarios": _scenario_table(s),
+    return {"environments": _environments_table(s), "startup": _startup_table(s),
+            "scenarios": _scenario_table(s),
             "scenario_checks": _checks_table(c for sc in s["scenarios"] for c in sc["checks"]),
             "robustness": _robustness_table(s), "sweep": _sweep_table(s),
             "offline": _offline_table(s)}
