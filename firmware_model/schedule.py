@@ -23,6 +23,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -53,6 +54,8 @@ class Schedule:
     designs: tuple[ControllerDesign, ...]
     controllers: tuple[DiscreteController, ...]
     sensors: SensorSuite
+    inputs: DesignInputs
+    """The plant and tunings of every point (each point's ``v_star_mps`` is its speed)."""
 
     @property
     def speeds_kmh(self) -> tuple[float, ...]:
@@ -119,7 +122,7 @@ def design_schedule(speeds_kmh: Sequence[float], *, inputs: DesignInputs | None 
         controllers.append(realise(d, sensors=sensors, actuator=actuator, ts=ts,
                                    method=method, delay=delay))
     return Schedule(speeds_mps=tuple(v / KMH for v in speeds_kmh), designs=tuple(designs),
-                    controllers=tuple(controllers), sensors=sensors)
+                    controllers=tuple(controllers), sensors=sensors, inputs=base)
 
 
 def bracket(speeds_mps: Sequence[float], v_mps: float) -> tuple[int, float]:
@@ -139,15 +142,12 @@ def interpolate(schedule: Schedule, v_mps: float) -> DiscreteController:
     neighbours (the other fields are the grid's, equal at every point)."""
     i, w = bracket(schedule.speeds_mps, v_mps)
     lo, hi = schedule.controllers[i], schedule.controllers[i + 1]
-
-    def mix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray((1.0 - w) * a + w * b)
-
-    return lo._replace(phi=mix(lo.phi, hi.phi), g_in=mix(lo.g_in, hi.g_in),
-                       bias=mix(lo.bias, hi.bias), k_s=mix(lo.k_s, hi.k_s),
-                       k_i=(1.0 - w) * lo.k_i + w * hi.k_i,
-                       u_star=(1.0 - w) * lo.u_star + w * hi.u_star,
-                       ts_ce=mix(lo.ts_ce, hi.ts_ce))
+    mixed: dict[str, Any] = {}
+    for name in INTERPOLATED:
+        a, b = getattr(lo, name), getattr(hi, name)
+        value = (1.0 - w) * np.asarray(a) + w * np.asarray(b)
+        mixed[name] = float(value) if np.ndim(a) == 0 else np.ascontiguousarray(value)
+    return lo._replace(**mixed)
 
 
 @dataclass(frozen=True)
@@ -191,8 +191,7 @@ class SweepResult:
         return self.switching_bound < 1.0
 
 
-def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10,
-                       inputs: DesignInputs | None = None) -> SweepResult:
+def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10) -> SweepResult:
     """The spectral radius of the loop at each grid speed and ``points_per_interval - 1``
     speeds inside each interval: the plant linearised at that speed (its own equilibrium),
     the controller interpolated there, the realisation's one-sample delay; and each loop's
@@ -203,7 +202,7 @@ def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10,
         tilde_realisation,
     )
 
-    base = inputs or DesignInputs()
+    base = schedule.inputs
     grid = np.asarray(schedule.speeds_mps)
     speeds = np.unique(np.concatenate([
         np.linspace(a, b, points_per_interval + 1) for a, b in itertools.pairwise(grid)

@@ -44,8 +44,7 @@ def _schedule(args: argparse.Namespace) -> int:
     from hil.run.run_config import design_inputs
     from hil.study.schedule_report import schedule_report, schedule_text
 
-    inputs = design_inputs(args)
-    schedule = design_schedule(parse_speeds(args.schedule), inputs=inputs)
-    rep = schedule_report(schedule, frozen_speed_sweep(schedule, inputs=inputs))
+    schedule = design_schedule(parse_speeds(args.schedule), inputs=design_inputs(args))
+    rep = schedule_report(schedule, frozen_speed_sweep(schedule))
     emit(rep, as_json=args.json, text=schedule_text(rep))
     return 0
