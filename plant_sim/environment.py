@@ -48,11 +48,6 @@ class Environment:
     atmosphere: Atmosphere = field(default_factory=Atmosphere)
     kerbs: tuple[Kerb, ...] = ()
 
-    @property
-    def is_study(self) -> bool:
-        """The study's environment: calm, standard sea level, no kerb."""
-        return self.wind.calm and self.atmosphere.is_standard_sea_level and not self.kerbs
-
     def plant_params(self, params: PlantParams) -> PlantParams:
         """``params`` with the air density of this atmosphere (``params`` itself at the
         study's: its ``rho`` is the sea-level density)."""

@@ -136,7 +136,7 @@ class Wind:
             distance = distance_travelled(v, dt_s=dt_s)
             t = np.arange(v.size) * dt_s
             k0 = min(int(np.searchsorted(t, trace_start_s + self.gust.start_s)), v.size - 1)
-            air = air + self.gust.speed_mps(distance - distance[k0]) * (t >= t[k0])
+            air = air + self.gust.speed_mps(distance - distance[k0])  # 0 before k0
         return np.maximum(air, 0.0)
 
     def describe(self) -> str:
