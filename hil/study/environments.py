@@ -134,14 +134,21 @@ def _yes(flag: bool) -> str:
     return "yes" if flag else "no"
 
 
+ROW_HEAD = ("scenario", "condition", "min floor [mm]", "peak accel [g]", "rms accel [g]",
+            "max force [kN]", "stalled", "tyre lift-off")
+"""The columns of a row, in the README, docs/environment.md and the report."""
+
+
+def row_cells(r: dict[str, Any]) -> tuple[str, ...]:
+    """One row's cells under :data:`ROW_HEAD`."""
+    return (r["scenario"], r["condition"], f"{r['min_floor_height_mm']:.1f}",
+            f"{r['peak_accel_g']:.3f}", f"{r['rms_accel_g']:.3f}", f"{r['max_force_kn']:.1f}",
+            _yes(r["stalled"]), _yes(r["tyre_lift_off"]))
+
+
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The rows as the README's table."""
-    return _table(("scenario", "condition", "min floor [mm]", "peak accel [g]", "rms accel [g]",
-                   "max force [kN]", "stalled", "tyre lift-off"),
-                  ((r["scenario"], r["condition"], f"{r['min_floor_height_mm']:.1f}",
-                    f"{r['peak_accel_g']:.3f}", f"{r['rms_accel_g']:.3f}",
-                    f"{r['max_force_kn']:.1f}", _yes(r["stalled"]), _yes(r["tyre_lift_off"]))
-                   for r in rows))
+    return _table(ROW_HEAD, map(row_cells, rows))
 
 
 def matrix_markdown(rows: list[dict[str, Any]]) -> str:
@@ -199,11 +206,18 @@ def startup_rows() -> list[dict[str, Any]]:
     return rows
 
 
+STARTUP_HEAD = ("start-up", "floor [mm] from -> to", "peak accel [g]",
+                "settled within 0.5 mm after take-over [s]", "max force [kN]")
+"""The columns of a start-up row."""
+
+
+def startup_cells(r: dict[str, Any]) -> tuple[str, ...]:
+    """One start-up row's cells under :data:`STARTUP_HEAD`."""
+    return (f"{r['startup']} ({r['controller']})",
+            f"{r['initial_floor_height_mm']:.1f} -> {r['final_floor_height_mm']:.1f}",
+            f"{r['peak_accel_g']:.3f}", f"{r['settling_time_s']:.2f}", f"{r['max_force_kn']:.1f}")
+
+
 def startup_markdown(rows: list[dict[str, Any]]) -> str:
     """The start-up rows as a table."""
-    return _table(("start-up", "floor [mm] from -> to", "peak accel [g]",
-                   "settled within 0.5 mm after take-over [s]", "max force [kN]"),
-                  ((f"{r['startup']} ({r['controller']})",
-                    f"{r['initial_floor_height_mm']:.1f} -> {r['final_floor_height_mm']:.1f}",
-                    f"{r['peak_accel_g']:.3f}", f"{r['settling_time_s']:.2f}",
-                    f"{r['max_force_kn']:.1f}") for r in rows))
+    return _table(STARTUP_HEAD, map(startup_cells, rows))

@@ -18,6 +18,7 @@ from typing import Any
 from jinja2 import Environment, PackageLoader, StrictUndefined, Template, select_autoescape
 
 from hil.formatting import mm
+from hil.study.environments import ROW_HEAD, STARTUP_HEAD, row_cells, startup_cells
 
 TEMPLATE = "index.html"
 """The page's template, in ``hil/study/templates/``."""
@@ -127,21 +128,11 @@ def _offline_table(s: dict[str, Any]) -> Table:
 
 
 def _environments_table(s: dict[str, Any]) -> Table:
-    return Table(("scenario", "condition", "min floor [mm]", "peak accel [g]", "rms accel [g]",
-                  "max force [kN]", "stalled", "tyre lift-off"),
-                 [(r["scenario"], r["condition"], f"{r['min_floor_height_mm']:.1f}",
-                   f"{r['peak_accel_g']:.3f}", f"{r['rms_accel_g']:.3f}",
-                   f"{r['max_force_kn']:.1f}", "yes" if r["stalled"] else "no",
-                   "yes" if r["tyre_lift_off"] else "no") for r in s.get("environments", [])])
+    return Table(ROW_HEAD, [row_cells(r) for r in s.get("environments", [])])
 
 
 def _startup_table(s: dict[str, Any]) -> Table:
-    return Table(("start-up", "controller", "floor [mm] from -> to", "peak accel [g]",
-                  "settled within 0.5 mm after take-over [s]", "max force [kN]"),
-                 [(r["startup"], r["controller"],
-                   f"{r['initial_floor_height_mm']:.1f} -> {r['final_floor_height_mm']:.1f}",
-                   f"{r['peak_accel_g']:.3f}", f"{r['settling_time_s']:.2f}",
-                   f"{r['max_force_kn']:.1f}") for r in s.get("startup", [])])
+    return Table(STARTUP_HEAD, [startup_cells(r) for r in s.get("startup", [])])
 
 
 def _tables(s: dict[str, Any]) -> dict[str, Table]:
