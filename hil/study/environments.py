@@ -14,12 +14,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from plant_sim.atmosphere import Atmosphere
 from plant_sim.environment import Environment
 from plant_sim.kerbs import parse_kerb
 from plant_sim.wind import Wind
+
+if TYPE_CHECKING:
+    from hil.loop.simulation import SimConfig
 
 MEXICO_CITY_M = 2285.0
 """Autodromo Hermanos Rodriguez's altitude, the study's (section 3.2.5 and 4.2) [m]."""
@@ -77,7 +80,7 @@ def kerb_specs(duration_s: float) -> tuple[str, ...]:
     return tuple(f"{name}@{fraction * duration_s:.1f}" for name, fraction in KERB_PLACES)
 
 
-def _config(case: Case, env: Environment) -> Any:
+def _config(case: Case, env: Environment) -> SimConfig:
     from hil.loop.simulation import ControllerKind, SimConfig
     from plant_sim.scenarios import parse_scenario
 
