@@ -24,6 +24,7 @@ import can
 from firmware_model.calibration import shipped_calibration
 from hil.loop.simulation import ControllerKind, SimConfig
 from hil.nodes.session import run_pair
+from hil.run.bus_log import BusLog
 from plant_sim.scenarios import parse_scenario
 
 FILES = Path(__file__).resolve().parent / "files"
@@ -62,13 +63,10 @@ def make(name: str) -> Path:
                     controller=ControllerKind.FIXED)
     channel = f"golden{sorted(GOLDEN).index(name)}"
     path = FILES / name
-    bus = can.Bus(interface="virtual", channel=channel)
-    logger = can.Logger(str(path))
-    notifier = can.Notifier(bus, [logger])
-    try:
-        run_pair(cfg, calibration=shipped_calibration(), channel=channel)
-    finally:
-        notifier.stop()
-        logger.stop()
-        bus.shutdown()
+    with can.Bus(interface="virtual", channel=channel) as bus:
+        log = BusLog(bus=bus, path=path)
+        try:
+            run_pair(cfg, calibration=shipped_calibration(), channel=channel)
+        finally:
+            log.stop()
     return path

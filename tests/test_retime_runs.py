@@ -23,6 +23,7 @@ from hil.logs.replay import replay
 from hil.logs.retime import NotLockstepError, retime, sim_time_log
 from hil.loop.simulation import ControllerKind, SimConfig
 from hil.nodes.session import run_pair
+from hil.run.bus_log import BusLog
 from plant_sim.scenarios import parse_scenario
 
 CAL = shipped_calibration()
@@ -31,15 +32,12 @@ DBC_PATH = Path(__file__).resolve().parents[1] / "can_dbc" / "porpoise.dbc"
 
 def _recorded(path, config, mode):
     channel = f"retime-{mode.name.lower()}"
-    bus = can.Bus(interface="virtual", channel=channel)
-    logger = can.Logger(str(path))
-    notifier = can.Notifier(bus, [logger])
-    try:
-        report, _ = run_pair(config, calibration=CAL, channel=channel, mode=mode)
-    finally:
-        notifier.stop()
-        logger.stop()
-        bus.shutdown()
+    with can.Bus(interface="virtual", channel=channel) as bus:
+        log = BusLog(bus=bus, path=path)
+        try:
+            report, _ = run_pair(config, calibration=CAL, channel=channel, mode=mode)
+        finally:
+            log.stop()
     return report
 
 

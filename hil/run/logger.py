@@ -35,14 +35,10 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING
 
 from hil.errors import HilError
 from hil.frames.raw_port import set_rcvbuf
 from hil.run.capture import Capture, drain, open_socket, socket_drops
-
-if TYPE_CHECKING:
-    import can
 
 FRAME_BUFFER_BYTES = 1024
 """What one queued CAN frame costs the socket's receive buffer (its skb's truesize, about
@@ -184,7 +180,7 @@ LOGGER_READY_S = 120.0
 class RunLogger:
     """The caller's handle on the run's logger: :meth:`start` before the nodes, :meth:`stop`
     after them. ``.log`` on SocketCAN: this module's process; any other format or bus:
-    python-can's :class:`can.Logger` in this process, with a frame counter beside it."""
+    python-can's :class:`can.Logger` in this process (:mod:`hil.run.bus_log`)."""
 
     channel: str
     stop_logger: Callable[[], tuple[int, int | None, float | None]]
@@ -241,33 +237,19 @@ def _start_python_can(interface: str, channel: str,
                       path: Path) -> Callable[[], tuple[int, int | None, float | None]]:
     import can
 
+    from hil.run.bus_log import BusLog
+
     bus = can.Bus(interface=interface, channel=channel)
-    logger = can.Logger(str(path))
-    count = _Counter()
-    notifier = can.Notifier(bus, [logger, count])
+    log = BusLog(bus=bus, path=path)
 
     def stop() -> tuple[int, int | None, float | None]:
-        notifier.stop()
-        logger.stop()
-        bus.shutdown()
-        return count.frames, None, None  # python-can's bus reports no drops; in this process
+        try:
+            frames = log.stop()
+        finally:
+            bus.shutdown()
+        return frames, None, None  # python-can's bus reports no drops; in this process
 
     return stop
-
-
-class _Counter:
-    """A python-can listener that counts."""
-
-    frames = 0
-
-    def __call__(self, msg: can.Message) -> None:
-        self.frames += 1
-
-    def on_message_received(self, msg: can.Message) -> None:
-        self(msg)
-
-    def stop(self) -> None:
-        """Nothing to close."""
 
 
 def main(argv: list[str] | None = None) -> int:
