@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -44,17 +43,10 @@ from firmware_model.cal_layout import (
 from firmware_model.design import ControllerDesign
 from firmware_model.discretise import ActuatorSpec, DiscreteController, Discretisation, realise
 from firmware_model.errors import FirmwareError
-from firmware_model.ranges import (
-    InputRanges,
-    frac_bits_for,
-    physical_bounds,
-    shift_for,
-)
+from firmware_model.formats import ETA_EXTRA_BITS, Formats, formats_for, quantised_fields
 from plant_sim.sensors import SensorSuite
 
 SCHEMA = "porpoise-calibration/1"
-ETA_EXTRA_BITS = 30
-"""Fractional bits of the int64 integrator below its int32 top word."""
 
 
 class CalibrationError(FirmwareError):
@@ -199,19 +191,12 @@ class FixedCoefficients(NamedTuple):
     eta_extra: int
 
 
-def _q(x: np.ndarray | float, bits: int) -> np.ndarray:
-    return np.round(np.asarray(x, dtype=float) * 2.0**bits)
-
-
-def _ints(a: np.ndarray) -> tuple[int, ...]:
-    return tuple(int(v) for v in np.asarray(a).ravel())
-
-
 def build_calibration(
     dc: DiscreteController, *, sensors: SensorSuite, actuator: ActuatorSpec,
-    design_info: dict[str, Any] | None = None,
+    design_info: dict[str, Any] | None = None, formats: Formats | None = None,
 ) -> Calibration:
-    """Quantise ``dc`` with formats from the range analysis.
+    """Quantise ``dc`` with formats from the range analysis (its own, or ``formats``
+    chosen for several realisations at once, :func:`firmware_model.formats.formats_for`).
 
     Raises
     ------
@@ -221,44 +206,15 @@ def build_calibration(
     if not dc.bumpless:
         raise CalibrationError("the firmware always enters RUN bumplessly; got a "
                                "realisation with bumpless=False")
-    ranges = InputRanges.of(dc, force_lsb_n=actuator.lsb_n)
-    bounds = physical_bounds(dc, ranges)
-    fx = np.array([frac_bits_for(b) for b in bounds.state])
-    bounds = physical_bounds(dc, ranges, rounding_lsb=2.0 ** -fx.astype(float))
-    fx = np.array([frac_bits_for(b) for b in bounds.state])
-    f_eta = frac_bits_for(bounds.eta)
-    s_max = np.array(bounds.state) * 2.0**fx
-    eta_hi_max = math.ceil(bounds.eta * 2.0**f_eta)
-    f_eta64 = f_eta + ETA_EXTRA_BITS
-    a_rows, b_rows, bias, sh_x = [], [], [], []
-    for i in range(4):
-        coefs = np.concatenate([dc.phi[i] * 2.0 ** (fx[i] - fx), dc.g_in[i] * 2.0 ** fx[i]])
-        const = dc.bias[i] * 2.0 ** fx[i]
-        sh = shift_for(coefs, np.concatenate([s_max, ranges.max_abs]), const)
-        a_rows.append(_ints(_q(coefs[:4], sh)))
-        b_rows.append(_ints(_q(coefs[4:], sh)))
-        bias.append(int(_q(const, sh)))
-        sh_x.append(sh)
-    lsb_u = actuator.lsb_n
-    u_coefs = np.concatenate([dc.k_s * 2.0**-fx, [dc.k_i * 2.0**-f_eta]]) / lsb_u
-    sh_u = shift_for(u_coefs, np.concatenate([s_max, [eta_hi_max]]), dc.u_star / lsb_u)
-    e_coefs = dc.ts_ce * 2.0 ** (f_eta64 - fx)
-    sh_e = shift_for(e_coefs, s_max, dc.eta_bias * 2.0**f_eta64)
+    fmt = formats or formats_for([dc], actuator=actuator)
     acc, pot = sensors.accelerometer, sensors.potentiometer
     return Calibration(
         sample_time_s=dc.ts,
         method=str((design_info or {}).get("method", "zoh")), delay=int(dc.delay),
-        warmup=int(dc.warmup), state_frac_bits=_ints(fx), eta_frac_bits=int(f_eta),
-        obs_shift=tuple(sh_x), u_shift=sh_u, e_shift=sh_e, a=tuple(a_rows),
-        b=tuple(b_rows), bias=tuple(bias), ks=_ints(_q(u_coefs[:4], sh_u)),
-        ki=int(_q(u_coefs[4], sh_u)), u0=int(_q(dc.u_star / lsb_u, sh_u)),
-        ce=_ints(_q(e_coefs, sh_e)), e0=int(_q(dc.eta_bias * 2.0**f_eta64, sh_e)),
-        eta_max=eta_hi_max << ETA_EXTRA_BITS, u_lim=round(dc.force_limit / lsb_u),
-        acc_max=int(dc.acc_max),
-        pot_max=int(dc.pot_max),
+        warmup=int(dc.warmup), **quantised_fields(dc, fmt, actuator=actuator),
         sensors={"acc_lsb_g": acc.lsb_g, "acc_one_g_counts": float(acc.one_g_counts),
                  "pot_lsb_m": pot.lsb_m, "pot_offset_m": pot.mount_offset_m,
-                 "force_lsb_n": lsb_u},
+                 "force_lsb_n": actuator.lsb_n},
         design=dict(design_info or {}),
     )
 
