@@ -149,3 +149,45 @@ def div_round(num: int, den: int) -> int:
     d = -den if den < 0 else den
     q = (n + d // 2) // d
     return -q if neg else q
+
+
+WEIGHT_BITS = 15
+"""Fractional bits of an interpolation weight: ``2^15`` is the whole interval."""
+SPAN_MAX = 1 << 47
+"""Largest ``|hi - lo|`` :func:`lerp` takes: the product with a weight stays below 2^62."""
+
+
+@jit
+def interp_weight(v: int, v0: int, v1: int) -> int:
+    """The weight of ``v`` between grid points ``v0 < v1``: ``floor((v - v0) 2^15 / (v1 - v0))``.
+
+    Scaling and overflow
+    --------------------
+    ``v``, ``v0``, ``v1`` are uint16 counts of one scaling with ``v0 <= v <= v1`` and
+    ``v0 < v1`` (the caller brackets ``v`` first); the weight has :data:`WEIGHT_BITS`
+    fractional bits, from 0 at ``v0`` to ``2^15`` at ``v1``, rounded towards zero (the
+    operands are non-negative). ``(v - v0) 2^15 < 2^31``: it fits uint32, and no signed
+    value is shifted.
+    """
+    if not 0 <= v0 <= v <= v1 <= 0xFFFF or v1 <= v0:
+        raise OverflowError("interp_weight operands outside 0 <= v0 <= v <= v1 <= 65535")
+    return ((v - v0) << WEIGHT_BITS) // (v1 - v0)
+
+
+@jit
+def lerp(lo: int, hi: int, w: int) -> int:
+    """``lo + (hi - lo) w / 2^15``, rounded to nearest (ties towards +inf).
+
+    Scaling and overflow
+    --------------------
+    ``lo`` and ``hi`` share one scaling, which the result keeps; ``w`` has
+    :data:`WEIGHT_BITS` fractional bits, ``0 <= w <= 2^15``. The product
+    ``(hi - lo) w`` is formed in int64 (``|hi - lo| < 2^47``, checked when the tables are
+    built, so it stays below 2^62) and rounded by :func:`rshift_round`. The rounded step
+    lies between 0 and ``hi - lo``, so the result lies between ``lo`` and ``hi``: it
+    fits whatever type both do, is ``lo`` at ``w = 0`` and ``hi`` at ``w = 2^15``.
+    """
+    d = hi - lo
+    if d >= SPAN_MAX or d <= -SPAN_MAX or w < 0 or w > (1 << WEIGHT_BITS):
+        raise OverflowError("lerp operands outside |hi - lo| < 2^47, 0 <= w <= 2^15")
+    return lo + rshift_round(d * w, WEIGHT_BITS)

@@ -14,9 +14,13 @@ from firmware_model.fixed import (
     INT32_MIN,
     INT64_MAX,
     INT64_MIN,
+    SPAN_MAX,
+    WEIGHT_BITS,
     count_add,
     count_up,
     div_round,
+    interp_weight,
+    lerp,
     mac,
     rshift_round,
     sat,
@@ -25,7 +29,7 @@ from firmware_model.fixed import (
 )
 
 PURE = {f.__name__: f.py_func for f in (div_round, mac, rshift_round, sat, sat32, scale_pow2,
-                                        count_up, count_add)}
+                                        count_up, count_add, interp_weight, lerp)}
 
 
 class Op(IntEnum):
@@ -40,6 +44,8 @@ class Op(IntEnum):
     SCALE_POW2 = 6
     COUNT_UP = 7
     COUNT_ADD = 8
+    INTERP_WEIGHT = 9
+    LERP = 10
 
 
 def c(op: Op, x: int, y: int = 0, z: int = 0) -> int:
@@ -134,3 +140,59 @@ def test_count_add(n, m):
                                       (COUNTER_MAX - 7, 8)])
 def test_count_add_at_the_maximum(n, m):
     assert c(Op.COUNT_ADD, n, m) == PURE["count_add"](n, m)
+
+
+WHOLE = 1 << WEIGHT_BITS
+SPAN_EDGES = [d for d in _edges(0, SPAN_MAX - 3, -(SPAN_MAX - 3), 1 << 31, -(1 << 31))
+              if -SPAN_MAX < d < SPAN_MAX]
+
+
+@pytest.mark.parametrize(("v", "v0", "v1"), [(0, 0, 1), (1, 0, 1), (0, 0, 0xFFFF),
+                                             (0xFFFF, 0, 0xFFFF), (0xFFFE, 0, 0xFFFF),
+                                             (1, 0, 0xFFFF), (0xFFFF, 0xFFFE, 0xFFFF),
+                                             (5000, 5000, 10000), (9999, 5000, 10000)])
+def test_interp_weight_at_the_edges(v, v0, v1):
+    w = c(Op.INTERP_WEIGHT, v, v0, v1)
+    assert w == PURE["interp_weight"](v, v0, v1) == ((v - v0) * WHOLE) // (v1 - v0)
+    assert (v != v0 or w == 0) and (w == WHOLE) == (v == v1)
+
+
+@given(data=st.data())
+def test_interp_weight(data):
+    v0 = data.draw(st.integers(0, 0xFFFE))
+    v1 = data.draw(st.integers(v0 + 1, 0xFFFF))
+    v = data.draw(st.integers(v0, v1))
+    assert c(Op.INTERP_WEIGHT, v, v0, v1) == PURE["interp_weight"](v, v0, v1)
+
+
+@pytest.mark.parametrize("v", [-1, 0x10000])
+def test_interp_weight_refuses_what_is_not_bracketed(v):
+    with pytest.raises(OverflowError):
+        PURE["interp_weight"](v, 0, 100)
+    with pytest.raises(OverflowError):
+        PURE["interp_weight"](50, 60, 60)
+
+
+@pytest.mark.parametrize("d", SPAN_EDGES)
+@pytest.mark.parametrize("w", [0, 1, WHOLE // 2 - 1, WHOLE // 2, WHOLE - 1, WHOLE])
+@pytest.mark.parametrize("lo", [INT64_MIN + SPAN_MAX, -1, 0, INT32_MAX, INT64_MAX - SPAN_MAX])
+def test_lerp_at_the_edges(lo, d, w):
+    hi = lo + d
+    r = c(Op.LERP, lo, hi, w)
+    assert r == PURE["lerp"](lo, hi, w) and min(lo, hi) <= r <= max(lo, hi)
+    assert (w != 0 or r == lo) and (w != WHOLE or r == hi)
+
+
+@given(lo=st.integers(INT32_MIN, INT32_MAX), hi=st.integers(INT32_MIN, INT32_MAX),
+       w=st.integers(0, WHOLE))
+def test_lerp_of_int32_stays_between_and_rounds_to_nearest(lo, hi, w):
+    r = c(Op.LERP, lo, hi, w)
+    assert r == PURE["lerp"](lo, hi, w) and min(lo, hi) <= r <= max(lo, hi)
+    exact = lo * WHOLE + (hi - lo) * w  # the value times 2^15
+    assert -WHOLE // 2 < r * WHOLE - exact <= WHOLE // 2  # ties round up
+
+
+@pytest.mark.parametrize("d", [SPAN_MAX, -SPAN_MAX])
+def test_lerp_refuses_a_span_beyond_its_bound(d):
+    with pytest.raises(OverflowError):
+        PURE["lerp"](0, d, 1)

@@ -388,7 +388,8 @@ int32_t porpoise_sil_sensor_task(int64_t *rx, int64_t *sup, const int64_t *lim, 
  * One primitive of porpoise_fixed.h (they are static inline, so not in the library
  * otherwise), for the tests against firmware_model/fixed.py: op 0 asr64(x, y), 1 sat(x, y,
  * z), 2 sat32(x), 3 mac(x, y, z), 4 rshift_round(x, y), 5 div_round(x, y), 6
- * scale_pow2(x, y), 7 count_up(x), 8 count_add(x, y); the caller keeps the operands within
+ * scale_pow2(x, y), 7 count_up(x), 8 count_add(x, y), 9 interp_weight(x, y, z), 10
+ * lerp(x, y, z); the caller keeps the operands within
  * each primitive's documented domain.
  *
  * Scaling and overflow: as the primitive's; narrowing conversions of operands the caller
@@ -424,6 +425,12 @@ int64_t porpoise_sil_fixed(uint32_t op, int64_t x, int64_t y, int64_t z)
         break;
     case 8u:
         r = (int64_t)porpoise_count_add((uint32_t)x, (uint32_t)y);
+        break;
+    case 9u:
+        r = (int64_t)porpoise_interp_weight((uint16_t)x, (uint16_t)y, (uint16_t)z);
+        break;
+    case 10u:
+        r = porpoise_lerp(x, y, (uint32_t)z);
         break;
     default:
         break;

@@ -184,4 +184,37 @@ static inline uint32_t porpoise_count_add(uint32_t n, uint32_t m)
     return r;
 }
 
+/* Fractional bits of an interpolation weight (firmware_model.fixed.WEIGHT_BITS). */
+#define PORPOISE_WEIGHT_BITS 15u
+
+/*
+ * The weight of v between grid points v0 < v1: floor((v - v0) 2^15 / (v1 - v0)).
+ *
+ * Scaling and overflow: v, v0, v1 are uint16 counts of one scaling with v0 <= v <= v1
+ * and v0 < v1 (the caller brackets v first); the weight has PORPOISE_WEIGHT_BITS
+ * fractional bits, 0 at v0 to 2^15 at v1, rounded towards zero. (v - v0) 2^15 < 2^31 is
+ * formed in uint32: unsigned operands only, nothing wraps.
+ */
+static inline uint32_t porpoise_interp_weight(uint16_t v, uint16_t v0, uint16_t v1)
+{
+    uint32_t num = ((uint32_t)v - (uint32_t)v0) << PORPOISE_WEIGHT_BITS;
+    uint32_t den = (uint32_t)v1 - (uint32_t)v0;
+    return num / den;
+}
+
+/*
+ * lo + (hi - lo) w / 2^15, rounded to nearest (ties towards +inf).
+ *
+ * Scaling and overflow: lo and hi share one scaling, which the result keeps; w has
+ * PORPOISE_WEIGHT_BITS fractional bits, 0 <= w <= 2^15. hi - lo is below 2^47 in
+ * magnitude (porpoise_sched_check enforces it for every table), so the int64 product with
+ * w stays below 2^62 and porpoise_rshift_round takes it. The rounded step lies between 0
+ * and hi - lo, so the result lies between lo and hi: it fits whatever type both do.
+ */
+static inline int64_t porpoise_lerp(int64_t lo, int64_t hi, uint32_t w)
+{
+    int64_t d = hi - lo;
+    return lo + porpoise_rshift_round(d * (int64_t)w, PORPOISE_WEIGHT_BITS);
+}
+
 #endif /* PORPOISE_FIXED_H */
