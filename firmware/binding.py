@@ -46,7 +46,8 @@ ECU_LAYOUT = {"rx": len(RxField), "sup": len(Sup), "node": len(EcuSlot), "fw": F
 """Segments of the exported ECU state, in order (``firmware/host/porpoise_sil.h``)."""
 ECU_LEN = sum(ECU_LAYOUT.values())
 FRAME_SLOT = 8
-STATUS_NAMES = ("OK", "E_NULL", "E_CAL_FORMAT", "E_CAL_CRC", "E_CAL_RANGE", "E_LIMITS")
+STATUS_NAMES = ("OK", "E_NULL", "E_CAL_FORMAT", "E_CAL_CRC", "E_CAL_RANGE", "E_LIMITS",
+                "E_SCHED")
 """``porpoise_status_t`` by value."""
 
 
@@ -108,6 +109,8 @@ def _declare(lib: ctypes.CDLL) -> None:
         "porpoise_sil_sizeof": (ctypes.c_size_t, [ctypes.c_uint32]),
         "porpoise_cal_crc32": (ctypes.c_uint32, [_VP]),
         "porpoise_cal_check": (ctypes.c_int, [_VP]),
+        "porpoise_sched_check": (ctypes.c_int, [_VP]),
+        "porpoise_sched_at": (None, [_VP, ctypes.c_uint16, _VP]),
         "porpoise_ctrl_init": (ctypes.c_int, [_VP, _VP]),
         "porpoise_ctrl_reset": (None, [_VP]),
         "porpoise_ctrl_step": (ctypes.c_int16, [_VP, ctypes.c_int32, ctypes.c_int32]),

@@ -96,9 +96,11 @@ class Calibration:
         """The first 32 bits of the content hash (what a CAN identity frame carries)."""
         return int(self.content_hash[:8], 16)
 
-    def c_values(self) -> dict[str, Any]:
+    def c_values(self, *, hash32: int | None = None) -> dict[str, Any]:
         """The fields of the C firmware's ``porpoise_cal_t``
-        (:data:`firmware_model.cal_layout.CAL_FIELDS`), ``crc32`` included.
+        (:data:`firmware_model.cal_layout.CAL_FIELDS`), ``crc32`` included; ``hash32`` the
+        identity it carries (default: this artefact's; a schedule's points carry the
+        schedule's, :mod:`firmware_model.schedule_cal`).
 
         Raises
         ------
@@ -106,7 +108,8 @@ class Calibration:
             If a value does not fit its C field.
         """
         values: dict[str, Any] = {
-            "format": CAL_FORMAT, "hash32": self.hash32, "warmup": self.warmup,
+            "format": CAL_FORMAT, "hash32": self.hash32 if hash32 is None else hash32,
+            "warmup": self.warmup,
             "delay": self.delay, "eta_extra": ETA_EXTRA_BITS, "sh_u": self.u_shift,
             "sh_e": self.e_shift, "sh_x": self.obs_shift, "u_lim": self.u_lim,
             "acc_max": self.acc_max, "pot_max": self.pot_max, "ki": self.ki, "ks": self.ks,

@@ -153,8 +153,8 @@ def div_round(num: int, den: int) -> int:
 
 WEIGHT_BITS = 15
 """Fractional bits of an interpolation weight: ``2^15`` is the whole interval."""
-SPAN_MAX = 1 << 47
-"""Largest ``|hi - lo|`` :func:`lerp` takes: the product with a weight stays below 2^62."""
+SPAN_MAX = 1 << 62
+"""Bound on ``|hi - lo|`` for :func:`lerp` (its partial products stay within int64)."""
 
 
 @jit
@@ -181,13 +181,18 @@ def lerp(lo: int, hi: int, w: int) -> int:
     Scaling and overflow
     --------------------
     ``lo`` and ``hi`` share one scaling, which the result keeps; ``w`` has
-    :data:`WEIGHT_BITS` fractional bits, ``0 <= w <= 2^15``. The product
-    ``(hi - lo) w`` is formed in int64 (``|hi - lo| < 2^47``, checked when the tables are
-    built, so it stays below 2^62) and rounded by :func:`rshift_round`. The rounded step
-    lies between 0 and ``hi - lo``, so the result lies between ``lo`` and ``hi``: it
-    fits whatever type both do, is ``lo`` at ``w = 0`` and ``hi`` at ``w = 2^15``.
+    :data:`WEIGHT_BITS` fractional bits, ``0 <= w <= 2^15``; ``|hi - lo| < 2^62`` (checked
+    when the tables are built). The product ``(hi - lo) w`` may not fit int64, so the step
+    ``d = hi - lo`` is split as ``q 2^15 + r`` with ``q = floor(d / 2^15)`` (the one
+    arithmetic right shift) and ``0 <= r < 2^15``: the result is
+    ``lo + q w + rshift_round(r w, 15)``, equal to the exactly rounded value, with
+    ``|q w| < 2^62`` and ``r w < 2^30``. The rounded step lies between 0 and ``d``, so the
+    result lies between ``lo`` and ``hi``: it fits whatever type both do, is ``lo`` at
+    ``w = 0`` and ``hi`` at ``w = 2^15``.
     """
     d = hi - lo
     if d >= SPAN_MAX or d <= -SPAN_MAX or w < 0 or w > (1 << WEIGHT_BITS):
-        raise OverflowError("lerp operands outside |hi - lo| < 2^47, 0 <= w <= 2^15")
-    return lo + rshift_round(d * w, WEIGHT_BITS)
+        raise OverflowError("lerp operands outside |hi - lo| < 2^62, 0 <= w <= 2^15")
+    q = d >> WEIGHT_BITS  # floor, also for d < 0
+    r = d - q * (1 << WEIGHT_BITS)
+    return lo + q * w + rshift_round(r * w, WEIGHT_BITS)

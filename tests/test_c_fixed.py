@@ -143,7 +143,8 @@ def test_count_add_at_the_maximum(n, m):
 
 
 WHOLE = 1 << WEIGHT_BITS
-SPAN_EDGES = [d for d in _edges(0, SPAN_MAX - 3, -(SPAN_MAX - 3), 1 << 31, -(1 << 31))
+SPAN_EDGES = [d for d in _edges(0, SPAN_MAX - 3, -(SPAN_MAX - 3), 1 << 31, -(1 << 31),
+                                 1 << 47, -(1 << 47))
               if -SPAN_MAX < d < SPAN_MAX]
 
 
@@ -190,6 +191,15 @@ def test_lerp_of_int32_stays_between_and_rounds_to_nearest(lo, hi, w):
     assert r == PURE["lerp"](lo, hi, w) and min(lo, hi) <= r <= max(lo, hi)
     exact = lo * WHOLE + (hi - lo) * w  # the value times 2^15
     assert -WHOLE // 2 < r * WHOLE - exact <= WHOLE // 2  # ties round up
+
+
+@given(data=st.data(), w=st.integers(0, WHOLE))
+def test_lerp_of_int64_is_the_exactly_rounded_value(data, w):
+    lo = data.draw(st.integers(INT64_MIN + SPAN_MAX, INT64_MAX - SPAN_MAX))
+    hi = lo + data.draw(st.integers(-SPAN_MAX + 1, SPAN_MAX - 1))
+    r = c(Op.LERP, lo, hi, w)
+    assert r == PURE["lerp"](lo, hi, w) == (lo * WHOLE + (hi - lo) * w + WHOLE // 2) // WHOLE
+    assert min(lo, hi) <= r <= max(lo, hi)
 
 
 @pytest.mark.parametrize("d", [SPAN_MAX, -SPAN_MAX])

@@ -186,6 +186,7 @@ static inline uint32_t porpoise_count_add(uint32_t n, uint32_t m)
 
 /* Fractional bits of an interpolation weight (firmware_model.fixed.WEIGHT_BITS). */
 #define PORPOISE_WEIGHT_BITS 15u
+#define PORPOISE_WEIGHT_ONE 32768u /* 2^PORPOISE_WEIGHT_BITS: the whole interval */
 
 /*
  * The weight of v between grid points v0 < v1: floor((v - v0) 2^15 / (v1 - v0)).
@@ -206,15 +207,20 @@ static inline uint32_t porpoise_interp_weight(uint16_t v, uint16_t v0, uint16_t 
  * lo + (hi - lo) w / 2^15, rounded to nearest (ties towards +inf).
  *
  * Scaling and overflow: lo and hi share one scaling, which the result keeps; w has
- * PORPOISE_WEIGHT_BITS fractional bits, 0 <= w <= 2^15. hi - lo is below 2^47 in
- * magnitude (porpoise_sched_check enforces it for every table), so the int64 product with
- * w stays below 2^62 and porpoise_rshift_round takes it. The rounded step lies between 0
- * and hi - lo, so the result lies between lo and hi: it fits whatever type both do.
+ * PORPOISE_WEIGHT_BITS fractional bits, 0 <= w <= 2^15; |hi - lo| < 2^62
+ * (porpoise_sched_check enforces it for every table). The product (hi - lo) w may not fit
+ * int64, so d = hi - lo is split as q 2^15 + r, q = floor(d / 2^15) by porpoise_asr64 and
+ * 0 <= r < 2^15 (q 2^15 is a product, not a shift): lo + q w + rshift_round(r w, 15) is
+ * the exactly rounded value, with |q w| < 2^62 and r w < 2^30. The rounded step lies
+ * between 0 and d, so the result lies between lo and hi: it fits whatever type both do.
  */
 static inline int64_t porpoise_lerp(int64_t lo, int64_t hi, uint32_t w)
 {
     int64_t d = hi - lo;
-    return lo + porpoise_rshift_round(d * (int64_t)w, PORPOISE_WEIGHT_BITS);
+    int64_t q = porpoise_asr64(d, PORPOISE_WEIGHT_BITS);
+    int64_t r = d - (q * (int64_t)PORPOISE_WEIGHT_ONE);
+    int64_t ww = (int64_t)w;
+    return lo + (q * ww) + porpoise_rshift_round(r * ww, PORPOISE_WEIGHT_BITS);
 }
 
 #endif /* PORPOISE_FIXED_H */

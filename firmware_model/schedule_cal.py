@@ -1,0 +1,241 @@
+"""The speed schedule in fixed point: one table per grid speed, interpolated in integers.
+
+:func:`build_schedule_calibration` quantises a :class:`~firmware_model.schedule.Schedule`:
+every grid point's realisation becomes a :class:`~firmware_model.calibration.Calibration`,
+all in one set of formats (:func:`firmware_model.formats.formats_for` over the grid points
+and the float-interpolated realisations at ``points_per_interval - 1`` speeds inside each
+interval), so that one number format holds each state across the whole table and every
+table interpolated between two points. The grid is in speed counts of
+:data:`SPEED_LSB_KMH`, the resolution the ECU receives the speed in.
+
+:func:`coefficients_at` is the firmware's interpolation (C: ``porpoise_sched_at``): the
+speed bracketed in the grid (held at the ends), a Q15 weight
+(:func:`~firmware_model.fixed.interp_weight`) and every scheduled field
+(:data:`SCHEDULED_FIELDS`) interpolated by :func:`~firmware_model.fixed.lerp`; the other
+fields (formats, limits, warm-up) are the same at every point (:func:`check_points`). At a
+grid speed the result is that point's table exactly, and it is continuous in speed, so the
+command has no step where the speed crosses a grid point; the firmware's state (observer,
+integrator) is kept as it is when the tables change.
+
+What the formats rest on: the state bounds are the range analysis of each *frozen*
+realisation (a numerical sweep of the speeds, not an interval proof); the accumulator shifts
+hold every interpolated table (each coefficient lies between its two neighbours').
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from firmware_model.calibration import (
+    Calibration,
+    CalibrationError,
+    FixedCoefficients,
+    build_calibration,
+    design_info,
+)
+from firmware_model.discretise import ActuatorSpec, Discretisation
+from firmware_model.fixed import SPAN_MAX, WEIGHT_BITS, interp_weight, lerp
+from firmware_model.formats import formats_for
+from firmware_model.schedule import KMH, Schedule, interpolate
+from plant_sim.jit import jit
+
+SCHEMA = "porpoise-schedule/1"
+SPEED_LSB_KMH = 0.01
+"""Resolution of the speed the firmware schedules on [km/h per count] (uint16: 655 km/h)."""
+SCHEDULED_FIELDS = ("a", "b", "bias", "ks", "ki", "u0", "ce", "e0")
+"""The fields of a point's table that change with speed; every other is the same."""
+MAX_POINTS = 16
+"""Most grid points a schedule holds (``PORPOISE_SCHED_MAX_POINTS``)."""
+
+
+def speed_counts(kmh: float) -> int:
+    """``kmh`` in counts of :data:`SPEED_LSB_KMH`, rounded to nearest."""
+    return round(kmh / SPEED_LSB_KMH)
+
+
+@dataclass(frozen=True)
+class ScheduledCalibration:
+    """The grid in speed counts and each point's table, in increasing speed."""
+
+    speeds: tuple[int, ...]
+    points: tuple[Calibration, ...]
+
+    def __post_init__(self) -> None:
+        check_points(self.speeds, self.points)
+
+    def content(self) -> dict[str, Any]:
+        """The hashed content: the grid and every point's own content."""
+        return {"schema": SCHEMA, "speed_lsb_kmh": SPEED_LSB_KMH, "speeds": list(self.speeds),
+                "points": [p.content() for p in self.points]}
+
+    @property
+    def content_hash(self) -> str:
+        """SHA-256 of the canonical JSON of :meth:`content`."""
+        canonical = json.dumps(self.content(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()
+
+    @property
+    def hash32(self) -> int:
+        """The schedule's identity on the wire: its content hash's first 32 bits, which
+        every point's C table carries (:meth:`c_points`)."""
+        return int(self.content_hash[:8], 16)
+
+    def c_points(self) -> list[dict[str, Any]]:
+        """Each point's ``porpoise_cal_t`` fields, with the schedule's ``hash32``."""
+        return [p.c_values(hash32=self.hash32) for p in self.points]
+
+    def tables(self) -> ScheduleTables:
+        """The integer arrays :func:`coefficients_at` takes."""
+        i64 = np.int64
+        ks = [p.coefficients() for p in self.points]
+        return ScheduleTables(
+            speed=np.array(self.speeds, i64), a=np.array([k.a for k in ks]),
+            b=np.array([k.b for k in ks]), bias=np.array([k.bias for k in ks]),
+            ks=np.array([k.ks for k in ks]), ki=np.array([k.ki for k in ks], i64),
+            u0=np.array([k.u0 for k in ks], i64), ce=np.array([k.ce for k in ks]),
+            e0=np.array([k.e0 for k in ks], i64))
+
+
+def check_points(speeds: Sequence[int], points: Sequence[Calibration]) -> None:
+    """Refuse a grid or tables the firmware's interpolation does not hold (the checks of
+    ``porpoise_sched_check``).
+
+    Raises
+    ------
+    CalibrationError
+        Fewer than 2 or more than :data:`MAX_POINTS` points, speeds not strictly increasing
+        within uint16, a point whose formats or limits differ from the first's, or a
+        scheduled field whose step between neighbours reaches ``2^62``.
+    """
+    if not 2 <= len(points) <= MAX_POINTS or len(speeds) != len(points):
+        raise CalibrationError(f"a schedule holds 2 to {MAX_POINTS} points with a speed each, "
+                               f"got {len(points)} tables and {len(speeds)} speeds")
+    if not all(0 <= a < b <= 0xFFFF for a, b in itertools.pairwise(speeds)):
+        raise CalibrationError(f"schedule speeds must increase strictly within 0..65535 "
+                               f"counts, got {list(speeds)}")
+    first = _fixed_part(points[0])
+    for v, p in zip(speeds[1:], points[1:], strict=True):
+        if _fixed_part(p) != first:
+            diff = sorted(k for k, x in _fixed_part(p).items() if first[k] != x)
+            raise CalibrationError(f"the table at {v} counts differs from the first in "
+                                   f"{diff}: every point must share formats and limits")
+    for (va, pa), (vb, pb) in itertools.pairwise(zip(speeds, points, strict=True)):
+        for name in SCHEDULED_FIELDS:
+            lo, hi = np.ravel(getattr(pa, name)), np.ravel(getattr(pb, name))
+            span = max(abs(int(h) - int(lo_)) for lo_, h in zip(lo, hi, strict=True))
+            if span >= SPAN_MAX:
+                raise CalibrationError(f"{name} changes by {span} between {va} and {vb} "
+                                       f"counts: expected below 2^62 (the interpolation's "
+                                       f"product bound)")
+
+
+def _fixed_part(cal: Calibration) -> dict[str, Any]:
+    c = cal.content()
+    return {k: v for k, v in c.items() if k not in SCHEDULED_FIELDS and k != "design"}
+
+
+def build_schedule_calibration(schedule: Schedule, *, actuator: ActuatorSpec | None = None,
+                               method: Discretisation = Discretisation.ZOH,
+                               points_per_interval: int = 10) -> ScheduledCalibration:
+    """Quantise ``schedule`` in one set of formats (see the module docstring).
+
+    Raises
+    ------
+    CalibrationError
+        If two grid speeds fall on one speed count, or the tables fail :func:`check_points`.
+    """
+    actuator = actuator or ActuatorSpec()
+    speeds = tuple(speed_counts(v) for v in schedule.speeds_kmh)
+    grid = np.asarray(schedule.speeds_mps)
+    between = [interpolate(schedule, float(v)) for a, b in itertools.pairwise(grid)
+               for v in np.linspace(a, b, points_per_interval + 1)[1:-1]]
+    fmt = formats_for([*schedule.controllers, *between], actuator=actuator)
+    points = tuple(build_calibration(dc, sensors=schedule.sensors, actuator=actuator,
+                                     design_info=design_info(d, method=method), formats=fmt)
+                   for d, dc in zip(schedule.designs, schedule.controllers, strict=True))
+    return ScheduledCalibration(speeds=speeds, points=points)
+
+
+class ScheduleTables(NamedTuple):
+    """The scheduled fields of every point, stacked (first axis: the grid), and the grid."""
+
+    speed: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    bias: np.ndarray
+    ks: np.ndarray
+    ki: np.ndarray
+    u0: np.ndarray
+    ce: np.ndarray
+    e0: np.ndarray
+
+
+@jit
+def bracket_counts(speed: np.ndarray, v: int) -> tuple[int, int]:
+    """The grid interval of speed ``v`` [counts] and its Q15 weight; held at the ends.
+
+    Scaling and overflow
+    --------------------
+    ``v`` and the grid are uint16 counts; the weight has ``WEIGHT_BITS`` fractional bits
+    (:func:`~firmware_model.fixed.interp_weight`): ``(0, 0)`` at or below the first point,
+    ``(n - 2, 2^15)`` at or above the last.
+    """
+    n = speed.shape[0]
+    if v <= speed[0]:
+        return 0, 0
+    if v >= speed[n - 1]:
+        return n - 2, 1 << WEIGHT_BITS
+    i = 0
+    while speed[i + 1] <= v:
+        i += 1
+    return i, interp_weight(v, speed[i], speed[i + 1])
+
+
+@jit
+def _lerp_into(out: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: int) -> None:
+    for j in range(out.size):
+        out.flat[j] = lerp(lo.flat[j], hi.flat[j], w)
+
+
+@jit
+def coefficients_at(t: ScheduleTables, v: int, k: FixedCoefficients) -> FixedCoefficients:
+    """The table at speed ``v`` [counts]: ``k`` (any point's coefficients: its formats and
+    limits) with every scheduled field interpolated between the two points around ``v``.
+
+    Scaling and overflow
+    --------------------
+    Each field keeps its own format (the same at every point): the int32 coefficients
+    ``a``, ``b``, ``ks``, ``ki``, ``ce`` and the int64 offsets ``bias``, ``u0``, ``e0``.
+    :func:`~firmware_model.fixed.lerp` rounds to nearest and never leaves the interval
+    between the two points' values, so an interpolated coefficient fits the type and the
+    accumulator bounds both points' do; the steps are below 2^62 (:func:`check_points`).
+    """
+    i, w = bracket_counts(t.speed, v)
+    a, b = np.empty_like(t.a[0]), np.empty_like(t.b[0])
+    bias, ks, ce = np.empty_like(t.bias[0]), np.empty_like(t.ks[0]), np.empty_like(t.ce[0])
+    _lerp_into(a, t.a[i], t.a[i + 1], w)
+    _lerp_into(b, t.b[i], t.b[i + 1], w)
+    _lerp_into(bias, t.bias[i], t.bias[i + 1], w)
+    _lerp_into(ks, t.ks[i], t.ks[i + 1], w)
+    _lerp_into(ce, t.ce[i], t.ce[i + 1], w)
+    return FixedCoefficients(a, b, bias, k.sh_x, ks, lerp(t.ki[i], t.ki[i + 1], w),
+                             lerp(t.u0[i], t.u0[i + 1], w), k.sh_u, ce,
+                             lerp(t.e0[i], t.e0[i + 1], w), k.sh_e, k.eta_max, k.u_lim,
+                             k.acc_max, k.pot_max, k.warmup, k.delay, k.eta_extra)
+
+
+def kmh_of(counts: int) -> float:
+    """Speed counts in km/h."""
+    return counts * SPEED_LSB_KMH
+
+
+def mps_of(counts: int) -> float:
+    """Speed counts in m/s."""
+    return counts * SPEED_LSB_KMH / KMH
