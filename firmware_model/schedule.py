@@ -30,6 +30,7 @@ import numpy as np
 from firmware_model.design import ControllerDesign, DesignInputs, design
 from firmware_model.discretise import (
     SAMPLE_TIME_S,
+    WARMUP_S,
     ActuatorSpec,
     DiscreteController,
     Discretisation,
@@ -98,11 +99,13 @@ def check_grid(speeds_kmh: Sequence[float]) -> None:
 def design_schedule(speeds_kmh: Sequence[float], *, inputs: DesignInputs | None = None,
                     sensors: SensorSuite | None = None, actuator: ActuatorSpec | None = None,
                     ts: float = SAMPLE_TIME_S, method: Discretisation = Discretisation.ZOH,
-                    delay: int = 1) -> Schedule:
+                    delay: int = 1, ref_raise_m: float = 0.0,
+                    warmup_s: float = WARMUP_S) -> Schedule:
     """The study's design and its realisation at each speed of the grid.
 
     ``inputs`` gives the plant and tunings (its own ``v_star_mps`` is replaced by each grid
-    speed); the reference height is the same at every speed (the study's ``z_max + h``).
+    speed); the reference height is the same at every speed (the study's ``z_max + h``,
+    raised by ``ref_raise_m``).
 
     Raises
     ------
@@ -120,7 +123,8 @@ def design_schedule(speeds_kmh: Sequence[float], *, inputs: DesignInputs | None 
             raise DesignError(f"the design at {v_kmh:g} km/h failed: {exc}") from exc
         designs.append(d)
         controllers.append(realise(d, sensors=sensors, actuator=actuator, ts=ts,
-                                   method=method, delay=delay))
+                                   method=method, delay=delay, ref_raise_m=ref_raise_m,
+                                   warmup_s=warmup_s))
     return Schedule(speeds_mps=tuple(v / KMH for v in speeds_kmh), designs=tuple(designs),
                     controllers=tuple(controllers), sensors=sensors, inputs=base)
 

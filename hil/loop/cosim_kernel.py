@@ -4,8 +4,9 @@ One loop iteration is one ECU sample ``k`` at ``t_k = k dt``:
 
 1. the sensors read the plant at ``t_k`` (:func:`hil.loop.plant_step.plant_sense`);
 2. closed loop: the controller (float reference or fixed-point firmware) turns the counts
-   into a force; with ``k.delay = 1`` that force acts from ``t_{k+1}`` (the ECU's
-   computation and bus delay), with ``delay = 0`` at once;
+   into a force (a scheduled firmware first takes its tables at the speed it holds then,
+   :mod:`hil.loop.speed_feed`, when that changed); with ``k.delay = 1`` that force acts
+   from ``t_{k+1}`` (the ECU's computation and bus delay), with ``delay = 0`` at once;
 3. the plant advances to ``t_{k+1}`` (:func:`hil.loop.plant_step.plant_advance`).
 
 Every quantity is logged at ``t_k``, into preallocated arrays.
@@ -19,7 +20,9 @@ from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import FirmwareState, fw_step
 from firmware_model.discretise import DiscreteController
 from firmware_model.float_controller import FloatState, float_step
+from firmware_model.schedule_cal import coefficients_at
 from hil.loop.plant_step import N_LOG, PlantState, plant_advance, plant_sense
+from hil.loop.speed_feed import SpeedSchedule
 from plant_sim.jit import jit
 from plant_sim.params import PlantConstants
 from plant_sim.sensors import SensorConstants
@@ -36,7 +39,7 @@ def run_loop(
     closed_loop: bool,
     c: PlantConstants, s: SensorConstants, k: DiscreteController, ctrl: FloatState,
     kind: int, fk: FixedCoefficients, fw: FirmwareState, force_lsb: float,
-    log: np.ndarray, counts: np.ndarray, commands: np.ndarray,
+    log: np.ndarray, counts: np.ndarray, commands: np.ndarray, sched: SpeedSchedule,
 ) -> None:
     """Run ``log.shape[0]`` samples.
 
@@ -71,6 +74,9 @@ def run_loop(
     commands : numpy.ndarray
         ``(n,)`` float output: the controller's command at each sample (counts for the
         firmware, N for the float controller), before the actuation delay.
+    sched : SpeedSchedule
+        With ``FIXED`` and ``sched.on``: the firmware's tables follow the held speed
+        (``fk`` is replaced by the tables at ``sched.speed[0]`` before the first sample).
     """
     pending = 0.0  # force commanded, acting from the next sample (delay 1)
     delay = fk.delay if kind == FIXED else k.delay  # the firmware's delay is its calibration's
@@ -80,6 +86,8 @@ def run_loop(
         command = 0.0
         if closed_loop:
             if kind == FIXED:
+                if sched.on and (i == 0 or sched.speed[i] != sched.speed[i - 1]):
+                    fk = coefficients_at(sched.tables, sched.speed[i], sched.base)
                 command = float(fw_step(fw, a_cnt, p_cnt, fk))
                 force = command * force_lsb
             else:

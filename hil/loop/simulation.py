@@ -41,10 +41,18 @@ from firmware_model.discretise import (
     realise,
 )
 from firmware_model.float_controller import float_init
+from firmware_model.schedule_cal import ScheduledCalibration
 from hil.errors import SimulationError
 from hil.loop.cosim_kernel import FIXED, FLOAT, N_LOG, run_loop
 from hil.loop.metrics import SimMetrics, compute_metrics
 from hil.loop.plant_step import plant_init
+from hil.loop.speed_feed import (
+    SPEED_PERIOD_S,
+    SpeedSchedule,
+    held_speed_counts,
+    no_schedule,
+    speed_schedule,
+)
 from plant_sim.dynamics import starting_equilibrium
 from plant_sim.environment import Environment
 from plant_sim.params import PlantConstants, PlantParams
@@ -106,6 +114,10 @@ class SimConfig:
         Mean acceleration of the run-up.
     environment : Environment
         Wind, air and kerbs (:mod:`plant_sim.environment`); the default is the study's.
+    schedule_kmh : tuple of float
+        A speed schedule's grid [km/h] for the fixed-point firmware (``FIXED`` only): its
+        tables follow the ground speed it receives every :data:`SPEED_PERIOD_S`
+        (:mod:`hil.loop.speed_feed`); empty (the default): the unscheduled firmware.
     """
 
     profile: SpeedProfile
@@ -127,8 +139,13 @@ class SimConfig:
     actuator: ActuatorSpec = field(default_factory=ActuatorSpec)
     discretisation: Discretisation = Discretisation.ZOH
     environment: Environment = field(default_factory=Environment)
+    schedule_kmh: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.schedule_kmh and self.controller is not ControllerKind.FIXED:
+            raise SimulationError(f"a speed schedule runs on the fixed-point firmware model "
+                                  f"(controller fixed), got controller "
+                                  f"{self.controller.value}")
         duration = self.trace_duration_s
         if not (duration > 0 and np.isfinite(duration)):
             raise SimulationError(
@@ -265,8 +282,32 @@ def result_from_log(config: SimConfig, *, log: np.ndarray, counts: np.ndarray,
     )
 
 
+def scheduled_firmware(config: SimConfig, schedule: ScheduledCalibration | None = None
+                       ) -> tuple[ScheduledCalibration | None, SpeedSchedule]:
+    """The schedule of a scheduled run (``schedule``, or designed and quantised from the
+    config's grid, tunings and sensors) and its inputs to the loop; ``(None, unused)`` for
+    an unscheduled run."""
+    if not config.schedule_kmh:
+        return None, no_schedule()
+    if schedule is None:
+        from firmware_model.schedule import design_schedule
+        from firmware_model.schedule_cal import build_schedule_calibration
+
+        schedule = build_schedule_calibration(
+            design_schedule(config.schedule_kmh, inputs=config.design_inputs,
+                            sensors=config.sensors, actuator=config.actuator,
+                            ts=config.dt_s, method=config.discretisation,
+                            delay=config.delay_samples, ref_raise_m=config.ref_raise_m,
+                            warmup_s=config.warmup_s),
+            actuator=config.actuator, method=config.discretisation)
+    ground = speed_samples(config)[0:2 * config.n_steps:2]
+    period = round(SPEED_PERIOD_S / config.dt_s)
+    return schedule, speed_schedule(schedule, held_speed_counts(ground, period_samples=period))
+
+
 def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
-             calibration: Calibration | None = None) -> SimResult:
+             calibration: Calibration | None = None,
+             schedule: ScheduledCalibration | None = None) -> SimResult:
     """Run one simulation.
 
     Parameters
@@ -279,8 +320,14 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
     calibration : Calibration, optional
         The firmware's calibration for ``ControllerKind.FIXED``; by default it is built
         from the design (it must belong to the same design, sensors and actuator).
+    schedule : ScheduledCalibration, optional
+        A scheduled run's tables (``config.schedule_kmh``); by default they are built from
+        the config (:func:`scheduled_firmware`).
     """
     n = config.n_steps
+    schedule, sched_in = scheduled_firmware(config, schedule)
+    if schedule is not None:
+        calibration = schedule.points[0]  # the formats and limits every point shares
     run = prepare_plant(config)
     state = float_init()
     if config.controller.is_firmware and calibration is not None:
@@ -324,7 +371,7 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
         run_loop(
             ps, run.v_half, run.r_half, run.noise, config.dt_s, config.closed_loop, run.plant,
             run.sensors, coeffs, state, kind, fk, fw, config.actuator.lsb_n, log, counts,
-            commands,
+            commands, sched_in,
         )
     result = result_from_log(config, log=log, counts=counts, commands=commands,
                              impacts=int(ps.impacts[0]), v_used_mps=run.v_used_mps)

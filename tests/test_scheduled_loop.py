@@ -1,0 +1,68 @@
+"""The scheduled firmware in the compiled loop (hil/loop/speed_feed.py, cosim_kernel.py): the
+speed it holds, its tables re-interpolated when that changes, and nothing else changed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from schedules import GRID_KMH, study_schedule
+
+from firmware_model.calibration import shipped_calibration
+from firmware_model.controller import fw_init, fw_step
+from firmware_model.schedule_cal import ScheduledCalibration, coefficients_at
+from hil.errors import SimulationError
+from hil.loop.simulation import ControllerKind, SimConfig, scheduled_firmware, simulate
+from hil.loop.speed_feed import held_speed_counts
+from plant_sim.scenarios import parse_scenario
+
+CAL = shipped_calibration()
+RAMP = SimConfig(profile=parse_scenario("ramp:150:320:3"), hold_s=0.5, duration_s=3.0,
+                 controller=ControllerKind.FIXED, schedule_kmh=GRID_KMH)
+
+
+def test_the_held_speed_is_the_ground_speed_at_each_frame_rounded_and_held():
+    ground = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]) / 3.6  # km/h as m/s
+    held = held_speed_counts(ground + 0.004 / 3.6, period_samples=3)
+    assert held.tolist() == [0, 0, 0, 300, 300, 300, 600]
+    assert held_speed_counts(np.array([-1.0, 200.0]), period_samples=1).tolist() == [0, 65535]
+    with pytest.raises(ValueError, match="at least one sample"):
+        held_speed_counts(ground, period_samples=0)
+
+
+def test_a_schedule_of_one_table_everywhere_runs_as_the_unscheduled_firmware():
+    flat = ScheduledCalibration(speeds=(10000, 30000), points=(CAL, CAL))
+    plain = simulate(SimConfig(**{**RAMP.__dict__, "schedule_kmh": ()}), calibration=CAL)
+    sched = simulate(RAMP, schedule=flat)
+    assert np.array_equal(sched.commands, plain.commands)
+    assert np.array_equal(sched.floor_height_m, plain.floor_height_m)
+
+
+def test_the_loop_steps_the_firmware_on_the_tables_at_the_speed_it_holds():
+    """The run's own sensor counts through fw_step, tables interpolated in Python at every
+    change of the held speed: the loop's commands, to the count."""
+    sched = study_schedule()
+    run = simulate(RAMP, schedule=sched)
+    _, feed = scheduled_firmware(RAMP, sched)
+    speeds = feed.speed[:run.commands.size]
+    assert len(set(speeds.tolist())) > 100 and speeds[0] < 16000 < 29000 < speeds[-1]
+    state, _ = fw_init(sched.points[0])
+    k0, tables = sched.points[0].coefficients(), sched.tables()
+    k, out = None, np.empty(run.commands.size)
+    for i in range(run.commands.size):
+        if i == 0 or speeds[i] != speeds[i - 1]:
+            k = coefficients_at(tables, int(speeds[i]), k0)
+        out[i] = fw_step(state, int(run.acc_counts[i]), int(run.pot_counts[i]), k)
+    assert np.array_equal(out, run.commands)
+
+
+def test_the_scheduled_run_differs_from_the_unscheduled_one():
+    plain = simulate(SimConfig(**{**RAMP.__dict__, "schedule_kmh": ()}))
+    sched = simulate(RAMP, schedule=study_schedule())
+    assert not np.array_equal(sched.commands, plain.commands)
+
+
+@pytest.mark.parametrize("kind", [ControllerKind.FLOAT, ControllerKind.C])
+def test_a_schedule_runs_on_the_firmware_model_only(kind):
+    with pytest.raises(SimulationError, match="controller fixed"):
+        SimConfig(profile=parse_scenario("const:250"), controller=kind,
+                  schedule_kmh=GRID_KMH)
