@@ -37,6 +37,17 @@ def test_sim_json_is_one_object_with_the_metrics(capsys, tmp_path):
     assert png.stat().st_size > 10_000
 
 
+def test_sim_on_a_schedule_says_so_and_differs_from_the_unscheduled_firmware(capsys):
+    runs = []
+    for extra in ([], ["--schedule", "100,200,300"]):
+        code, out, _ = _run(capsys, "sim", "--scenario", "ramp:150:300:1", "--hold", "0.2",
+                            "--controller", "fixed", "--json", *extra)
+        assert code == 0
+        runs.append(json.loads(out))
+    assert runs[0]["schedule_kmh"] == [] and runs[1]["schedule_kmh"] == [100.0, 200.0, 300.0]
+    assert runs[0]["max_force_n"] != runs[1]["max_force_n"]
+
+
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
@@ -48,6 +59,7 @@ def test_sim_json_is_one_object_with_the_metrics(capsys, tmp_path):
         (["sim", "--scenario", "max-accel", "--accel-scale", "0"], "accel"),
         (["design", "--alpha", "-1"], "alpha"),
         (["sim", "--scenario", "file:/nonexistent/trace.csv"], "trace.csv"),
+        (["sim", "--scenario", "const:250", "--schedule", "100,200,300"], "controller fixed"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, needle):
@@ -76,6 +88,16 @@ def test_malformed_telemetry_is_reported_with_its_line(capsys, tmp_path, content
     assert code == 2 and out == ""
     assert len(err.strip().splitlines()) == 1
     assert needle in err.lower() or needle in err
+
+
+@pytest.mark.parametrize(("grid", "needle"), [("300,100", "increase strictly"),
+                                              ("250", "at least two speeds"),
+                                              ("100,fast", "separated by commas")])
+def test_a_bad_schedule_is_a_usage_error(capsys, grid, needle):
+    with pytest.raises(SystemExit) as exc:
+        main(["sim", "--scenario", "const:250", "--controller", "fixed", "--schedule", grid])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and needle in err and "Traceback" not in err
 
 
 def test_argparse_errors_are_one_line_too():

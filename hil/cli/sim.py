@@ -11,6 +11,7 @@ from hil.cli.output import add_json, emit, metrics_text
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
+    from hil.loop.simulation import SimConfig
 
 
 def add_subparser(subparsers: Subparsers) -> None:
@@ -18,6 +19,9 @@ def add_subparser(subparsers: Subparsers) -> None:
     p = subparsers.add_parser("sim", help="simulate a scenario (closed loop by default)")
     add_run_options(p)
     _allow_c_firmware(p)
+    p.add_argument("--schedule", type=_grid, default=None, metavar="KMH,KMH,...",
+                   help="run the fixed-point firmware (--controller fixed) on a speed "
+                   "schedule designed at these speeds (porpoise design --schedule)")
     p.add_argument("--open-loop", action="store_true", help="passive suspension")
     p.add_argument("--compare", action="store_true",
                    help="also run the other loop and plot both")
@@ -36,20 +40,39 @@ def _allow_c_firmware(p: argparse.ArgumentParser) -> None:
     action.help = "float reference, the fixed-point firmware, or the same firmware in C"
 
 
+def _grid(text: str) -> tuple[float, ...]:
+    """``--schedule`` (:func:`firmware_model.schedule.parse_speeds`)."""
+    from firmware_model.errors import DesignError
+    from firmware_model.schedule import parse_speeds
+
+    try:
+        return parse_speeds(text)
+    except DesignError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _config(args: argparse.Namespace, *, closed_loop: bool) -> SimConfig:
+    from dataclasses import replace
+
+    from hil.run.run_config import sim_config
+
+    config = sim_config(args, closed_loop=closed_loop)
+    return replace(config, schedule_kmh=args.schedule) if args.schedule else config
+
+
 def _loop_name(closed: bool) -> str:
     return "closed loop" if closed else "open loop"
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hil.run.run_config import sim_config
     from hil.run.sim_report import run_report, timed_simulate
 
     closed = not args.open_loop
-    r, wall = timed_simulate(sim_config(args, closed_loop=closed))
+    r, wall = timed_simulate(_config(args, closed_loop=closed))
     report = run_report(r, wall_s=wall)
     runs = [(_loop_name(closed), r)]
     if args.compare:
-        other, other_wall = timed_simulate(sim_config(args, closed_loop=not closed))
+        other, other_wall = timed_simulate(_config(args, closed_loop=not closed))
         report["other_loop"] = run_report(other, wall_s=other_wall)
         runs.append((_loop_name(not closed), other))
     if args.plot:
