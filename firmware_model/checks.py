@@ -21,6 +21,7 @@ Tolerances (stated here, reported in the JSON):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -39,7 +40,7 @@ from firmware_model.loop_analysis import (
     spectral_radius,
     tilde_realisation,
 )
-from firmware_model.ranges import InputRanges, physical_bounds
+from firmware_model.ranges import Bounds, InputRanges, physical_bounds
 
 POLE_TOL = {Discretisation.ZOH: 1e-9, Discretisation.TUSTIN: 1e-5}
 CLOSED_LOOP_REL_TOL = 0.10
@@ -199,10 +200,27 @@ def overflow_check(cal: Calibration) -> dict[str, Any]:
     q = cal.effective()
     ranges = InputRanges.of(q, force_lsb_n=cal.sensors["force_lsb_n"])
     fx = np.array(cal.state_frac_bits, dtype=float)
-    bounds = physical_bounds(q, ranges, rounding_lsb=2.0**-fx)
+    return overflow_report([cal], physical_bounds(q, ranges, rounding_lsb=2.0**-fx), ranges)
+
+
+def _worst(tables: Sequence[Calibration], name: str) -> np.ndarray:
+    """The largest magnitude of field ``name`` over ``tables``, element by element."""
+    return np.max([np.abs(np.array(getattr(t, name), dtype=float)) for t in tables], axis=0)
+
+
+def overflow_report(tables: Sequence[Calibration], bounds: Bounds, ranges: InputRanges
+                    ) -> dict[str, Any]:
+    """:func:`overflow_check`'s rows for the step running on any of ``tables`` or a table
+    between two of them (every coefficient at most its largest magnitude over them), with
+    the state bounds ``bounds`` (of one table, or while they switch). The formats are the
+    first table's (every table shares them)."""
+    cal = tables[0]
+    fx = np.array(cal.state_frac_bits, dtype=float)
     s_max = np.ceil(np.array(bounds.state) * 2.0**fx)
     w_max = ranges.max_abs
-    a, b = np.abs(np.array(cal.a, dtype=float)), np.abs(np.array(cal.b, dtype=float))
+    a, b, bias = _worst(tables, "a"), _worst(tables, "b"), _worst(tables, "bias")
+    ks, ce = _worst(tables, "ks"), _worst(tables, "ce")
+    ki, u0, e0 = (float(_worst(tables, n)) for n in ("ki", "u0", "e0"))
     eta_hi_max = cal.eta_max / 2.0**ETA_EXTRA_BITS
     rows: list[dict[str, Any]] = []
 
@@ -216,14 +234,12 @@ def overflow_check(cal: Calibration) -> dict[str, Any]:
         add(f"state s[{i}] (store)", 32, float(s_max[i]))
         products = np.concatenate([a[i] * s_max, b[i] * w_max])
         add(f"observer product [{i}] (largest)", 64, float(products.max()))
-        add(f"observer accumulator [{i}]", 64, float(products.sum() + abs(cal.bias[i])
+        add(f"observer accumulator [{i}]", 64, float(products.sum() + bias[i]
                                                     + 2.0 ** (cal.obs_shift[i] - 1)))
-    u_terms = np.abs(np.array(cal.ks, dtype=float)) * s_max
-    add("command accumulator", 64, float(abs(cal.u0) + u_terms.sum() + abs(cal.ki) * eta_hi_max
+    add("command accumulator", 64, float(u0 + (ks * s_max).sum() + ki * eta_hi_max
                                          + 2.0 ** (cal.u_shift - 1)))
     add("force command (store)", 16, float(cal.u_lim), clamped=True)
-    e_acc = float(abs(cal.e0) + (np.abs(np.array(cal.ce, dtype=float)) * s_max).sum()
-                  + 2.0 ** (cal.e_shift - 1))
+    e_acc = float(e0 + (ce * s_max).sum() + 2.0 ** (cal.e_shift - 1))
     add("integrator increment accumulator", 64, e_acc)
     add("integrator (int64 store)", 64, cal.eta_max + e_acc / 2.0**cal.e_shift)
     add("integrator top word", 32, eta_hi_max)

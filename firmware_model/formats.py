@@ -5,8 +5,10 @@
 fractional bits of every state and of the integrator, and the shift of every accumulator.
 For several realisations (the points of a speed schedule and the speeds between them,
 :mod:`firmware_model.schedule_cal`) it takes, for each quantity, the format that holds all of
-them: the fewest fractional bits any of them needs, and for each accumulator the shift chosen
-for the largest magnitude every coefficient and constant takes at any of them. A table
+them: the fewest fractional bits any of them needs, alone or (when they share one observer
+dynamics, as the study's schedule does) while the tables switch among them at any rate, and
+for each accumulator the shift chosen for the largest magnitude every coefficient and
+constant takes at any of them. A table
 interpolated between two of them has every coefficient between theirs, so no larger
 magnitude, and the same shifts hold it. For one realisation it is exactly its own analysis.
 
@@ -26,7 +28,14 @@ import numpy as np
 
 from firmware_model.discretise import ActuatorSpec, DiscreteController
 from firmware_model.errors import FirmwareError
-from firmware_model.ranges import InputRanges, frac_bits_for, physical_bounds, shift_for
+from firmware_model.ranges import (
+    Bounds,
+    InputRanges,
+    frac_bits_for,
+    physical_bounds,
+    shift_for,
+    switching_bounds,
+)
 
 ETA_EXTRA_BITS = 30
 """Fractional bits of the int64 integrator below its int32 top word."""
@@ -53,14 +62,32 @@ class FormatsError(FirmwareError):
     """Realisations that cannot share formats (none given, or of different limits)."""
 
 
-def _state_formats(dcs: Sequence[DiscreteController], ranges: Sequence[InputRanges]
+PHI_SHARED_REL = 1e-6
+"""Float observer matrices this close (relative to their largest entry) count as one
+dynamics for the format choice: they differ by the Riccati solutions' rounding."""
+
+
+def _bounds(dcs: Sequence[DiscreteController], ranges: InputRanges,
+            rounding_lsb: np.ndarray | None = None) -> list[Bounds]:
+    """Each realisation's own bounds and, for several sharing one observer dynamics, the
+    bound while the tables switch among them (:func:`~firmware_model.ranges.switching_bounds`)."""
+    out = [physical_bounds(dc, ranges, rounding_lsb=rounding_lsb) for dc in dcs]
+    phi = dcs[0].phi
+    scale = float(np.max(np.abs(phi)))
+    if len(dcs) > 1 and all(float(np.max(np.abs(dc.phi - phi))) <= PHI_SHARED_REL * scale
+                            for dc in dcs):
+        out.append(switching_bounds(dcs, ranges, rounding_lsb=rounding_lsb, phi=phi))
+    return out
+
+
+def _state_formats(dcs: Sequence[DiscreteController], ranges: InputRanges
                    ) -> tuple[np.ndarray, int, np.ndarray, int]:
     """Fractional bits of the states and the integrator, state maxima [counts], top-word
-    bound: the worst over ``dcs`` (two passes: the second includes the stores' rounding)."""
-    fx = np.min([[frac_bits_for(b) for b in physical_bounds(dc, r).state]
-                 for dc, r in zip(dcs, ranges, strict=True)], axis=0)
-    bounds = [physical_bounds(dc, r, rounding_lsb=2.0 ** -fx.astype(float))
-              for dc, r in zip(dcs, ranges, strict=True)]
+    bound: the worst of :func:`_bounds` (two passes: the second includes the stores'
+    rounding)."""
+    fx = np.min([[frac_bits_for(b) for b in bounds.state] for bounds in _bounds(dcs, ranges)],
+                axis=0)
+    bounds = _bounds(dcs, ranges, rounding_lsb=2.0 ** -fx.astype(float))
     state = np.max([b.state for b in bounds], axis=0)
     fx = np.array([frac_bits_for(b) for b in state])
     eta = max(b.eta for b in bounds)
@@ -98,10 +125,10 @@ def formats_for(dcs: Sequence[DiscreteController], *, actuator: ActuatorSpec) ->
     if len(limits) > 1:
         raise FormatsError(f"realisations sharing formats must share their force limit and "
                            f"sensor ranges, got {sorted(limits)}")
-    ranges = [InputRanges.of(dc, force_lsb_n=actuator.lsb_n) for dc in dcs]
+    ranges = InputRanges.of(dcs[0], force_lsb_n=actuator.lsb_n)  # the same for every one
     fx, f_eta, s_max, eta_hi_max = _state_formats(dcs, ranges)
     per_dc = [_rows(dc, fx, f_eta, actuator.lsb_n) for dc in dcs]
-    operands = [np.concatenate([s_max, ranges[0].max_abs])] * 4
+    operands = [np.concatenate([s_max, ranges.max_abs])] * 4
     operands += [np.concatenate([s_max, [eta_hi_max]]), s_max]
     shifts = []
     for k, ops in enumerate(operands):

@@ -27,6 +27,7 @@ for which every coefficient fits int32 and the accumulator's worst case stays be
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -136,6 +137,72 @@ def physical_bounds(dc: DiscreteController, ranges: InputRanges, *,
     u_lim = float(ranges.max_abs[0])
     eta = (u_lim + abs(dc.u_star) + float(np.abs(dc.k_s) @ state)) / abs(dc.k_i) + inc
     return Bounds(tuple(float(b) for b in state), eta, inc)
+
+
+@jit
+def _switching_loop(phi: np.ndarray, gs: np.ndarray, drives: np.ndarray, rad: np.ndarray,
+                    state: np.ndarray, l1_round: np.ndarray) -> int:
+    power = np.eye(phi.shape[0])
+    for k in range(100_000_000):
+        worst = np.zeros(phi.shape[0])
+        for p in range(gs.shape[0]):
+            term = np.abs(power @ drives[p]) + np.abs(power @ gs[p]) @ rad
+            worst = np.maximum(worst, term)
+        state += worst
+        l1_round += np.abs(power).sum(axis=1)
+        power = phi @ power
+        if np.abs(power).max() < 1e-18:
+            return k + 1
+    return -1
+
+
+def switching_bounds(dcs: Sequence[DiscreteController], ranges: InputRanges, *,
+                     rounding_lsb: np.ndarray | None = None,
+                     phi: np.ndarray | None = None) -> Bounds:
+    """Bounds of the states and the integrator of a controller whose tables move, at any
+    time and as fast as they like, among ``dcs`` and every table between two of them.
+
+    The tables must share the observer's dynamics ``Phi`` (the study's schedule does:
+    only its input row and offsets change with speed); then
+    ``x[n] = sum_k Phi^k (G[n-k] w[n-k] + bias[n-k])`` and each lag's term is bounded by its
+    worst table: ``|x| <= sum_k max_p (|Phi^k (G_p w_mid + bias_p)| + |Phi^k G_p| rad)``.
+    A table between two points is their convex combination, and ``|.|`` of an affine
+    function is convex, so the worst is at a point. With one table it is
+    :func:`physical_bounds`' bound. The integrator's bound takes the largest ``|u*|`` and
+    ``|K_S|`` and the smallest ``|K_I|`` of the points (every ``K_I`` of one sign).
+
+    ``phi`` replaces every table's own ``Phi`` (the format choice passes the first's when
+    the float tables differ only by the Riccati solutions' rounding; the proof on the
+    quantised tables, whose ``Phi`` are integers, passes none).
+
+    Raises
+    ------
+    RangeError
+        Tables with different ``Phi`` (their bound needs a common contractive norm, not
+        attempted), ``K_I`` of both signs, or an unstable ``Phi``.
+    """
+    if phi is None:
+        phi = dcs[0].phi
+        if any(not np.array_equal(dc.phi, phi) for dc in dcs):
+            raise RangeError("a switching bound needs the same observer dynamics Phi in "
+                             "every table; these tables differ in Phi")
+    k_i = np.array([float(dc.k_i) for dc in dcs])
+    if not (np.all(k_i > 0) or np.all(k_i < 0)):
+        raise RangeError(f"the integral gains of a schedule must share one sign, got {k_i}")
+    l1_sums(phi, dcs[0].g_in, np.zeros(phi.shape[0]))  # refuses an unstable Phi
+    gs = np.ascontiguousarray([dc.g_in for dc in dcs], dtype=float)
+    drives = np.ascontiguousarray([dc.g_in @ ranges.mid + dc.bias for dc in dcs], dtype=float)
+    state, l1_round = np.zeros(phi.shape[0]), np.zeros(phi.shape[0])
+    if _switching_loop(np.ascontiguousarray(phi, dtype=float), gs, drives,
+                       np.ascontiguousarray(ranges.rad, dtype=float), state, l1_round) < 0:
+        raise RangeError("impulse-response sums did not converge")
+    if rounding_lsb is not None:
+        state = state + 0.5 * l1_round * np.max(rounding_lsb)
+    inc = max(float(np.abs(dc.ts_ce) @ state + abs(dc.eta_bias)) for dc in dcs)
+    u_star = max(abs(dc.u_star) for dc in dcs)
+    k_s = np.max([np.abs(dc.k_s) for dc in dcs], axis=0)
+    eta = (float(ranges.max_abs[0]) + u_star + float(k_s @ state)) / float(np.min(np.abs(k_i)))
+    return Bounds(tuple(float(b) for b in state), eta + inc, inc)
 
 
 def observer_error_bound(dc: DiscreteController, eff: DiscreteController,

@@ -15,13 +15,14 @@ and the controller interpolated there, with the one-sample delay, is stable (spe
 below 1); and, for a speed that varies, a bound on the joint spectral radius of those loops
 (their largest norm in one eigenvector basis: below 1, the loop is stable under arbitrary
 variation of the speed, assuming the plant is its linear design model). Both are of the
-float realisation: the quantised tables do not exist yet.
+float realisation by default; :mod:`firmware_model.schedule_checks` runs them on the
+quantised tables.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -195,10 +196,13 @@ class SweepResult:
         return self.switching_bound < 1.0
 
 
-def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10) -> SweepResult:
+def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10,
+                       controller_at: Callable[[float], DiscreteController] | None = None,
+                       ) -> SweepResult:
     """The spectral radius of the loop at each grid speed and ``points_per_interval - 1``
     speeds inside each interval: the plant linearised at that speed (its own equilibrium),
-    the controller interpolated there, the realisation's one-sample delay; and each loop's
+    the controller there (``controller_at(v_mps)``; by default the float realisation
+    interpolated, :func:`interpolate`), the realisation's one-sample delay; and each loop's
     norm in one basis, for the bound under a varying speed (:class:`SweepResult`)."""
     from firmware_model.loop_analysis import (
         discrete_closed_loop,
@@ -215,7 +219,7 @@ def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10) -> 
     loops = []
     for v in speeds:
         plant = design(replace(base, v_star_mps=float(v)))
-        dc = interpolate(schedule, float(v))
+        dc = controller_at(float(v)) if controller_at else interpolate(schedule, float(v))
         r = tilde_realisation(dc, acc_lsb_mps2=acc.lsb_g * base.params.car.g,
                               pot_lsb_m=pot.lsb_m)
         loops.append(discrete_closed_loop(plant, r, ts=dc.ts, delay=dc.delay))

@@ -10,6 +10,7 @@ from firmware_model.ranges import (
     l1_sums,
     physical_bounds,
     shift_for,
+    switching_bounds,
 )
 from plant_sim.sensors import SensorSuite
 
@@ -86,3 +87,49 @@ def test_shift_keeps_coefficients_in_int32_and_accumulators_in_int64():
     assert np.abs(np.round(coefs * 2.0 ** (sh + 1))).max() > 2**31 - 1  # the largest shift
     with pytest.raises(RangeError):
         shift_for(np.array([1e30]), np.array([1.0]), 0.0)
+
+
+def _moved(dc, *, scale: float):
+    """``dc`` with its input row and offsets scaled (the same observer dynamics)."""
+    return dc._replace(g_in=dc.g_in * scale, bias=dc.bias * scale, u_star=dc.u_star * scale)
+
+
+def test_the_switching_bound_of_one_table_is_its_own_bound():
+    one, own = switching_bounds([DC], RANGES), physical_bounds(DC, RANGES)
+    assert np.allclose(one.state, own.state, rtol=1e-12) and one.eta == pytest.approx(own.eta)
+
+
+def test_the_worst_switching_sequence_reaches_the_switching_bound_and_no_further():
+    """Simulated: for state 0 at step n, each earlier sample takes the table and the input
+    range ends that push it furthest (the sequence the bound assumes), and a random
+    sequence of tables and inputs; the first comes within 10 % of the bound (within 6 % at
+    this n), neither leaves."""
+    tables = [DC, _moved(DC, scale=1.3), _moved(DC, scale=0.6)]
+    bound = switching_bounds(tables, RANGES).state[0]
+    assert bound >= physical_bounds(tables[1], RANGES).state[0] * (1 - 1e-12)
+    n = 40000
+    rows = [np.eye(4)[0]]
+    for _ in range(n - 1):
+        rows.append(rows[-1] @ DC.phi)  # row 0 of Phi^k
+    rng = np.random.default_rng(0)
+    worst, rand = np.zeros(4), np.zeros(4)
+    for j in range(n):
+        p = rows[n - 1 - j]
+
+        def push(t, p=p):
+            w = np.where(p @ t.g_in > 0, RANGES.hi, RANGES.lo)
+            return p @ (t.g_in @ w + t.bias), t.g_in @ w + t.bias
+
+        worst = DC.phi @ worst + max((push(t) for t in tables), key=lambda r: r[0])[1]
+        t = tables[rng.integers(3)]
+        rand = DC.phi @ rand + t.g_in @ np.where(rng.random(4) < 0.5, RANGES.lo,
+                                                 RANGES.hi) + t.bias
+        assert abs(rand[0]) <= bound
+    assert 0.9 * bound < worst[0] <= bound  # the rest: lags beyond n (a slow pole)
+
+
+def test_the_switching_bound_refuses_tables_it_does_not_hold():
+    with pytest.raises(RangeError, match="same observer dynamics"):
+        switching_bounds([DC, DC._replace(phi=DC.phi * 0.999)], RANGES)
+    with pytest.raises(RangeError, match="one sign"):
+        switching_bounds([DC, DC._replace(k_i=-DC.k_i)], RANGES)

@@ -123,8 +123,9 @@ def test_the_command_reports_each_point_and_the_sweep(capsys):
 def test_a_bad_schedule_on_the_command_line_is_exit_2(capsys):
     from hil.cli import main
 
-    assert main(["design", "--schedule", "300,100"]) == 2
-    assert "increase strictly" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # a usage error, as argparse reports one
+        main(["design", "--schedule", "300,100"])
+    assert exc.value.code == 2 and "increase strictly" in capsys.readouterr().err
 
 
 def test_the_varying_speed_bound_is_a_norm_bound_above_every_spectral_radius(schedule):

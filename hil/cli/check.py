@@ -8,6 +8,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from hil.cli.options import speed_grid
 from hil.cli.output import add_json, emit, progress
 
 if TYPE_CHECKING:
@@ -23,6 +24,10 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--method", choices=("zoh", "tustin"), default="zoh")
     p.add_argument("--no-sim", action="store_true", help="skip the closed-loop comparison")
     p.add_argument("--plot", help="write Bode plots of the controller, continuous vs discrete")
+    p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
+                   help="check the speed schedule designed at these speeds instead: frozen "
+                   "and varying speed stability and the overflow proof of its fixed-point "
+                   "tables")
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -92,11 +97,42 @@ def check_text(rep: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def schedule_check_text(rep: dict[str, Any]) -> str:
+    """The schedule check's report for a person."""
+    f = rep["frozen_speed"]
+    grid = ", ".join(f"{v:g}" for v in rep["grid_kmh"])
+    return "\n".join([
+        f"schedule {rep['hash32']} at {grid} km/h",
+        f"frozen speed: {_pass(f['stable'])}, worst spectral radius "
+        f"{f['worst_spectral_radius']:.7f} at {f['worst_at_kmh']:.0f} km/h "
+        f"({len(f['speeds_kmh'])} speeds, quantised tables)",
+        f"varying speed: {_pass(f['stable_while_varying'])}, joint spectral radius <= "
+        f"{f['switching_bound']:.7f} (norm in the eigenbasis at {f['basis_kmh']:.0f} km/h, "
+        f"condition {f['basis_condition']:.1e}); assumes {rep['varying_speed_assumes']}",
+        *_overflow_lines(rep["overflow"]),
+        f"passed: {rep['passed']}",
+    ])
+
+
+def _run_schedule(args: argparse.Namespace, method: Any) -> int:
+    from firmware_model.schedule import design_schedule
+    from firmware_model.schedule_cal import build_schedule_calibration
+    from firmware_model.schedule_checks import schedule_check
+
+    progress(f"designing and quantising the schedule at {args.schedule} km/h")
+    schedule = design_schedule(args.schedule, method=method)
+    rep = schedule_check(schedule, build_schedule_calibration(schedule, method=method))
+    emit(rep, as_json=args.json, text=schedule_check_text(rep))
+    return 0 if rep["passed"] else 1
+
+
 def _run(args: argparse.Namespace) -> int:
     from firmware_model.discretise import Discretisation
     from hil.study.firmware_checks import run_check
 
     method = Discretisation.ZOH if args.method == "zoh" else Discretisation.TUSTIN
+    if args.schedule:
+        return _run_schedule(args, method)
     rep = run_check(method=method, with_simulation=not args.no_sim, progress=progress)
     if args.plot:
         from hil.study.firmware_checks import controller_bode_plot

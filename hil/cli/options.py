@@ -129,6 +129,17 @@ def _kerb(text: str) -> str:
     return _spec(parse_kerb, text)
 
 
+def speed_grid(text: str) -> tuple[float, ...]:
+    """``--schedule KMH,KMH,...`` (:func:`firmware_model.schedule.parse_speeds`)."""
+    from firmware_model.errors import DesignError
+    from firmware_model.schedule import parse_speeds
+
+    try:
+        return parse_speeds(text)
+    except DesignError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _positive(text: str) -> float:
     value = float(text)
     if not value > 0:

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_run_options, add_tuning
+from hil.cli.options import add_run_options, add_tuning, speed_grid
 from hil.cli.output import add_json, emit, metrics_text
 
 if TYPE_CHECKING:
@@ -19,7 +19,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p = subparsers.add_parser("sim", help="simulate a scenario (closed loop by default)")
     add_run_options(p)
     _allow_c_firmware(p)
-    p.add_argument("--schedule", type=_grid, default=None, metavar="KMH,KMH,...",
+    p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
                    help="run the fixed-point firmware (--controller fixed) on a speed "
                    "schedule designed at these speeds (porpoise design --schedule)")
     p.add_argument("--open-loop", action="store_true", help="passive suspension")
@@ -38,17 +38,6 @@ def _allow_c_firmware(p: argparse.ArgumentParser) -> None:
     action = next(a for a in p._actions if a.dest == "controller")
     action.choices = (*(action.choices or ()), "c")
     action.help = "float reference, the fixed-point firmware, or the same firmware in C"
-
-
-def _grid(text: str) -> tuple[float, ...]:
-    """``--schedule`` (:func:`firmware_model.schedule.parse_speeds`)."""
-    from firmware_model.errors import DesignError
-    from firmware_model.schedule import parse_speeds
-
-    try:
-        return parse_speeds(text)
-    except DesignError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _config(args: argparse.Namespace, *, closed_loop: bool) -> SimConfig:
