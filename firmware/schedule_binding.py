@@ -13,6 +13,8 @@ from __future__ import annotations
 import ctypes
 from typing import Any
 
+from numba.core import types as nb_types
+
 from firmware.binding import CalStruct, _refused, cal_struct_of, library
 from firmware_model.schedule_cal import ScheduledCalibration
 
@@ -55,3 +57,31 @@ class CSchedule:
         """``porpoise_sched_at``: the table at ``speed`` [counts] into :attr:`table`."""
         self.lib.porpoise_sched_at(ctypes.byref(self.struct), speed, ctypes.byref(self.table))
         return self.table
+
+    @property
+    def address(self) -> int:
+        """The ``porpoise_sched_t``'s address (``porpoise_sched_at``'s first argument)."""
+        return ctypes.addressof(self.struct)
+
+    @property
+    def table_address(self) -> int:
+        """The working table's address (its last argument)."""
+        return ctypes.addressof(self.table)
+
+
+class CSchedAtFunction(nb_types.WrapperAddressProtocol):
+    """``porpoise_sched_at`` as a first-class function for compiled numba loops:
+    ``void(schedule address, uint16 speed, table address)`` (:mod:`hil.loop.c_loop`)."""
+
+    def __init__(self) -> None:
+        self.lib = library()
+
+    def __call__(self, sched: int, speed: int, table: int) -> None:
+        """The same call from Python (the pure-Python path, ``NUMBA_DISABLE_JIT=1``)."""
+        self.lib.porpoise_sched_at(int(sched), int(speed), int(table))
+
+    def __wrapper_address__(self) -> int:
+        return int(ctypes.cast(self.lib.porpoise_sched_at, ctypes.c_void_p).value or 0)
+
+    def signature(self) -> Any:
+        return nb_types.void(nb_types.uint64, nb_types.uint16, nb_types.uint64)

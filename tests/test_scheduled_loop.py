@@ -61,8 +61,18 @@ def test_the_scheduled_run_differs_from_the_unscheduled_one():
     assert not np.array_equal(sched.commands, plain.commands)
 
 
-@pytest.mark.parametrize("kind", [ControllerKind.FLOAT, ControllerKind.C])
-def test_a_schedule_runs_on_the_firmware_model_only(kind):
-    with pytest.raises(SimulationError, match="controller fixed"):
-        SimConfig(profile=parse_scenario("const:250"), controller=kind,
+def test_a_schedule_runs_on_the_firmware_only():
+    with pytest.raises(SimulationError, match="controller fixed or c"):
+        SimConfig(profile=parse_scenario("const:250"), controller=ControllerKind.FLOAT,
                   schedule_kmh=GRID_KMH)
+
+
+def test_the_c_firmware_on_the_schedule_runs_as_the_model_to_the_sample():
+    from dataclasses import replace
+
+    sched = study_schedule()
+    model = simulate(RAMP, schedule=sched)
+    c = simulate(replace(RAMP, controller=ControllerKind.C), schedule=sched)
+    assert np.array_equal(c.commands, model.commands)
+    assert np.array_equal(c.floor_height_m, model.floor_height_m)
+    assert c.firmware_diagnostics == model.firmware_diagnostics

@@ -20,7 +20,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     add_run_options(p)
     _allow_c_firmware(p)
     p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
-                   help="run the fixed-point firmware (--controller fixed) on a speed "
+                   help="run the fixed-point firmware (--controller fixed or c) on a speed "
                    "schedule designed at these speeds (porpoise design --schedule)")
     p.add_argument("--open-loop", action="store_true", help="passive suspension")
     p.add_argument("--compare", action="store_true",

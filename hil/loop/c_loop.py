@@ -17,7 +17,9 @@ import numba.experimental.function_type  # noqa: F401  (registers first-class fu
 import numpy as np
 
 from firmware.binding import CController, CStepFunction
+from firmware.schedule_binding import CSchedAtFunction, CSchedule
 from firmware_model.calibration import Calibration
+from firmware_model.schedule_cal import ScheduledCalibration
 from hil.loop.plant_step import PlantState, plant_advance, plant_sense
 from plant_sim.jit import jit
 from plant_sim.params import PlantConstants
@@ -28,7 +30,8 @@ from plant_sim.sensors import SensorConstants
 def run_loop_c(ps: PlantState, v_half: np.ndarray, r_half: np.ndarray, noise: np.ndarray,
                dt: float, c: PlantConstants, s: SensorConstants, step: Any, instance: int,
                delay: int, force_lsb: float, log: np.ndarray, counts: np.ndarray,
-               commands: np.ndarray) -> None:
+               commands: np.ndarray, sched_at: Any, sched: int, table: int,
+               speed: np.ndarray) -> None:
     """Run ``log.shape[0]`` closed-loop samples with the C step.
 
     Parameters
@@ -42,12 +45,20 @@ def run_loop_c(ps: PlantState, v_half: np.ndarray, r_half: np.ndarray, noise: np
         The ``porpoise_ctrl_t`` it steps (an address, as uint64).
     delay : int
         The calibration's actuation delay, 0 or 1 samples.
+    sched_at, sched, table, speed
+        A scheduled run (``sched`` not 0): ``porpoise_sched_at`` as a first-class function
+        (:class:`firmware.schedule_binding.CSchedAtFunction`), the ``porpoise_sched_t`` and
+        the working table the controller runs on (addresses), and the speed count held at
+        each sample; the table is rewritten at every sample whose count changed (before the
+        first one too), as :func:`hil.loop.cosim_kernel.run_loop` does for the model.
     """
     pending = 0.0
     inst = np.uint64(instance)
     for i in range(log.shape[0]):
         a_cnt, p_cnt = plant_sense(ps, v_half[2 * i], r_half[2 * i], noise[i, 0], noise[i, 1],
                                    c, s, log, i)
+        if sched != 0 and (i == 0 or speed[i] != speed[i - 1]):
+            sched_at(np.uint64(sched), np.uint16(speed[i]), np.uint64(table))
         command = float(step(inst, np.int32(a_cnt), np.int32(p_cnt)))
         force = command * force_lsb
         if delay == 0:
@@ -66,10 +77,21 @@ def run_loop_c(ps: PlantState, v_half: np.ndarray, r_half: np.ndarray, noise: np
 def run_c(ps: PlantState, v_half: np.ndarray, r_half: np.ndarray, noise: np.ndarray,
           dt: float, c: PlantConstants, s: SensorConstants, calibration: Calibration,
           force_lsb: float, log: np.ndarray, counts: np.ndarray,
-          commands: np.ndarray) -> CController:
-    """:func:`run_loop_c` on a fresh C controller of ``calibration``; returns it (its state
-    after the run)."""
-    ctrl = CController(calibration)
+          commands: np.ndarray, *, schedule: ScheduledCalibration | None = None,
+          speed: np.ndarray | None = None) -> CController:
+    """:func:`run_loop_c` on a fresh C controller of ``calibration`` (or, scheduled, of the
+    working table of ``schedule``, following ``speed``); returns it (its state after the
+    run)."""
+    if schedule is None:
+        ctrl = CController(calibration)
+        sched_addr, table_addr, held = 0, 0, np.zeros(1, np.int64)
+    else:
+        cs = CSchedule(schedule)
+        held = np.ascontiguousarray(speed, dtype=np.int64)
+        cs.at(int(held[0]))
+        ctrl = CController(cs.table)  # it keeps the working table; cs lives through the run
+        sched_addr, table_addr = cs.address, cs.table_address
     run_loop_c(ps, v_half, r_half, noise, dt, c, s, CStepFunction(), ctrl.address,
-               calibration.delay, force_lsb, log, counts, commands)
+               calibration.delay, force_lsb, log, counts, commands, CSchedAtFunction(),
+               sched_addr, table_addr, held)
     return ctrl

@@ -115,7 +115,7 @@ class SimConfig:
     environment : Environment
         Wind, air and kerbs (:mod:`plant_sim.environment`); the default is the study's.
     schedule_kmh : tuple of float
-        A speed schedule's grid [km/h] for the fixed-point firmware (``FIXED`` only): its
+        A speed schedule's grid [km/h] for the fixed-point firmware (``FIXED`` or ``C``): its
         tables follow the ground speed it receives every :data:`SPEED_PERIOD_S`
         (:mod:`hil.loop.speed_feed`); empty (the default): the unscheduled firmware.
     """
@@ -142,9 +142,9 @@ class SimConfig:
     schedule_kmh: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        if self.schedule_kmh and self.controller is not ControllerKind.FIXED:
-            raise SimulationError(f"a speed schedule runs on the fixed-point firmware model "
-                                  f"(controller fixed), got controller "
+        if self.schedule_kmh and not self.controller.is_firmware:
+            raise SimulationError(f"a speed schedule runs on the fixed-point firmware "
+                                  f"(controller fixed or c), got controller "
                                   f"{self.controller.value}")
         duration = self.trace_duration_s
         if not (duration > 0 and np.isfinite(duration)):
@@ -365,7 +365,7 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
 
         c_state = run_c(ps, run.v_half, run.r_half, run.noise, config.dt_s, run.plant,
                         run.sensors, calibration, config.actuator.lsb_n, log, counts,
-                        commands).state()
+                        commands, schedule=schedule, speed=sched_in.speed).state()
         fw.diag[:] = c_state[-len(Diag):]
     else:
         run_loop(
