@@ -1,6 +1,6 @@
 """``porpoise sil``: the C firmware against the model, bit for bit, and under the sanitizers.
 
-Six kinds of comparison, each counting the samples it compared and the mismatches:
+Seven kinds of comparison, each counting the samples it compared and the mismatches:
 
 * ``sequence``: :func:`firmware.sil_model.named_sequences` through the C receive path
   (:class:`firmware.binding.CEcu`) and the model's (:class:`firmware.sil_model.ModelEcu`):
@@ -15,6 +15,11 @@ Six kinds of comparison, each counting the samples it compared and the mismatche
   the C receive path, :mod:`firmware.ecu_node`), its mismatches;
 * ``lap``: one whole scenario closed loop (``baku-lap``, 1.1 M samples) with the C step in
   the compiled loop (:mod:`hil.loop.c_loop`) against the model's: every command;
+* ``schedule`` (:mod:`firmware.sil_schedule`): the speed schedule designed at
+  :data:`~firmware.sil_schedule.SCHEDULE_KMH`, its C table
+  (``porpoise_sched_at``) against the model's (``coefficients_at``) at and around every grid
+  speed and at random speeds, and a closed-loop run on it (``max-accel``: 0 to 300 km/h and
+  more) with the C firmware against the model's, every command;
 * ``sanitizer``: the standalone driver built with ``-fsanitize=undefined,address`` fed the
   sequences, the controller readings and the first log's frames; its outputs compared with
   the model's, its sanitizer reports counted.
@@ -280,7 +285,8 @@ def default_logs() -> list[Path]:
 
 
 def run_sil(*, logs: list[Path] | None = None, scenario: str = "baku-lap",
-            progress: Progress | None = None) -> SilReport:
+            schedule_scenario: str = "max-accel", progress: Progress | None = None
+            ) -> SilReport:
     """Every comparison of the module docstring; see :class:`SilReport`."""
     say = progress or (lambda _msg: None)
     cal = shipped_calibration()
@@ -301,6 +307,10 @@ def run_sil(*, logs: list[Path] | None = None, scenario: str = "baku-lap",
         out.append(compare_replay(Path(path), cal))
     say(f"lap {scenario} with the C firmware in the loop")
     out.append(compare_lap(scenario, cal))
+    from firmware.sil_schedule import SCHEDULE_KMH, schedule_comparisons
+
+    say(f"the speed schedule at {', '.join(f'{v:g}' for v in SCHEDULE_KMH)} km/h")
+    out += schedule_comparisons(schedule_scenario)
     parts = [DriverInput.of_events(e) for e in seqs.values()]
     parts += [DriverInput.of_steps(a, p) for a, p in ctrl.values()]
     if logs:
