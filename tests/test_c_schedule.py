@@ -139,3 +139,15 @@ def test_a_study_point_s_table_is_its_calibration_s_but_for_the_identity():
     for v, p in zip(sched.speeds, sched.points, strict=True):
         assert _c_fields(cs.at(v)) == _flat(p.c_values(hash32=sched.hash32))
         assert _c_fields(cs.at(v))["hash32"] != [p.hash32]
+
+
+def test_the_compiled_in_schedule_is_the_shipped_one_and_passes_its_check():
+    from firmware.schedule_binding import SchedStruct
+    from firmware_model.schedule_artefact import shipped_schedule
+
+    shipped = shipped_schedule()
+    s = SchedStruct.in_dll(library(), "porpoise_schedule")
+    assert library().porpoise_sched_check(ctypes.byref(s)) == 0
+    assert s.n == len(shipped.points) and list(s.speed[:s.n]) == list(shipped.speeds)
+    for i, values in enumerate(shipped.c_points()):
+        assert _c_fields(s.point[i]) == _flat(values)

@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from firmware_model.schedule_artefact import SHIPPED_GRID_KMH
+from hil.cli.options import speed_grid
 from hil.cli.output import add_json, emit, metrics_text
 
 if TYPE_CHECKING:
@@ -18,6 +20,10 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--method", choices=("zoh", "tustin"), default="zoh")
     p.add_argument("--out", help="write the JSON here (default: print a summary)")
     p.add_argument("--header", help="also write a C header here")
+    p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
+                   help="build the speed schedule designed at these speeds instead (its JSON "
+                   "and C header; the shipped one: "
+                   f"{','.join(f'{v:g}' for v in SHIPPED_GRID_KMH)})")
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -29,6 +35,8 @@ def _run(args: argparse.Namespace) -> int:
     from plant_sim.sensors import SensorSuite
 
     method = Discretisation.ZOH if args.method == "zoh" else Discretisation.TUSTIN
+    if args.schedule:
+        return _schedule(args, method)
     cal = calibrate(design(), sensors=SensorSuite(), actuator=ActuatorSpec(), method=method)
     report: dict[str, Any] = {"content_hash": cal.content_hash, "hash32": f"0x{cal.hash32:08x}",
                               "state_frac_bits": list(cal.state_frac_bits),
@@ -38,6 +46,29 @@ def _run(args: argparse.Namespace) -> int:
         report["written_to"] = args.out
     if args.header:
         Path(args.header).write_text(c_header(cal))
+        report["header"] = args.header
+    emit(report, as_json=args.json, text=metrics_text(report))
+    return 0
+
+
+def _schedule(args: argparse.Namespace, method: Any) -> int:
+    from firmware_model.schedule import design_schedule
+    from firmware_model.schedule_artefact import c_schedule_header, schedule_json
+    from firmware_model.schedule_cal import build_schedule_calibration
+
+    sched = build_schedule_calibration(design_schedule(args.schedule, method=method),
+                                       method=method)
+    p = sched.points[0]
+    report: dict[str, Any] = {"content_hash": sched.content_hash,
+                              "hash32": f"0x{sched.hash32:08x}",
+                              "grid_counts": list(sched.speeds),
+                              "state_frac_bits": list(p.state_frac_bits),
+                              "eta_frac_bits": p.eta_frac_bits}
+    if args.out:
+        Path(args.out).write_text(schedule_json(sched))
+        report["written_to"] = args.out
+    if args.header:
+        Path(args.header).write_text(c_schedule_header(sched))
         report["header"] = args.header
     emit(report, as_json=args.json, text=metrics_text(report))
     return 0
