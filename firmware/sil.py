@@ -43,10 +43,12 @@ import numpy as np
 from can_dbc import Frame, load_database
 from can_dbc.database import message
 from firmware.binding import CController, CEcu, model_fw_state
-from firmware.sil_driver import DriverInput, run_driver
+from firmware.sil_driver import SCHED_AT, DriverInput, run_driver
 from firmware.sil_model import EventBuilder, Events, Kind, ModelEcu, named_sequences
 from firmware_model.calibration import Calibration, shipped_calibration
 from firmware_model.controller import fw_init, fw_step
+from firmware_model.schedule_artefact import shipped_schedule
+from firmware_model.schedule_cal import coefficients_at
 from hil.frames.codec import RxCode, loop_codec
 from hil.frames.run_control import RunCommand, decode_raw
 from hil.nodes.ecu import MAX_LOST_IN_A_ROW, supervisor_limits
@@ -241,6 +243,8 @@ def expected_outputs(inputs: DriverInput, cal: Calibration) -> tuple[np.ndarray,
     instance for the whole input as in the driver."""
     ecu = ModelEcu(cal, **ecu_kwargs(cal))
     ctrl = fw_init(cal)
+    sched = shipped_schedule()
+    tables, base, on_schedule = sched.tables(), sched.points[0].coefficients(), False
     n = inputs.kinds.size
     codes = np.full(n, 255, np.uint8)
     outs = np.zeros((n, 6), np.uint8)
@@ -256,6 +260,11 @@ def expected_outputs(inputs: DriverInput, cal: Calibration) -> tuple[np.ndarray,
             ecu.tick()
         elif kind == Kind.RESET:
             ecu.reset()
+        elif kind == SCHED_AT:
+            if not on_schedule:  # the first one: the controller re-initialised on it
+                ctrl, on_schedule = (fw_init(sched.points[0])[0], base), True
+            speed = int(inputs.frames[i, 0]) | int(inputs.frames[i, 1]) << 8
+            ctrl = (ctrl[0], coefficients_at(tables, speed, base))
         else:
             u = fw_step(ctrl[0], int(steps[i, 0]), int(steps[i, 1]), ctrl[1])
             outs[i, :2] = np.frombuffer(np.array(u, "<i2").tobytes(), np.uint8)
@@ -307,7 +316,7 @@ def run_sil(*, logs: list[Path] | None = None, scenario: str = "baku-lap",
         out.append(compare_replay(Path(path), cal))
     say(f"lap {scenario} with the C firmware in the loop")
     out.append(compare_lap(scenario, cal))
-    from firmware.sil_schedule import SCHEDULE_KMH, schedule_comparisons
+    from firmware.sil_schedule import SCHEDULE_KMH, schedule_comparisons, scheduled_driver_input
 
     say(f"the speed schedule at {', '.join(f'{v:g}' for v in SCHEDULE_KMH)} km/h")
     out += schedule_comparisons(schedule_scenario)
@@ -315,10 +324,12 @@ def run_sil(*, logs: list[Path] | None = None, scenario: str = "baku-lap",
     parts += [DriverInput.of_steps(a, p) for a, p in ctrl.values()]
     if logs:
         parts.append(DriverInput.of_events(log_events(Path(logs[0]))[0]))
+    parts.append(scheduled_driver_input())  # last: the standalone controller stays on it
     say("sanitizer-built driver")
     out.append(compare_sanitized(DriverInput.concat(parts), cal,
                                  "sequences, controller readings"
-                                 + (f", {Path(logs[0]).name}" if logs else "")))
+                                 + (f", {Path(logs[0]).name}" if logs else "")
+                                 + ", scheduled steps"))
     reports = sum(int(c.detail.get("sanitizer_reports", 0)) for c in out)
     mismatches = sum(c.mismatches for c in out)
     n_logs = sum(1 for c in out if c.kind == "log")

@@ -30,6 +30,9 @@ from firmware.sil_model import Events
 
 CTRL_STEP = 3
 """The driver's event kind for one step of its standalone controller."""
+SCHED_AT = 4
+"""The driver's event kind that puts its standalone controller on the shipped schedule's
+table at a speed (the first one also re-initialises it on the schedule's working table)."""
 RECORD = 10
 OUT_RECORD = 1 + 6 + 8 * (ECU_LEN + FW_LEN)
 SANITIZER_ENV = {"ASAN_OPTIONS": "detect_leaks=1:halt_on_error=0:abort_on_error=0",
@@ -64,6 +67,21 @@ class DriverInput:
         data = np.stack([np.asarray(acc, "<i4"), np.asarray(pot, "<i4")], axis=1)
         return cls(np.full(len(data), CTRL_STEP, np.uint8), np.zeros(len(data), np.uint8),
                    np.ascontiguousarray(data).view(np.uint8).reshape(len(data), 8))
+
+    @classmethod
+    def of_scheduled_steps(cls, acc: np.ndarray, pot: np.ndarray, speed: np.ndarray
+                           ) -> DriverInput:
+        """A :data:`SCHED_AT` record before the first step and before every step whose speed
+        count (uint16) differs from the one before, then the controller step."""
+        kinds, data = [], []
+        for i, (a, p, v) in enumerate(zip(acc, pot, speed, strict=True)):
+            if i == 0 or v != speed[i - 1]:
+                kinds.append(SCHED_AT)
+                data.append(struct.pack("<H6x", int(v)))
+            kinds.append(CTRL_STEP)
+            data.append(struct.pack("<ii", int(a), int(p)))
+        frames = np.frombuffer(b"".join(data), np.uint8).reshape(len(kinds), 8)
+        return cls(np.array(kinds, np.uint8), np.zeros(len(kinds), np.uint8), frames.copy())
 
     @classmethod
     def concat(cls, parts: list[DriverInput]) -> DriverInput:

@@ -9,8 +9,10 @@ import numpy as np
 
 from firmware.schedule_binding import CSchedule
 from firmware.sil import Comparison, _first
+from firmware.sil_driver import DriverInput
 from firmware_model.cal_layout import CAL_FIELDS, flat_values, table_crc32
 from firmware_model.schedule import design_schedule
+from firmware_model.schedule_artefact import shipped_schedule
 from firmware_model.schedule_cal import (
     SCHEDULED_FIELDS,
     SPEED_LSB_KMH,
@@ -65,6 +67,23 @@ def compare_schedule_run(scenario: str, sched: ScheduledCalibration) -> Comparis
                       _first(bad), {"floor_identical": bool(np.array_equal(
                           model.floor_height_m, c.floor_height_m))})
 
+
+
+def scheduled_driver_input(*, n: int = 6000, seed: int = 2, every: int = 10,
+                           warmup: int | None = None) -> DriverInput:
+    """For the driver's standalone controller on the shipped schedule: ``warmup`` steps at
+    rest (default the schedule's warm-up, so that the rest is in RUN), then random readings
+    while the speed sweeps 80 -> 320 -> 80 km/h, a new count every ``every`` steps (a
+    :data:`~firmware.sil_driver.SCHED_AT` record each)."""
+    rest = shipped_schedule().points[0].warmup if warmup is None else warmup
+    rng = np.random.default_rng(seed)
+    acc = np.concatenate([np.full(rest, 2000), np.rint(rng.normal(2000, 5000, n))])
+    pot = np.concatenate([np.full(rest, 3748), np.rint(rng.normal(3748, 3000, n))])
+    t = np.concatenate([np.zeros(rest), np.arange(n) / n])
+    kmh = np.where(t < 0.5, 80 + 480 * t, 320 - 480 * (t - 0.5))
+    held = (np.arange(kmh.size) // every) * every
+    speed = np.rint(kmh[held] / SPEED_LSB_KMH).astype(np.int64)
+    return DriverInput.of_scheduled_steps(acc.astype(np.int64), pot.astype(np.int64), speed)
 
 
 def schedule_comparisons(scenario: str) -> list[Comparison]:

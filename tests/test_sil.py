@@ -115,6 +115,22 @@ def test_the_sanitized_driver_runs_every_kind_of_input_clean():
     assert result.mismatches == 0 and result.samples > 60_000
 
 
+def test_the_sanitized_driver_steps_on_the_compiled_in_schedule_as_the_model():
+    """SCHED_AT records put the driver's standalone controller on the shipped schedule at
+    each new speed; its commands and states are the model's, and differ from the same
+    readings stepped on the calibration alone."""
+    from firmware.sil_driver import CTRL_STEP, run_driver
+    from firmware.sil_schedule import scheduled_driver_input
+
+    scheduled = scheduled_driver_input(n=3000)
+    result = compare_sanitized(scheduled, CAL, "scheduled")
+    assert result.mismatches == 0 and result.detail["sanitizer_reports"] == 0
+    steps = scheduled.kinds == CTRL_STEP
+    plain = DriverInput(scheduled.kinds[steps], scheduled.dlcs[steps], scheduled.frames[steps])
+    on, off = run_driver(scheduled), run_driver(plain)
+    assert not np.array_equal(on.answers[steps], off.answers)
+
+
 @pytest.mark.parametrize(("content", "needle"),
                          [(b"PSIX\x01\0\0\0\0\0\0\0", "expected a PSIL version 1 header"),
                           (b"PSIL\x01\0\0\0\x02\0\0\0" + bytes(10), "record 1 of 2 missing")])

@@ -7,21 +7,33 @@
  * Usage: porpoise_driver IN OUT
  *   IN:  "PSIL", uint32 version (1), uint32 n, then n records of 10 bytes:
  *        kind (PORPOISE_SIL_FRAME, _TICK, _RESET, or 3: one controller step on a second,
- *        standalone controller, acc and pot as int32 little endian in the 8 data bytes),
+ *        standalone controller, acc and pot as int32 little endian in the 8 data bytes,
+ *        or 4: that controller's table becomes the shipped schedule's at the speed in data
+ *        bytes 0-1, uint16 little endian (porpoise_sched_at; the first such record puts
+ *        the controller on the schedule's working table, porpoise_ctrl_init: a reset)),
  *        dlc, 8 data bytes.
  *   OUT: per record: the rx code (255 for anything but a frame), the 6 answer bytes (the
  *        command as int16 little endian for kind 3), the ECU's state
  *        (PORPOISE_SIL_ECU_LEN int64) and the standalone controller's
  *        (PORPOISE_SIL_FW_LEN int64), all little endian.
- * Exit status: 0 done, 2 bad usage or file, 3 the firmware refused its calibration.
+ * Exit status: 0 done, 2 bad usage or file, 3 the firmware refused its calibration or
+ * its schedule.
  */
 #include <stdio.h>
 #include <string.h>
 
+#include "porpoise_schedule.h"
 #include "porpoise_sil.h"
 
 #define RECORD 10u
 #define CTRL_STEP 3u
+#define SCHED_AT 4u
+
+/* The standalone controller's schedule: the working table, and whether it runs on it. */
+typedef struct {
+    porpoise_cal_t table;
+    int32_t on;
+} sched_ctx_t;
 
 /*
  * A little-endian uint32 at p.
@@ -76,8 +88,8 @@ static int32_t put_i64s(FILE *f, const int64_t *v, uint32_t n)
  *
  * Scaling and overflow: see the entry points; the command's bit pattern via uint16.
  */
-static int32_t run_record(porpoise_ecu_t *ecu, porpoise_ctrl_t *ctrl, const uint8_t *rec,
-                          FILE *out)
+static int32_t run_record(porpoise_ecu_t *ecu, porpoise_ctrl_t *ctrl, sched_ctx_t *sched,
+                          const uint8_t *rec, FILE *out)
 {
     uint8_t answer[PORPOISE_ACTUATOR_DLC];
     uint8_t code = (uint8_t)PORPOISE_RX_NOT_READY;
@@ -91,6 +103,13 @@ static int32_t run_record(porpoise_ecu_t *ecu, porpoise_ctrl_t *ctrl, const uint
         porpoise_ecu_on_tick(ecu);
     } else if (rec[0] == PORPOISE_SIL_RESET) {
         porpoise_ecu_reset(ecu);
+    } else if (rec[0] == SCHED_AT) {
+        uint16_t speed = (uint16_t)((uint32_t)rec[2] | ((uint32_t)rec[3] << 8));
+        porpoise_sched_at(&porpoise_schedule, speed, &sched->table);
+        if (sched->on == 0) {
+            (void)porpoise_ctrl_init(ctrl, &sched->table);
+            sched->on = 1;
+        }
     } else {
         uint16_t u = (uint16_t)porpoise_ctrl_step(ctrl, get_i32(&rec[2]), get_i32(&rec[6]));
         answer[0] = (uint8_t)(u & 0xFFu);
@@ -114,6 +133,7 @@ int main(int argc, char **argv)
 {
     static porpoise_ecu_t ecu;
     static porpoise_ctrl_t ctrl;
+    static sched_ctx_t sched;
     static const porpoise_sup_limits_t lim = PORPOISE_SUP_LIMITS_DEFAULT;
     static const porpoise_ecu_config_t cfg = PORPOISE_ECU_CONFIG_DEFAULT;
     uint8_t head[12];
@@ -125,7 +145,8 @@ int main(int argc, char **argv)
         return 2;
     }
     if ((porpoise_ecu_init(&ecu, &porpoise_calibration, &lim, &cfg) != PORPOISE_OK)
-        || (porpoise_ctrl_init(&ctrl, &porpoise_calibration) != PORPOISE_OK)) {
+        || (porpoise_ctrl_init(&ctrl, &porpoise_calibration) != PORPOISE_OK)
+        || (porpoise_sched_check(&porpoise_schedule) != PORPOISE_OK)) {
         (void)fprintf(stderr, "porpoise_driver: the firmware refused its calibration\n");
         return 3;
     }
@@ -154,7 +175,7 @@ int main(int argc, char **argv)
                 (void)fprintf(stderr, "porpoise_driver: %s: record %u of %u missing\n",
                               argv[1], (unsigned)i, (unsigned)n);
                 status = 2;
-            } else if (run_record(&ecu, &ctrl, rec, out) == 0) {
+            } else if (run_record(&ecu, &ctrl, &sched, rec, out) == 0) {
                 (void)fprintf(stderr, "porpoise_driver: cannot write %s\n", argv[2]);
                 status = 2;
             } else {
