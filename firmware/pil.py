@@ -10,6 +10,11 @@ writes every answer and the whole state after every event, as on the host. The o
 compared with the model's (:func:`firmware.sil.expected_outputs`) and, byte for byte, with
 the host build's.
 
+After the log come the standalone controller's steps on the compiled-in speed schedule
+(:func:`firmware.sil_schedule.scheduled_driver_input`: a warm-up, then a sweep across the
+grid with a new table every 10 steps), compared the same way; ``porpoise_sched_at``'s
+instructions are counted per call.
+
 The receive path's size (text, data, bss of the firmware's objects), its worst stack
 (GCC's ``-fcallgraph-info=su``: the deepest call chain from
 ``porpoise_ecu_on_sensor_frame``) and its instructions per frame: QEMU's execution log of
@@ -39,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from firmware import CFirmwareError, package_dir
+from firmware import package_dir
 from firmware.build import (
     C11_FILES,
     WARNINGS,
@@ -48,6 +53,7 @@ from firmware.build import (
     firmware_sources,
     include_dirs,
 )
+from firmware.pil_stack import worst_stack
 
 ARM_PACKAGES = ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm")
 TARGET = ("-mcpu=cortex-m4", "-mthumb", "-O2", "-ffunction-sections")
@@ -55,7 +61,7 @@ MACHINE = "mps2-an386"
 CPU_HZ = 168e6
 PERIOD_S = 1e-4
 ENTRY_POINTS = ("porpoise_ecu_on_sensor_frame", "porpoise_ecu_on_tick", "porpoise_ecu_reset",
-                "porpoise_ecu_init", "porpoise_ctrl_init")
+                "porpoise_ecu_init", "porpoise_ctrl_init", "porpoise_sched_at")
 """The firmware functions the driver calls on a log's events: each starts a new count in the
 execution log (``porpoise_ctrl_step``, which the frame's path calls, is not one: the
 driver calls it only for its standalone controller steps, which a log has none of)."""
@@ -64,10 +70,6 @@ _HELPERS = re.compile(r"^__(aeabi_\w*div\w*|\w*divmod\w*|u?divdi3|u?moddi3)$")
 """libgcc's division helpers the firmware may call (counted with it)."""
 
 Progress = Callable[[str], None]
-
-
-class PilError(CFirmwareError):
-    """The PIL build or run failed."""
 
 
 @dataclass(frozen=True)
@@ -257,7 +259,7 @@ def instructions_per_call(log: Path, functions: dict[str, Symbol],
     return counts
 
 
-# -- size and stack ---------------------------------------------------------------------------
+# -- size ------------------------------------------------------------------------------------
 def section_sizes(objects: list[Path], *, progress: Progress | None = None) -> dict[str, int]:
     """text, data and bss bytes of the firmware's objects (``arm-none-eabi-size``): the
     receive path and everything it calls, the calibration table included."""
@@ -266,46 +268,6 @@ def section_sizes(objects: list[Path], *, progress: Progress | None = None) -> d
                           check=True).stdout
     total = text.strip().splitlines()[-1].split()
     return {"text_bytes": int(total[0]), "data_bytes": int(total[1]), "bss_bytes": int(total[2])}
-
-
-_NODE = re.compile(r'node: \{ title: "([^"]+)" label: "([^"]*)"')
-_EDGE = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"')
-_STATIC = re.compile(r"(\d+) bytes \((static|dynamic)")
-
-
-def worst_stack(callgraphs: list[Path], root: str = FRAME_ENTRY) -> int:
-    """The deepest stack from ``root`` down its call graph (GCC's ``-fcallgraph-info=su``
-    files: each function's own frame, summed along the worst chain; a callee without a
-    frame size, e.g. a libgcc helper, counts 0).
-
-    Raises
-    ------
-    PilError
-        ``root`` is not in the call graphs, or the graph has a cycle (recursion).
-    """
-    frame: dict[str, int] = {}
-    calls: dict[str, set[str]] = {}
-    for path in callgraphs:
-        text = path.read_text()
-        for title, label in _NODE.findall(text):
-            m = _STATIC.search(label)
-            name = title.split(":")[-1]
-            frame[name] = max(frame.get(name, 0), int(m[1]) if m else 0)
-        for src, dst in _EDGE.findall(text):
-            calls.setdefault(src.split(":")[-1], set()).add(dst.split(":")[-1])
-    if root not in frame:
-        raise PilError(f"expected {root} in the call graphs, found {sorted(frame)[:8]}...")
-    memo: dict[str, int] = {}
-
-    def depth(fn: str, seen: frozenset[str]) -> int:
-        if fn in seen:
-            raise PilError(f"the call graph of {root} is recursive at {fn}")
-        if fn not in memo:
-            below = [depth(c, seen | {fn}) for c in calls.get(fn, ())]
-            memo[fn] = frame.get(fn, 0) + max(below, default=0)
-        return memo[fn]
-
-    return depth(root, frozenset())
 
 
 # -- the whole check ------------------------------------------------------------------------
@@ -329,6 +291,8 @@ class PilReport:
     exit_code: int
     qemu: str
     notes: list[str] = field(default_factory=list)
+    scheduled_steps: int = 0  # the standalone controller's steps on the schedule
+    instructions_per_sched_at_max: int | None = None  # one table taken at a new speed
 
     @property
     def ok(self) -> bool:
@@ -367,17 +331,20 @@ def run_pil(log: Path, *, max_frames: int | None = None, count_instructions: boo
         No cross tools, or the cross-compiler refused a file.
     """
     from firmware.sil import expected_outputs, log_events
-    from firmware.sil_driver import DriverInput, read_output, run_driver
+    from firmware.sil_driver import CTRL_STEP, DriverInput, read_output, run_driver
+    from firmware.sil_schedule import scheduled_driver_input
     from firmware_model.calibration import shipped_calibration
 
     say = progress or (lambda _m: None)
     events = _first_frames(log_events(log)[0], max_frames)
-    inputs = DriverInput.of_events(events)
+    scheduled = scheduled_driver_input(n=2000)
+    inputs = DriverInput.concat([DriverInput.of_events(events), scheduled])
     pil = build_pil(progress=progress)
     functions = elf_functions(pil.elf, progress=progress)
     harness = object_functions([pil.elf.parent / "porpoise_sil.o"], progress=progress)
     firmware = object_functions(pil.objects, progress=progress)
-    say(f"running {events.frame_count} frames on the Cortex-M4 ({MACHINE})")
+    say(f"running {events.frame_count} frames and {len(scheduled.kinds)} scheduled steps on "
+        f"the Cortex-M4 ({MACHINE})")
     raw, trace, done = run_target(pil.elf, inputs.to_bytes(), progress=progress,
                                   trace=(trace_ranges(functions, firmware | harness)
                                          if count_instructions else None))
@@ -399,9 +366,11 @@ def run_pil(log: Path, *, max_frames: int | None = None, count_instructions: boo
             _differing(got, host_t, m).size) + (n - m),
         first_mismatch=int(bad[0]) if bad.size else None,
         **section_sizes(pil.objects, progress=progress),
-        stack_bytes=worst_stack(pil.callgraphs),
+        stack_bytes=worst_stack(pil.callgraphs, root=FRAME_ENTRY),
         instructions_per_frame_median=statistics.median(frames) if frames else None,
         instructions_per_frame_max=max(frames) if frames else None,
         share_of_period_at_168mhz=max(frames) / (CPU_HZ * PERIOD_S) if frames else None,
         exit_code=done.returncode, qemu=".".join(map(str, _qemu_version(
-            _tool("qemu-system-arm", progress)))), notes=notes)
+            _tool("qemu-system-arm", progress)))), notes=notes,
+        scheduled_steps=int((scheduled.kinds == CTRL_STEP).sum()),
+        instructions_per_sched_at_max=max(per.get("porpoise_sched_at", []), default=None))

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from firmware.pil import PilError, Symbol, instructions_per_call, worst_stack
+from firmware.pil import FRAME_ENTRY, Symbol, instructions_per_call
+from firmware.pil_stack import PilError, worst_stack
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "files" / "golden_barcelona.log.gz"
@@ -54,7 +55,7 @@ def test_the_worst_stack_is_the_deepest_chain_of_frames(tmp_path):
     b.write_text(_ci("b.c", {"step": 56, "mac": 8}, [("step", "mac"),
                                                       ("step", "__aeabi_ldivmod")]))
     # on_sensor_frame 24 + answer 16 + step 56 + mac 8 (the helper has no frame size): 104
-    assert worst_stack([a, b]) == 104
+    assert worst_stack([a, b], root=FRAME_ENTRY) == 104
 
 
 def test_a_recursive_call_graph_has_no_worst_stack(tmp_path):
@@ -62,7 +63,7 @@ def test_a_recursive_call_graph_has_no_worst_stack(tmp_path):
     a.write_text(_ci("a.c", {"porpoise_ecu_on_sensor_frame": 8, "f": 8},
                      [("porpoise_ecu_on_sensor_frame", "f"), ("f", "f")]))
     with pytest.raises(PilError, match="recursive at f"):
-        worst_stack([a])
+        worst_stack([a], root=FRAME_ENTRY)
 
 
 def _tools_or_skip() -> None:
@@ -83,3 +84,6 @@ def test_the_golden_log_on_the_cortex_m4_is_the_model_and_the_host_bit_for_bit()
     assert rep.instructions_per_frame_median is not None
     assert 50 < rep.instructions_per_frame_median <= rep.instructions_per_frame_max
     assert 0 < rep.share_of_period_at_168mhz < 1
+    assert rep.scheduled_steps == 12000  # the warm-up and the sweep, on the schedule
+    assert rep.instructions_per_sched_at_max is not None
+    assert rep.instructions_per_sched_at_max > rep.instructions_per_frame_max  # CRC, copy

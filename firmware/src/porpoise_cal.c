@@ -6,21 +6,27 @@
 
 #include <stddef.h>
 
-#define CRC32_POLY_REFLECTED 0xEDB88320u
 #define ETA_MAX_LIMIT ((int64_t)0x4000000000000000) /* 2^62 */
 
 /*
- * One byte into a CRC-32 register (reflected, bit by bit: init runs once, no table).
+ * One byte into a CRC-32 register (reflected 0xEDB88320, a nibble at a time: NIBBLE[i] is
+ * the register after four zero bits from i, so a byte costs two lookups instead of eight
+ * conditional shifts; the schedule recomputes a table's CRC at every new speed,
+ * porpoise_sched_at).
  *
- * Scaling and overflow: uint32 register and a byte; shifts of unsigned values only.
+ * Scaling and overflow: uint32 register and a byte; shifts of unsigned values only; the
+ * table index is masked to 0..15.
  */
 static uint32_t crc32_byte(uint32_t crc, uint8_t byte)
 {
+    static const uint32_t NIBBLE[16] = {
+        0x00000000u, 0x1DB71064u, 0x3B6E20C8u, 0x26D930ACu, 0x76DC4190u, 0x6B6B51F4u,
+        0x4DB26158u, 0x5005713Cu, 0xEDB88320u, 0xF00F9344u, 0xD6D6A3E8u, 0xCB61B38Cu,
+        0x9B64C2B0u, 0x86D3D2D4u, 0xA00AE278u, 0xBDBDF21Cu
+    };
     uint32_t r = crc ^ (uint32_t)byte;
-    uint32_t bit;
-    for (bit = 0u; bit < 8u; bit++) {
-        r = ((r & 1u) != 0u) ? ((r >> 1) ^ CRC32_POLY_REFLECTED) : (r >> 1);
-    }
+    r = (r >> 4) ^ NIBBLE[r & 0xFu];
+    r = (r >> 4) ^ NIBBLE[r & 0xFu];
     return r;
 }
 

@@ -31,7 +31,8 @@ def add_subparser(subparsers: Subparsers) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from firmware.pil import PilError, run_pil
+    from firmware.pil import run_pil
+    from firmware.pil_stack import PilError
     from firmware.sil import default_logs
 
     log = args.log
