@@ -12,9 +12,11 @@ from hil.study.environments import (
     CASES,
     CONDITIONS,
     KERB_LAP,
+    effect_markdown,
     kerb_specs,
     markdown,
     matrix_markdown,
+    scheduling_effect,
     study,
 )
 
@@ -34,16 +36,31 @@ def test_the_full_study_covers_every_lap_straight_and_manoeuvre_in_every_conditi
                                  "flat25@55.1", "sausage40@69.3")
 
 
-def test_the_quick_study_has_a_row_per_case_and_condition_and_the_kerb_run(rows):
-    assert len(rows) == 2 * len(CONDITIONS) + 1
+def test_the_quick_study_has_a_row_per_case_condition_and_firmware_and_the_kerb_run(rows):
+    assert len(rows) == 2 * (2 * len(CONDITIONS) + 1)
     assert rows[-1]["condition"] == "sea level, calm, kerbs"
+    assert [r["firmware"] for r in rows[:2]] == ["fixed", "scheduled"]
     for r in rows:
         assert r["min_floor_height_mm"] > 0 and r["max_force_kn"] >= 0
         assert 0 <= r["rms_accel_g"] <= r["peak_accel_g"]
 
 
-def _by(rows, scenario):
-    return {r["condition"]: r for r in rows if r["scenario"] == scenario}
+def _by(rows, scenario, firmware="fixed"):
+    return {r["condition"]: r for r in rows
+            if r["scenario"] == scenario and r["firmware"] == firmware}
+
+
+def test_the_schedule_changes_the_runs_and_its_effect_is_the_difference(rows):
+    effect = scheduling_effect(rows)
+    assert len(effect) == len(rows) // 2
+    fixed, sched = _by(rows, "max-accel x1"), _by(rows, "max-accel x1", "scheduled")
+    e = next(e for e in effect if e["scenario"] == "max-accel x1"
+             and e["condition"] == "sea level, calm")
+    calm = "sea level, calm"
+    assert e["d_peak_accel_g"] == sched[calm]["peak_accel_g"] - fixed[calm]["peak_accel_g"]
+    assert any(abs(e["d_min_floor_height_mm"]) > 0.01 for e in effect)
+    lines = effect_markdown(effect).splitlines()
+    assert len(lines) == 2 + len(effect) and lines[0].startswith("| scenario | condition |")
 
 
 def test_less_downforce_lets_the_car_ride_higher_and_the_actuator_pulls_it_down_harder(rows):
@@ -75,9 +92,11 @@ def test_the_command_prints_the_rows_as_json(capsys):
     assert main(["environments", "--quick", "--json"]) == 0
     out, err = capsys.readouterr()
     rep = json.loads(out)
-    assert len(rep["rows"]) == 2 * len(CONDITIONS) + 1
-    assert [r["startup"] for r in rep["startup"]] == ["study", "ecu"]
-    assert "13/13" in err and "start-up at 0 km/h" in err  # progress on stderr
+    assert len(rep["rows"]) == 2 * (2 * len(CONDITIONS) + 1)
+    assert [r["startup"] for r in rep["startup"]] == ["study", "ecu", "ecu"]
+    assert rep["startup"][2]["controller"] == "fixed, scheduled"
+    assert len(rep["scheduling_effect"]) == 2 * len(CONDITIONS) + 1
+    assert "26/26" in err and "start-up at 0 km/h" in err  # progress on stderr
 
 
 def test_the_matrix_marks_stalls_and_leaves_runs_not_made_empty():
@@ -111,7 +130,7 @@ def test_the_readme_shows_what_the_study_computes_for_the_quick_scenarios(rows):
     start = next(i for i, ln in enumerate(readme) if ln.startswith(head))
     end = readme.index("", start)
     table = dict(_cells(ln) for ln in readme[start + 2:end])
-    for line in lines[2:4]:  # barcelona-straight and max-accel x1 in the six conditions
+    for line in lines[2:6]:  # barcelona-straight and max-accel x1, fixed and scheduled
         name, computed = _cells(line)
         shown = table[name]
         assert [s for s, _ in shown] == [s for s, _ in computed], name

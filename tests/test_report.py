@@ -96,9 +96,10 @@ def test_the_further_work_section_has_a_row_per_run(summary, page):
     assert len(rows) == study_size(quick=True) and rows[-1]["condition"].endswith("kerbs")
     section = page[page.index('<h2 id="environments">'):]
     startup = summary["startup"]
-    assert [r["startup"] for r in startup] == ["study", "ecu"]
-    # each table's header and a row per run
-    assert section.count("<tr>") == len(rows) + 1 + len(startup) + 1
+    assert [r["startup"] for r in startup] == ["study", "ecu", "ecu"]
+    assert {r["firmware"] for r in rows} == {"fixed", "scheduled"}
+    # each table's header and a row per run; the schedule's effect: a row per pair
+    assert section.count("<tr>") == len(rows) + 1 + len(rows) // 2 + 1 + len(startup) + 1
     assert all(f"<td>{r['condition']}</td>" in section for r in rows)
     assert all(f"<td>{r['peak_accel_g']:.3f}</td>" in section for r in startup)
 

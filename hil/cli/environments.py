@@ -15,9 +15,10 @@ def add_subparser(subparsers: Subparsers) -> None:
     """Add ``environments``."""
     p = subparsers.add_parser(
         "environments",
-        help="the shipped firmware on every lap, straight and max-accel manoeuvre at sea "
-        "level and 2285 m, calm and in a 10 m/s head- and tailwind, and a lap over kerbs "
-        "(docs/environment.md); and the start-up at 0 km/h")
+        help="the shipped firmware, unscheduled and on the shipped speed schedule, on every "
+        "lap, straight and max-accel manoeuvre at sea level and 2285 m, calm and in a 10 m/s "
+        "head- and tailwind, and a lap over kerbs (docs/environment.md); and the start-up at "
+        "0 km/h")
     p.add_argument("--quick", action="store_true",
                    help="one straight and the x1 manoeuvre only")
     add_json(p)
@@ -25,11 +26,20 @@ def add_subparser(subparsers: Subparsers) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hil.study.environments import markdown, startup_markdown, startup_rows, study
+    from hil.study.environments import (
+        effect_markdown,
+        markdown,
+        scheduling_effect,
+        startup_markdown,
+        startup_rows,
+        study,
+    )
 
     rows = study(quick=args.quick, progress=progress)
     progress("start-up at 0 km/h")
     startup = startup_rows()
-    emit({"rows": rows, "startup": startup}, as_json=args.json,
-         text=markdown(rows) + "\n\n" + startup_markdown(startup))
+    effect = scheduling_effect(rows)
+    emit({"rows": rows, "startup": startup, "scheduling_effect": effect}, as_json=args.json,
+         text="\n\n".join([markdown(rows), effect_markdown(effect),
+                            startup_markdown(startup)]))
     return 0

@@ -5,13 +5,17 @@ shipped, at sea level in calm air) on every shipped lap and straight and on the 
 maximum-acceleration manoeuvre at x1, x2 and x3 (x3 also with the study's +4 mm reference
 raise), in each of :data:`CONDITIONS` (sea level and Mexico City's 2285 m, calm and a 10 m/s
 headwind and tailwind), and one lap over kerbs (:data:`KERB_LAP`). Each row gives the
-metrics the study judges a run by. :func:`startup_rows` measures the start-up at 0 km/h
-from the static ride height, the transient the study wants softer. The scheduled firmware of
-the further work is to join these rows as another column (docs/environment.md).
+metrics the study judges a run by, for the unscheduled firmware (``fixed``: the shipped
+calibration, its gains designed at 252 km/h) and for the speed-scheduled one (``scheduled``:
+the shipped schedule, :mod:`firmware_model.schedule_artefact`, on the ground speed the ECU
+receives every 10 ms). :func:`startup_rows` measures the start-up at 0 km/h from the static
+ride height, the transient the study wants softer; :func:`scheduling_effect` is what the
+schedule changes, row by row.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
@@ -22,6 +26,7 @@ from plant_sim.kerbs import parse_kerb
 from plant_sim.wind import Wind
 
 if TYPE_CHECKING:
+    from firmware_model.schedule_cal import ScheduledCalibration
     from hil.loop.simulation import SimConfig
 
 MEXICO_CITY_M = 2285.0
@@ -80,20 +85,44 @@ def kerb_specs(duration_s: float) -> tuple[str, ...]:
     return tuple(f"{name}@{fraction * duration_s:.1f}" for name, fraction in KERB_PLACES)
 
 
-def _config(case: Case, env: Environment) -> SimConfig:
+FIRMWARES = ("fixed", "scheduled")
+"""The firmware of a row: the shipped calibration, or the shipped speed schedule."""
+
+
+def _config(case: Case, env: Environment, *, grid_kmh: tuple[float, ...] = ()) -> SimConfig:
     from hil.loop.simulation import ControllerKind, SimConfig
     from plant_sim.scenarios import parse_scenario
 
     return SimConfig(profile=parse_scenario(case.scenario), controller=ControllerKind.FIXED,
-                     ref_raise_m=case.ref_raise_m, environment=env)
+                     ref_raise_m=case.ref_raise_m, environment=env, schedule_kmh=grid_kmh)
 
 
-def row(case: Case, condition: Condition) -> dict[str, Any]:
-    """One run's row: the study's metrics of the closed loop with the shipped firmware."""
+@functools.cache
+def _schedule(ref_raise_m: float) -> ScheduledCalibration:
+    """The shipped schedule, or (for a case with a reference raise) the same grid designed
+    with that raise."""
+    from firmware_model.schedule import design_schedule
+    from firmware_model.schedule_artefact import SHIPPED_GRID_KMH, shipped_schedule
+    from firmware_model.schedule_cal import build_schedule_calibration
+
+    if not ref_raise_m:
+        return shipped_schedule()
+    return build_schedule_calibration(design_schedule(SHIPPED_GRID_KMH,
+                                                      ref_raise_m=ref_raise_m))
+
+
+def row(case: Case, condition: Condition, *, firmware: str = "fixed") -> dict[str, Any]:
+    """One run's row: the study's metrics of the closed loop with the shipped firmware,
+    unscheduled (``fixed``) or on the shipped schedule (``scheduled``; for a case with a
+    reference raise, the schedule's grid designed with it)."""
+    from firmware_model.schedule_cal import kmh_of
     from hil.loop.simulation import simulate
 
-    m = simulate(_config(case, condition.environment)).metrics
-    return {"scenario": case.name, "condition": condition.name,
+    sched = _schedule(case.ref_raise_m) if firmware == "scheduled" else None
+    grid = tuple(kmh_of(v) for v in sched.speeds) if sched else ()
+    cfg = _config(case, condition.environment, grid_kmh=grid)
+    m = simulate(cfg, schedule=sched).metrics
+    return {"scenario": case.name, "condition": condition.name, "firmware": firmware,
             "min_floor_height_mm": m.min_floor_height_m * 1e3,
             "peak_accel_g": m.accel_amplitude_g, "rms_accel_g": m.accel_rms_g,
             "max_force_kn": m.max_force_n / 1e3, "stalled": m.stalled,
@@ -102,12 +131,13 @@ def row(case: Case, condition: Condition) -> dict[str, Any]:
 
 def study_size(*, quick: bool = False) -> int:
     """How many runs :func:`study` makes."""
-    return len(QUICK_CASES if quick else CASES) * len(CONDITIONS) + 1
+    return (len(QUICK_CASES if quick else CASES) * len(CONDITIONS) + 1) * len(FIRMWARES)
 
 
 def study(*, quick: bool = False, progress: Callable[[str], None] | None = None
           ) -> list[dict[str, Any]]:
-    """Every row: each case in each condition, then the kerb lap at sea level in calm air."""
+    """Every row: each case in each condition, then the kerb lap at sea level in calm air,
+    each with both :data:`FIRMWARES`."""
     from plant_sim.scenarios import parse_scenario
 
     cases = QUICK_CASES if quick else CASES
@@ -119,10 +149,11 @@ def study(*, quick: bool = False, progress: Callable[[str], None] | None = None
                               kerbs=tuple(parse_kerb(k) for k in kerb_specs(duration))))
     runs.append((kerb_case, kerbs))
     rows = []
-    for i, (case, condition) in enumerate(runs, start=1):
+    every = [(c, k, f) for c, k in runs for f in FIRMWARES]
+    for i, (case, condition, firmware) in enumerate(every, start=1):
         if progress:
-            progress(f"{i}/{len(runs)} {case.name}, {condition.name}")
-        rows.append(row(case, condition))
+            progress(f"{i}/{len(every)} {case.name}, {condition.name}, {firmware}")
+        rows.append(row(case, condition, firmware=firmware))
     return rows
 
 
@@ -137,14 +168,15 @@ def _yes(flag: bool) -> str:
     return "yes" if flag else "no"
 
 
-ROW_HEAD = ("scenario", "condition", "min floor [mm]", "peak accel [g]", "rms accel [g]",
-            "max force [kN]", "stalled", "tyre lift-off")
+ROW_HEAD = ("scenario", "condition", "firmware", "min floor [mm]", "peak accel [g]",
+            "rms accel [g]", "max force [kN]", "stalled", "tyre lift-off")
 """The columns of a row, in the README, docs/environment.md and the report."""
 
 
 def row_cells(r: dict[str, Any]) -> tuple[str, ...]:
     """One row's cells under :data:`ROW_HEAD`."""
-    return (r["scenario"], r["condition"], f"{r['min_floor_height_mm']:.1f}",
+    return (r["scenario"], r["condition"], r.get("firmware", "fixed"),
+            f"{r['min_floor_height_mm']:.1f}",
             f"{r['peak_accel_g']:.3f}", f"{r['rms_accel_g']:.3f}", f"{r['max_force_kn']:.1f}",
             _yes(r["stalled"]), _yes(r["tyre_lift_off"]))
 
@@ -155,11 +187,12 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def matrix_markdown(rows: list[dict[str, Any]]) -> str:
-    """The rows as one line per scenario, one column per condition: the minimum floor
-    height [mm], with the peak acceleration [g] where the floor stalled."""
+    """The rows as one line per scenario and firmware (the scheduled one's named so), one
+    column per condition: the minimum floor height [mm], with the peak acceleration [g]
+    where the floor stalled."""
     conditions = list(dict.fromkeys(r["condition"] for r in rows))
-    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
-    cell = {(r["scenario"], r["condition"]): r for r in rows}
+    scenarios = list(dict.fromkeys(_label(r) for r in rows))
+    cell = {(_label(r), r["condition"]): r for r in rows}
 
     def text(r: dict[str, Any] | None) -> str:
         if r is None:
@@ -172,6 +205,29 @@ def matrix_markdown(rows: list[dict[str, Any]]) -> str:
                   ((s, *(text(cell.get((s, c))) for c in conditions)) for s in scenarios))
 
 
+def _label(r: dict[str, Any]) -> str:
+    return r["scenario"] + (", scheduled" if r.get("firmware") == "scheduled" else "")
+
+
+EFFECT_KEYS = ("min_floor_height_mm", "peak_accel_g", "rms_accel_g", "max_force_kn")
+
+
+def scheduling_effect(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per scenario and condition run with both firmwares: scheduled minus fixed for each
+    of :data:`EFFECT_KEYS` (``d_...``), and each firmware's stall and tyre lift-off."""
+    fixed = {(r["scenario"], r["condition"]): r for r in rows if r.get("firmware") == "fixed"}
+    out = []
+    for r in rows:
+        f = fixed.get((r["scenario"], r["condition"]))
+        if r.get("firmware") != "scheduled" or f is None:
+            continue
+        out.append({"scenario": r["scenario"], "condition": r["condition"],
+                    **{f"d_{k}": r[k] - f[k] for k in EFFECT_KEYS},
+                    "stalled": [f["stalled"], r["stalled"]],
+                    "tyre_lift_off": [f["tyre_lift_off"], r["tyre_lift_off"]]})
+    return out
+
+
 STARTUP_SCENARIO = "const:0:4"
 """Standing still for 4 s: the controller pulls the car from its static ride height (the
 study's large initial error at start-up) down to the reference."""
@@ -182,25 +238,31 @@ SETTLE_BAND_M = 0.5e-3
 def startup_rows() -> list[dict[str, Any]]:
     """The start-up at 0 km/h with the study's start (observer at the true state, control
     from the first sample; the float controller, as the study's Simulink) and the ECU's
-    (1 s warm-up, bumpless transfer; the shipped firmware): peak vertical acceleration, time
+    (1 s warm-up, bumpless transfer; the shipped firmware, then the shipped schedule, which
+    holds its lowest grid point's table at 0 km/h): peak vertical acceleration, time
     from the controller's take-over until the floor stays within :data:`SETTLE_BAND_M` of
     its final height, and the largest force."""
     import numpy as np
 
+    from firmware_model.schedule_cal import kmh_of
     from hil.loop.simulation import ControllerKind, SimConfig, StartUp, simulate
     from plant_sim.scenarios import parse_scenario
 
+    shipped = _schedule(0.0)
+    grid = tuple(kmh_of(v) for v in shipped.speeds)
     rows = []
-    for startup, kind in ((StartUp.STUDY, ControllerKind.FLOAT),
-                          (StartUp.ECU, ControllerKind.FIXED)):
+    for startup, kind, sched in ((StartUp.STUDY, ControllerKind.FLOAT, None),
+                                 (StartUp.ECU, ControllerKind.FIXED, None),
+                                 (StartUp.ECU, ControllerKind.FIXED, shipped)):
         cfg = SimConfig(profile=parse_scenario(STARTUP_SCENARIO), hold_s=0.0, startup=startup,
-                        controller=kind)
-        r = simulate(cfg)
+                        controller=kind, schedule_kmh=grid if sched else ())
+        r = simulate(cfg, schedule=sched)
         z = r.floor_height_m
         outside = np.flatnonzero(np.abs(z - z[-1]) > SETTLE_BAND_M)
         settled_at = (outside[-1] + 1) * cfg.dt_s if outside.size else 0.0
         takeover = 0.0 if startup is StartUp.STUDY else cfg.warmup_s
-        rows.append({"startup": startup.value, "controller": kind.value,
+        rows.append({"startup": startup.value,
+                     "controller": kind.value + (", scheduled" if sched else ""),
                      "initial_floor_height_mm": float(z[0]) * 1e3,
                      "final_floor_height_mm": float(z[-1]) * 1e3,
                      "peak_accel_g": r.metrics.accel_amplitude_g,
@@ -219,6 +281,23 @@ def startup_cells(r: dict[str, Any]) -> tuple[str, ...]:
     return (f"{r['startup']} ({r['controller']})",
             f"{r['initial_floor_height_mm']:.1f} -> {r['final_floor_height_mm']:.1f}",
             f"{r['peak_accel_g']:.3f}", f"{r['settling_time_s']:.2f}", f"{r['max_force_kn']:.1f}")
+
+
+EFFECT_HEAD = ("scenario", "condition", "min floor [mm]", "peak accel [g]", "rms accel [g]",
+               "max force [kN]", "stalled (fixed/scheduled)")
+"""The columns of :func:`effect_markdown`: scheduled minus fixed."""
+
+
+def effect_cells(e: dict[str, Any]) -> tuple[str, ...]:
+    """One :func:`scheduling_effect` row's cells under :data:`EFFECT_HEAD`."""
+    return (e["scenario"], e["condition"], f"{e['d_min_floor_height_mm']:+.2f}",
+            f"{e['d_peak_accel_g']:+.3f}", f"{e['d_rms_accel_g']:+.4f}",
+            f"{e['d_max_force_kn']:+.2f}", "/".join(map(_yes, e["stalled"])))
+
+
+def effect_markdown(effects: list[dict[str, Any]]) -> str:
+    """:func:`scheduling_effect` as a table of differences (scheduled minus fixed)."""
+    return _table(EFFECT_HEAD, map(effect_cells, effects))
 
 
 def startup_markdown(rows: list[dict[str, Any]]) -> str:

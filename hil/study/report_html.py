@@ -18,7 +18,15 @@ from typing import Any
 from jinja2 import Environment, PackageLoader, StrictUndefined, Template, select_autoescape
 
 from hil.formatting import mm
-from hil.study.environments import ROW_HEAD, STARTUP_HEAD, row_cells, startup_cells
+from hil.study.environments import (
+    EFFECT_HEAD,
+    ROW_HEAD,
+    STARTUP_HEAD,
+    effect_cells,
+    row_cells,
+    scheduling_effect,
+    startup_cells,
+)
 
 TEMPLATE = "index.html"
 """The page's template, in ``hil/study/templates/``."""
@@ -131,12 +139,18 @@ def _environments_table(s: dict[str, Any]) -> Table:
     return Table(ROW_HEAD, [row_cells(r) for r in s.get("environments", [])])
 
 
+def _effect_table(s: dict[str, Any]) -> Table:
+    return Table(EFFECT_HEAD, [effect_cells(e)
+                               for e in scheduling_effect(s.get("environments", []))])
+
+
 def _startup_table(s: dict[str, Any]) -> Table:
     return Table(STARTUP_HEAD, [startup_cells(r) for r in s.get("startup", [])])
 
 
 def _tables(s: dict[str, Any]) -> dict[str, Table]:
     return {"environments": _environments_table(s), "startup": _startup_table(s),
+            "scheduling_effect": _effect_table(s),
             "scenarios": _scenario_table(s),
             "scenario_checks": _checks_table(c for sc in s["scenarios"] for c in sc["checks"]),
             "robustness": _robustness_table(s), "sweep": _sweep_table(s),
