@@ -4,6 +4,7 @@ summary.
 The VM part itself runs only in ``porpoise bench`` (minutes).
 """
 
+import numpy as np
 import pytest
 
 from hil.bench.nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
@@ -325,3 +326,37 @@ def test_python_control_integrates_the_same_derivative_to_the_same_floor_height(
     rep = bench_python_control(duration_s=0.05, repeats=1)
     assert rep["max_floor_height_deviation_m"] < 1e-6
     assert rep["python_control_wall_s"] > 0 and rep["ours_wall_s"] > 0
+
+
+def test_the_scheduled_step_loop_steps_on_the_table_at_each_held_speed():
+    from firmware_model.controller import fw_init, fw_step
+    from firmware_model.schedule_artefact import shipped_schedule
+    from firmware_model.schedule_cal import coefficients_at
+    from hil.bench.schedule import fw_step_many_scheduled
+
+    sched = shipped_schedule()
+    tables, base = sched.tables(), sched.points[0].coefficients()
+    n = 400
+    acc = (2000 + np.arange(n) % 7 * 300).astype(np.int64)
+    pot = (3748 - np.arange(n) % 5 * 200).astype(np.int64)
+    speed = np.repeat([9000, 15000, 25000, 31000], n // 4).astype(np.int64)
+    state, k = fw_init(sched.points[0])
+    state.ticks[0] = k.warmup - 5
+    out = np.empty(n, np.int64)
+    fw_step_many_scheduled(state, acc, pot, speed, tables, base, out)
+    ref, _ = fw_init(sched.points[0])
+    ref.ticks[0] = k.warmup - 5
+    want = [fw_step(ref, int(a), int(p), coefficients_at(tables, int(v), base))
+            for a, p, v in zip(acc, pot, speed, strict=True)]
+    assert out.tolist() == want and len(set(want)) > 10
+
+
+def test_the_schedule_rows_give_both_ratios_and_their_goals():
+    from hil.bench.schedule import schedule_rows
+
+    step = {"ratio": 1.2, "samples": 1e5, "scheduled_us": 0.3, "unscheduled_us": 0.25,
+            "scheduled_every_sample_us": 0.5, "ratio_every_sample": 2.0}
+    rows = schedule_rows(step, {"ratio": 1.1, "scheduled_wall_s": 0.055,
+                                "unscheduled_wall_s": 0.05}, "ramp:200:320:10")
+    assert rows[0].startswith("| scheduled_step_vs_unscheduled | 1.20 | <= 2 |")
+    assert rows[1].startswith("| scheduled_offline_vs_unscheduled | 1.10 | <= 1.5 |")

@@ -26,8 +26,12 @@
 * ``peak_rss_mb``: this process's peak resident memory (the in-process runs), with the
   largest host subprocess and the largest process of the VM's HIL run beside it.
 
+* ``scheduled_step_vs_unscheduled``, ``scheduled_offline_vs_unscheduled``: the speed
+  schedule's step and closed loop against the unscheduled ones (:mod:`hil.bench.schedule`).
+
 Goals: ``offline_x_realtime >= 200`` (issue "Plant simulator and control design"),
-``ecu_cycle_us <= 25``, ``hil_vs_pingpong >= 0.7``, ``c_receive_path_vs_model <= 1``.
+``ecu_cycle_us <= 25``, ``hil_vs_pingpong >= 0.7``, ``c_receive_path_vs_model <= 1``,
+``scheduled_step_vs_unscheduled <= 2``, ``scheduled_offline_vs_unscheduled <= 1.5``.
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ from firmware_model.design import design
 from hil.bench.nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
 from hil.bench.pil import bench_pil, pil_rows
 from hil.bench.receive_path import bench_receive_path, receive_path_row
+from hil.bench.schedule import bench_scheduled_offline, bench_scheduled_step, schedule_rows
 from hil.bench.vcan import bench_hil_vs_pingpong
 from hil.bench.vcan_rows import vcan_rows
 from hil.loop.simulation import SimConfig, simulate
@@ -238,6 +243,9 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
     offline_fixed = bench_offline_fixed(repeats=3 if quick else 7)
     progress("firmware step")
     fw = bench_firmware(n=100_000, repeats=3 if quick else 7)
+    progress("scheduled firmware against unscheduled: step and closed loop")
+    sched_step = bench_scheduled_step(n=100_000, repeats=3 if quick else 7)
+    sched_offline = bench_scheduled_offline(scenario=CL_SCENARIO, repeats=3 if quick else 7)
     progress("offline closed loop (pure Python)")
     pure = bench_pure_python(duration_s=0.2 if quick else 1.0)
     progress("replay against LogReader")
@@ -272,6 +280,10 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "offline": offline,
         "offline_x_realtime_pure_python": pure,
         "firmware_step_us": fw,
+        "scheduled_step_vs_unscheduled": sched_step["ratio"],
+        "scheduled_step": sched_step,
+        "scheduled_offline_vs_unscheduled": sched_offline["ratio"],
+        "scheduled_offline": sched_offline,
         "numba_vs_pure_python": offline["x_realtime"] / pure,
         "offline_vs_python_control": pc["ratio"],
         "python_control": pc,
@@ -296,7 +308,9 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "goals": {"offline_x_realtime": 200.0, "offline_vs_python_control": 20.0,
                   "ecu_cycle_us": 25.0, "hil_vs_pingpong": 0.7, "replay_vs_logreader": 0.5,
                   "hil_vs_c_pingpong": 0.5, "hil_logged_vs_c_pingpong": 0.4,
-                  "make_hil_loop_s": 30.0, "c_receive_path_vs_model": 1.0},
+                  "make_hil_loop_s": 30.0, "c_receive_path_vs_model": 1.0,
+                  "scheduled_step_vs_unscheduled": 2.0,
+                  "scheduled_offline_vs_unscheduled": 1.5},
     }
 
 
@@ -352,6 +366,7 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         "call per sample from a Python loop |",
         f"| firmware_step_us (pure Python) | {results['firmware_step_us']['pure_python']:.1f} us "
         "| - | `NUMBA_DISABLE_JIT=1` |",
+        *schedule_rows(results["scheduled_step"], results["scheduled_offline"], CL_SCENARIO),
         f"| offline_vs_python_control | {results['offline_vs_python_control']:.0f} x | >= 20 x | "
         f"`{OL_SCENARIO}` open loop, {pc['simulated_s']:g} s: python-control "
         f"{pc['python_control_wall_s']:.2f} s vs ours {pc['ours_wall_s']:.4f} s; floor "
