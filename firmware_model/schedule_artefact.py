@@ -21,9 +21,10 @@ from firmware_model.cal_layout import c_initializer
 from firmware_model.calibration import SCHEMA as CAL_SCHEMA
 from firmware_model.calibration import Calibration, CalibrationError, _tuplify
 from firmware_model.schedule_cal import SCHEMA, SPEED_LSB_KMH, ScheduledCalibration
+from firmware_model.tuning import SCHEDULE_GRID_KMH
 
 SHIPPED = "schedule.json"
-SHIPPED_GRID_KMH = (100.0, 200.0, 300.0)
+SHIPPED_GRID_KMH = SCHEDULE_GRID_KMH
 """The grid of the shipped schedule [km/h]."""
 
 

@@ -13,6 +13,8 @@ from firmware_model.errors import DesignError
 
 V_STAR_MPS = 70.0
 """The linearisation speed [m/s] (the study's 252 km/h)."""
+SCHEDULE_GRID_KMH = (100.0, 200.0, 300.0)
+"""The grid of the shipped speed schedule [km/h] (:mod:`firmware_model.schedule_artefact`)."""
 
 
 @dataclass(frozen=True)

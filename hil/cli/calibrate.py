@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from firmware_model.schedule_artefact import SHIPPED_GRID_KMH
+from firmware_model.tuning import SCHEDULE_GRID_KMH
 from hil.cli.options import speed_grid
 from hil.cli.output import add_json, emit, metrics_text
 
@@ -23,7 +23,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
                    help="build the speed schedule designed at these speeds instead (its JSON "
                    "and C header; the shipped one: "
-                   f"{','.join(f'{v:g}' for v in SHIPPED_GRID_KMH)})")
+                   f"{','.join(f'{v:g}' for v in SCHEDULE_GRID_KMH)})")
     add_json(p)
     p.set_defaults(func=_run)
 
