@@ -59,7 +59,8 @@ def test_sim_on_a_schedule_says_so_and_differs_from_the_unscheduled_firmware(cap
         (["sim", "--scenario", "max-accel", "--accel-scale", "0"], "accel"),
         (["design", "--alpha", "-1"], "alpha"),
         (["sim", "--scenario", "file:/nonexistent/trace.csv"], "trace.csv"),
-        (["sim", "--scenario", "const:250", "--schedule", "100,200,300"], "controller fixed or c"),
+        (["sim", "--scenario", "const:250", "--schedule", "100,200,300", "--startup",
+          "study"], "startup study"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, needle):

@@ -153,3 +153,15 @@ def test_a_grid_the_firmware_cannot_interpolate_is_refused():
 
 def test_scheduled_fields_are_the_ones_that_change():
     assert set(SCHEDULED_FIELDS) == set(FIELDS)
+
+
+@pytest.mark.parametrize("v", [0, 9999, 10000, 12345, 20000, 29999, 30000, 65535])
+def test_the_compiled_float_reference_is_the_float_interpolation_at_the_held_speed(v):
+    from firmware_model.schedule_float import controller_at, float_tables
+
+    sched = design_schedule(GRID_KMH)
+    got = controller_at(float_tables(sched), v, sched.controllers[0])
+    want = interpolate(sched, v * 0.01 / 3.6)
+    for name in want._fields:
+        assert np.allclose(np.asarray(getattr(got, name), float),
+                           np.asarray(getattr(want, name), float), rtol=1e-12, atol=0), name

@@ -76,10 +76,27 @@ def test_tables_whose_observer_dynamics_differ_are_not_proved_and_say_why():
 
 
 def test_the_command_checks_a_schedule(capsys):
-    assert main(["check", "--schedule", "150,300", "--json"]) == 0
+    assert main(["check", "--schedule", "150,300", "--json", "--no-sim"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["grid_counts"] == [15000, 30000] and rep["passed"] is True
     assert "arbitrary variation" in rep["varying_speed_assumes"]
+    assert "fixed_vs_float" not in rep
+
+
+def test_the_command_compares_the_scheduled_firmware_with_its_float_reference(capsys):
+    """Both loops on the schedule: the floor within the 10 um goals; the verdict is every
+    gate's (the force gate, the unscheduled check's 1.65 N, is reported as measured)."""
+    code = main(["check", "--schedule", "100,200,300", "--json"])
+    rep = json.loads(capsys.readouterr().out)
+    f = rep["fixed_vs_float"]
+    assert [r["scenario"] for r in f["scenarios"]] == ["max-accel", "barcelona-straight",
+                                                       "baku-straight"]
+    assert f["checks"]["steady_state"] and f["checks"]["limit_cycle"]
+    assert f["checks"]["store_saturations"]
+    assert all(r["max_deviation_m"] < 1e-5 for r in f["scenarios"])
+    assert f["passed"] == all(f["checks"].values())
+    assert rep["passed"] == (f["passed"] and rep["overflow"]["proved"])
+    assert code == (0 if rep["passed"] else 1)
 
 
 def test_the_command_refuses_a_bad_grid(capsys):

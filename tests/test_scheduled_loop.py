@@ -61,10 +61,22 @@ def test_the_scheduled_run_differs_from_the_unscheduled_one():
     assert not np.array_equal(sched.commands, plain.commands)
 
 
-def test_a_schedule_runs_on_the_firmware_only():
-    with pytest.raises(SimulationError, match="controller fixed or c"):
-        SimConfig(profile=parse_scenario("const:250"), controller=ControllerKind.FLOAT,
+def test_a_schedule_runs_with_the_ecu_s_start_only():
+    from hil.loop.simulation import StartUp
+
+    with pytest.raises(SimulationError, match="startup study"):
+        SimConfig(profile=parse_scenario("const:250"), startup=StartUp.STUDY,
                   schedule_kmh=GRID_KMH)
+
+
+def test_the_float_reference_follows_the_schedule_too_and_the_firmware_stays_near_it():
+    from dataclasses import replace
+
+    fl = simulate(replace(RAMP, controller=ControllerKind.FLOAT))
+    plain = simulate(replace(RAMP, controller=ControllerKind.FLOAT, schedule_kmh=()))
+    fixed = simulate(RAMP, schedule=study_schedule())
+    assert np.abs(fl.floor_height_m - plain.floor_height_m).max() > 1e-4
+    assert np.abs(fl.floor_height_m - fixed.floor_height_m).max() < 1e-5
 
 
 def test_the_c_firmware_on_the_schedule_runs_as_the_model_to_the_sample():

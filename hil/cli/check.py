@@ -22,7 +22,8 @@ def add_subparser(subparsers: Subparsers) -> None:
     p = subparsers.add_parser("check", help="offline firmware checks: discretisation, "
                               "quantisation, overflow, fixed vs float (exit 0 only if all pass)")
     p.add_argument("--method", choices=("zoh", "tustin"), default="zoh")
-    p.add_argument("--no-sim", action="store_true", help="skip the closed-loop comparison")
+    p.add_argument("--no-sim", action="store_true",
+                   help="skip the closed-loop comparison (fixed against float)")
     p.add_argument("--plot", help="write Bode plots of the controller, continuous vs discrete")
     p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
                    help="check the speed schedule designed at these speeds instead: frozen "
@@ -110,6 +111,7 @@ def schedule_check_text(rep: dict[str, Any]) -> str:
         f"{f['switching_bound']:.7f} (norm in the eigenbasis at {f['basis_kmh']:.0f} km/h, "
         f"condition {f['basis_condition']:.1e}); assumes {rep['varying_speed_assumes']}",
         *_overflow_lines(rep["overflow"]),
+        *(_fixed_vs_float_lines(rep["fixed_vs_float"]) if "fixed_vs_float" in rep else []),
         f"passed: {rep['passed']}",
     ])
 
@@ -121,7 +123,15 @@ def _run_schedule(args: argparse.Namespace, method: Any) -> int:
 
     progress(f"designing and quantising the schedule at {args.schedule} km/h")
     schedule = design_schedule(args.schedule, method=method)
-    rep = schedule_check(schedule, build_schedule_calibration(schedule, method=method))
+    sched = build_schedule_calibration(schedule, method=method)
+    rep = schedule_check(schedule, sched)
+    if not args.no_sim:
+        from firmware_model.design import design
+        from hil.study.firmware_checks import fixed_vs_float
+
+        rep["fixed_vs_float"] = fixed_vs_float(design(), sched.points[0], progress=progress,
+                                               schedule=sched)
+        rep["passed"] = bool(rep["passed"] and rep["fixed_vs_float"]["passed"])
     emit(rep, as_json=args.json, text=schedule_check_text(rep))
     return 0 if rep["passed"] else 1
 

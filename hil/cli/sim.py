@@ -20,8 +20,9 @@ def add_subparser(subparsers: Subparsers) -> None:
     add_run_options(p)
     _allow_c_firmware(p)
     p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
-                   help="run the fixed-point firmware (--controller fixed or c) on a speed "
-                   "schedule designed at these speeds (porpoise design --schedule)")
+                   help="run the controller (float, fixed or c) on a speed schedule designed "
+                   "at these speeds (porpoise design --schedule); the firmware on its "
+                   "fixed-point tables, the float one on the float realisations")
     p.add_argument("--open-loop", action="store_true", help="passive suspension")
     p.add_argument("--compare", action="store_true",
                    help="also run the other loop and plot both")

@@ -21,6 +21,7 @@ from firmware_model.controller import FirmwareState, fw_step
 from firmware_model.discretise import DiscreteController
 from firmware_model.float_controller import FloatState, float_step
 from firmware_model.schedule_cal import coefficients_at
+from firmware_model.schedule_float import controller_at
 from hil.loop.plant_step import N_LOG, PlantState, plant_advance, plant_sense
 from hil.loop.speed_feed import SpeedSchedule
 from plant_sim.jit import jit
@@ -75,8 +76,9 @@ def run_loop(
         ``(n,)`` float output: the controller's command at each sample (counts for the
         firmware, N for the float controller), before the actuation delay.
     sched : SpeedSchedule
-        With ``FIXED`` and ``sched.on``: the firmware's tables follow the held speed
-        (``fk`` is replaced by the tables at ``sched.speed[0]`` before the first sample).
+        With ``sched.on``: the firmware's tables (``FIXED``) or the float realisation
+        (``FLOAT``) follow the held speed (``fk`` or ``k`` is replaced by the one at
+        ``sched.speed[0]`` before the first sample).
     """
     pending = 0.0  # force commanded, acting from the next sample (delay 1)
     delay = fk.delay if kind == FIXED else k.delay  # the firmware's delay is its calibration's
@@ -91,6 +93,8 @@ def run_loop(
                 command = float(fw_step(fw, a_cnt, p_cnt, fk))
                 force = command * force_lsb
             else:
+                if sched.on and (i == 0 or sched.speed[i] != sched.speed[i - 1]):
+                    k = controller_at(sched.ftables, sched.speed[i], sched.fbase)
                 command = float_step(ctrl, a_cnt, p_cnt, k)
                 force = command
             if delay == 0:

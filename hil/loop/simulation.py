@@ -115,9 +115,10 @@ class SimConfig:
     environment : Environment
         Wind, air and kerbs (:mod:`plant_sim.environment`); the default is the study's.
     schedule_kmh : tuple of float
-        A speed schedule's grid [km/h] for the fixed-point firmware (``FIXED`` or ``C``): its
-        tables follow the ground speed it receives every :data:`SPEED_PERIOD_S`
-        (:mod:`hil.loop.speed_feed`); empty (the default): the unscheduled firmware.
+        A speed schedule's grid [km/h]: the controller's tables (the firmware's, ``FIXED``
+        or ``C``, or the float realisations, ``FLOAT``) follow the ground speed it receives
+        every :data:`SPEED_PERIOD_S` (:mod:`hil.loop.speed_feed`); empty (the default):
+        unscheduled.
     """
 
     profile: SpeedProfile
@@ -142,10 +143,9 @@ class SimConfig:
     schedule_kmh: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        if self.schedule_kmh and not self.controller.is_firmware:
-            raise SimulationError(f"a speed schedule runs on the fixed-point firmware "
-                                  f"(controller fixed or c), got controller "
-                                  f"{self.controller.value}")
+        if self.schedule_kmh and self.startup is StartUp.STUDY:
+            raise SimulationError("a speed schedule runs with the ECU's start-up (warm-up, "
+                                  "bumpless transfer), got startup study")
         duration = self.trace_duration_s
         if not (duration > 0 and np.isfinite(duration)):
             raise SimulationError(
@@ -285,24 +285,27 @@ def result_from_log(config: SimConfig, *, log: np.ndarray, counts: np.ndarray,
 def scheduled_firmware(config: SimConfig, schedule: ScheduledCalibration | None = None
                        ) -> tuple[ScheduledCalibration | None, SpeedSchedule]:
     """The schedule of a scheduled run (``schedule``, or designed and quantised from the
-    config's grid, tunings and sensors) and its inputs to the loop; ``(None, unused)`` for
-    an unscheduled run."""
+    config's grid, tunings and sensors) and its inputs to the loop (for the float
+    controller, the float realisations designed from the config too); ``(None, unused)``
+    for an unscheduled run."""
     if not config.schedule_kmh:
         return None, no_schedule()
-    if schedule is None:
+    floats = None
+    if schedule is None or not config.controller.is_firmware:
         from firmware_model.schedule import design_schedule
         from firmware_model.schedule_cal import build_schedule_calibration
 
-        schedule = build_schedule_calibration(
-            design_schedule(config.schedule_kmh, inputs=config.design_inputs,
-                            sensors=config.sensors, actuator=config.actuator,
-                            ts=config.dt_s, method=config.discretisation,
-                            delay=config.delay_samples, ref_raise_m=config.ref_raise_m,
-                            warmup_s=config.warmup_s),
-            actuator=config.actuator, method=config.discretisation)
+        floats = design_schedule(
+            config.schedule_kmh, inputs=config.design_inputs, sensors=config.sensors,
+            actuator=config.actuator, ts=config.dt_s, method=config.discretisation,
+            delay=config.delay_samples, ref_raise_m=config.ref_raise_m,
+            warmup_s=config.warmup_s)
+        schedule = schedule or build_schedule_calibration(
+            floats, actuator=config.actuator, method=config.discretisation)
     ground = speed_samples(config)[0:2 * config.n_steps:2]
     period = round(SPEED_PERIOD_S / config.dt_s)
-    return schedule, speed_schedule(schedule, held_speed_counts(ground, period_samples=period))
+    held = held_speed_counts(ground, period_samples=period)
+    return schedule, speed_schedule(schedule, held, floats=floats)
 
 
 def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,

@@ -12,18 +12,23 @@ differs from the one before; the firmware's state carries over.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import fw_idle
+from firmware_model.discretise import DiscreteController, idle_controller
 from firmware_model.schedule_cal import (
     KMH,
     SPEED_LSB_KMH,
     ScheduledCalibration,
     ScheduleTables,
 )
+from firmware_model.schedule_float import FloatScheduleTables, float_tables
+
+if TYPE_CHECKING:
+    from firmware_model.schedule import Schedule
 
 SPEED_MAX_COUNTS = 0xFFFF
 SPEED_PERIOD_S = 0.01
@@ -31,12 +36,15 @@ SPEED_PERIOD_S = 0.01
 
 
 class SpeedSchedule(NamedTuple):
-    """The schedule's tables, the coefficients it starts from, the held speed per sample."""
+    """The schedule's tables, the coefficients it starts from, the held speed per sample;
+    the float realisations' tables and base for the float reference controller."""
 
     on: bool
     tables: ScheduleTables
     base: FixedCoefficients
     speed: np.ndarray  # int64 counts, one per sample (unused when not on)
+    ftables: FloatScheduleTables
+    fbase: DiscreteController
 
 
 def held_speed_counts(ground_mps: np.ndarray, *, period_samples: int) -> np.ndarray:
@@ -49,10 +57,20 @@ def held_speed_counts(ground_mps: np.ndarray, *, period_samples: int) -> np.ndar
     return np.repeat(counts.astype(np.int64), period_samples)[:len(ground_mps)]
 
 
-def speed_schedule(sched: ScheduledCalibration, speed_counts: np.ndarray) -> SpeedSchedule:
-    """The scheduled firmware's inputs to the loop."""
+def speed_schedule(sched: ScheduledCalibration, speed_counts: np.ndarray, *,
+                   floats: Schedule | None = None) -> SpeedSchedule:
+    """The scheduled firmware's inputs to the loop (and the float reference's, from the
+    float schedule ``floats``, when it is to run)."""
+    ft, fb = (float_tables(floats), floats.controllers[0]) if floats else _no_floats()
     return SpeedSchedule(on=True, tables=sched.tables(), base=sched.points[0].coefficients(),
-                         speed=np.ascontiguousarray(speed_counts, dtype=np.int64))
+                         speed=np.ascontiguousarray(speed_counts, dtype=np.int64),
+                         ftables=ft, fbase=fb)
+
+
+def _no_floats() -> tuple[FloatScheduleTables, DiscreteController]:
+    z = np.zeros
+    return (FloatScheduleTables(z(2), z((2, 4, 4)), z((2, 4, 4)), z((2, 4)), z((2, 4)), z(2),
+                                z(2), z((2, 4))), idle_controller())
 
 
 def no_schedule() -> SpeedSchedule:
@@ -63,4 +81,6 @@ def no_schedule() -> SpeedSchedule:
     tables = ScheduleTables(speed=z(2, i64), a=z((2, 4, 4), i64), b=z((2, 4, 4), i64),
                             bias=z((2, 4), i64), ks=z((2, 4), i64), ki=z(2, i64),
                             u0=z(2, i64), ce=z((2, 4), i64), e0=z(2, i64))
-    return SpeedSchedule(on=False, tables=tables, base=k, speed=z(1, i64))
+    ft, fb = _no_floats()
+    return SpeedSchedule(on=False, tables=tables, base=k, speed=z(1, i64), ftables=ft,
+                         fbase=fb)

@@ -22,6 +22,7 @@ the floor height.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,7 @@ from firmware_model.checks import (
 from firmware_model.design import ControllerDesign, design
 from firmware_model.discretise import ActuatorSpec, Discretisation, realise
 from firmware_model.margins import margins_check
+from firmware_model.schedule_cal import ScheduledCalibration, kmh_of
 from hil.loop.simulation import ControllerKind, SimConfig, SimResult, simulate
 from plant_sim.scenarios import parse_scenario
 from plant_sim.sensors import SensorSuite
@@ -49,13 +51,15 @@ STEADY_WINDOW_S = 2.0
 
 
 def _pair_runs(name: str, *, ctrl: ControllerDesign, cal: Calibration, noise: float,
-               duration: float | None = None) -> tuple[SimResult, SimResult]:
+               duration: float | None = None, schedule: ScheduledCalibration | None = None
+               ) -> tuple[SimResult, SimResult]:
     profile = parse_scenario(name)
+    grid = tuple(kmh_of(v) for v in schedule.speeds) if schedule else ()
     runs = []
     for kind in (ControllerKind.FLOAT, ControllerKind.FIXED):
         cfg = SimConfig(profile=profile, controller=kind, duration_s=duration,
-                        sensors=SensorSuite(noise_scale=noise))
-        runs.append(simulate(cfg, controller=ctrl, calibration=cal))
+                        sensors=SensorSuite(noise_scale=noise), schedule_kmh=grid)
+        runs.append(simulate(cfg, controller=ctrl, calibration=cal, schedule=schedule))
     return runs[0], runs[1]
 
 
@@ -81,17 +85,21 @@ RunPairs = dict[str, tuple[SimResult, SimResult]]
 
 def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
                    progress: Callable[[str], None] | None = None,
-                   runs: RunPairs | None = None) -> dict[str, Any]:
+                   runs: RunPairs | None = None,
+                   schedule: ScheduledCalibration | None = None) -> dict[str, Any]:
     """Closed-loop comparison of the firmware with the float reference (module docstring).
 
     ``runs``, when given, collects the (float, fixed) pair of every scenario compared.
+    With ``schedule`` both run on it: the firmware on its fixed-point tables, the float
+    controller on the float realisations at the same grid (the same held speed).
     """
+    pair = functools.partial(_pair_runs, ctrl=ctrl, cal=cal, schedule=schedule)
     rows: list[dict[str, Any]] = []
     fixed_runs: list[SimResult] = []
     for name in COMPARISON_SCENARIOS:
         if progress:
             progress(f"fixed vs float: {name}")
-        f, x = _pair_runs(name, ctrl=ctrl, cal=cal, noise=1.0)
+        f, x = pair(name, noise=1.0)
         if runs is not None:
             runs[name] = (f, x)
         fixed_runs.append(x)
@@ -103,7 +111,7 @@ def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
                      "fixed_diagnostics": x.firmware_diagnostics})
     if progress:
         progress(f"fixed vs float: {STEADY_SCENARIO}, no noise")
-    f, x = _pair_runs(STEADY_SCENARIO, ctrl=ctrl, cal=cal, noise=0.0, duration=10.0)
+    f, x = pair(STEADY_SCENARIO, noise=0.0, duration=10.0)
     if runs is not None:
         runs[f"{STEADY_SCENARIO}, no noise"] = (f, x)
     fixed_runs.append(x)
