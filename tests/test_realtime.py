@@ -163,8 +163,11 @@ def test_an_answer_later_than_the_step_but_within_the_period_is_not_missing():
     acted = report.result.force_n[1:]  # the force of step k: the answer to k - 1, k N
     assert (acted == np.arange(1, 50)).sum() >= 48
     assert report.latencies_s.size == 50
-    lat = report.latencies_s
-    assert (lat >= 0.003).all() and (lat > 0.0205).sum() <= 1
+    # never before the ECU's 3 ms; no upper bound here: the latency runs to when the plant
+    # took the answer, its next cycle's start, which a loaded machine delays past the 20 ms
+    # period (a fresh 2-core chroot: 5 of 50 at 20.5-24.6 ms, every answer still acted on
+    # in its next step, as asserted above)
+    assert (report.latencies_s >= 0.003).all()
 
 
 def test_a_plant_report_is_judged_and_summarised_from_its_own_fields():
