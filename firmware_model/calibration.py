@@ -53,6 +53,30 @@ class CalibrationError(FirmwareError):
     """A calibration file is unreadable, of another schema, or fails its content hash."""
 
 
+def content_hash(content: dict[str, Any]) -> str:
+    """SHA-256 of the canonical JSON of an artefact's ``content`` (sorted keys, no spaces)."""
+    canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def read_artefact(path: Path, *, schema: str, what: str) -> dict[str, Any]:
+    """The JSON object of an artefact file, checked to be of ``schema``.
+
+    Raises
+    ------
+    CalibrationError
+        If the file cannot be read or parsed, or is not an object of ``schema``.
+    """
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise CalibrationError(f"cannot read {what} {path}: {exc}") from exc
+    if not isinstance(data, dict) or data.get("schema") != schema:
+        got = data.get("schema") if isinstance(data, dict) else type(data).__name__
+        raise CalibrationError(f"{path}: expected schema {schema!r}, got {got!r}")
+    return data
+
+
 @dataclass(frozen=True)
 class Calibration:
     """Everything the firmware needs, as integers (plus the contract with the sensors)."""
@@ -88,8 +112,7 @@ class Calibration:
     @property
     def content_hash(self) -> str:
         """SHA-256 of the canonical JSON of :meth:`content`."""
-        canonical = json.dumps(self.content(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(canonical.encode()).hexdigest()
+        return content_hash(self.content())
 
     @property
     def hash32(self) -> int:
@@ -247,13 +270,7 @@ def load_calibration(path: Path) -> Calibration:
         If the file cannot be read or parsed, has another schema, lacks fields, or its
         content hash does not match its content.
     """
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise CalibrationError(f"cannot read calibration {path}: {exc}") from exc
-    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
-        got = data.get("schema") if isinstance(data, dict) else type(data).__name__
-        raise CalibrationError(f"{path}: expected schema {SCHEMA!r}, got {got!r}")
+    data = read_artefact(path, schema=SCHEMA, what="calibration")
     stated = data.pop("content_hash", None)
     data.pop("schema")
     try:

@@ -19,7 +19,7 @@ from typing import Any
 
 from firmware_model.cal_layout import c_initializer
 from firmware_model.calibration import SCHEMA as CAL_SCHEMA
-from firmware_model.calibration import Calibration, CalibrationError, _tuplify
+from firmware_model.calibration import Calibration, CalibrationError, _tuplify, read_artefact
 from firmware_model.schedule_cal import SCHEMA, SPEED_LSB_KMH, ScheduledCalibration
 from firmware_model.tuning import SCHEDULE_GRID_KMH
 
@@ -55,13 +55,7 @@ def load_schedule(path: Path) -> ScheduledCalibration:
         fields, its content hash does not match, or its tables fail
         :func:`~firmware_model.schedule_cal.check_points`.
     """
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise CalibrationError(f"cannot read schedule {path}: {exc}") from exc
-    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
-        got = data.get("schema") if isinstance(data, dict) else type(data).__name__
-        raise CalibrationError(f"{path}: expected schema {SCHEMA!r}, got {got!r}")
+    data = read_artefact(path, schema=SCHEMA, what="schedule")
     if data.get("speed_lsb_kmh") != SPEED_LSB_KMH:
         raise CalibrationError(f"{path}: expected speeds in {SPEED_LSB_KMH} km/h counts, got "
                                f"{data.get('speed_lsb_kmh')!r}")

@@ -24,9 +24,7 @@ hold every interpolated table (each coefficient lies between its two neighbours'
 
 from __future__ import annotations
 
-import hashlib
 import itertools
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -38,6 +36,7 @@ from firmware_model.calibration import (
     CalibrationError,
     FixedCoefficients,
     build_calibration,
+    content_hash,
     design_info,
 )
 from firmware_model.discretise import ActuatorSpec, Discretisation
@@ -78,8 +77,7 @@ class ScheduledCalibration:
     @property
     def content_hash(self) -> str:
         """SHA-256 of the canonical JSON of :meth:`content`."""
-        canonical = json.dumps(self.content(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(canonical.encode()).hexdigest()
+        return content_hash(self.content())
 
     @property
     def hash32(self) -> int:

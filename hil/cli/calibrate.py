@@ -41,11 +41,17 @@ def _run(args: argparse.Namespace) -> int:
     report: dict[str, Any] = {"content_hash": cal.content_hash, "hash32": f"0x{cal.hash32:08x}",
                               "state_frac_bits": list(cal.state_frac_bits),
                               "eta_frac_bits": cal.eta_frac_bits}
+    return _write(args, report, json_text=cal.to_json(), header=c_header(cal))
+
+
+def _write(args: argparse.Namespace, report: dict[str, Any], *, json_text: str,
+           header: str) -> int:
+    """Write the artefact's JSON (``--out``) and C header (``--header``), then the report."""
     if args.out:
-        Path(args.out).write_text(cal.to_json())
+        Path(args.out).write_text(json_text)
         report["written_to"] = args.out
     if args.header:
-        Path(args.header).write_text(c_header(cal))
+        Path(args.header).write_text(header)
         report["header"] = args.header
     emit(report, as_json=args.json, text=metrics_text(report))
     return 0
@@ -64,11 +70,5 @@ def _schedule(args: argparse.Namespace, method: Any) -> int:
                               "grid_counts": list(sched.speeds),
                               "state_frac_bits": list(p.state_frac_bits),
                               "eta_frac_bits": p.eta_frac_bits}
-    if args.out:
-        Path(args.out).write_text(schedule_json(sched))
-        report["written_to"] = args.out
-    if args.header:
-        Path(args.header).write_text(c_schedule_header(sched))
-        report["header"] = args.header
-    emit(report, as_json=args.json, text=metrics_text(report))
-    return 0
+    return _write(args, report, json_text=schedule_json(sched),
+                  header=c_schedule_header(sched))
