@@ -80,21 +80,51 @@ def run_loop(
         (``FLOAT``) follow the held speed (``fk`` or ``k`` is replaced by the one at
         ``sched.speed[0]`` before the first sample).
     """
-    pending = 0.0  # force commanded, acting from the next sample (delay 1)
+    pending = np.zeros(1)  # force commanded, acting from the next sample (delay 1)
+    n = log.shape[0]
+    if not (sched.on and closed_loop):
+        _segment(ps, v_half, r_half, noise, dt, closed_loop, c, s, k, ctrl, kind, fk, fw,
+                 force_lsb, log, counts, commands, 0, n, pending)
+        return
+    begin = 0
+    while begin < n:  # one segment per held speed, its tables taken once
+        end = begin + 1
+        while end < n and sched.speed[end] == sched.speed[begin]:
+            end += 1
+        if kind == FIXED:
+            fk_here = coefficients_at(sched.tables, sched.speed[begin], sched.base)
+            _segment(ps, v_half, r_half, noise, dt, closed_loop, c, s, k, ctrl, kind, fk_here,
+                     fw, force_lsb, log, counts, commands, begin, end, pending)
+        else:
+            k_here = controller_at(sched.ftables, sched.speed[begin], sched.fbase)
+            _segment(ps, v_half, r_half, noise, dt, closed_loop, c, s, k_here, ctrl, kind, fk,
+                     fw, force_lsb, log, counts, commands, begin, end, pending)
+        begin = end
+
+
+@jit
+def _segment(
+    ps: PlantState, v_half: np.ndarray, r_half: np.ndarray, noise: np.ndarray, dt: float,
+    closed_loop: bool,
+    c: PlantConstants, s: SensorConstants, k: DiscreteController, ctrl: FloatState,
+    kind: int, fk: FixedCoefficients, fw: FirmwareState, force_lsb: float,
+    log: np.ndarray, counts: np.ndarray, commands: np.ndarray, begin: int, end: int,
+    pending_force: np.ndarray,
+) -> None:
+    """Samples ``begin`` to ``end - 1`` of :func:`run_loop` on one set of tables (loop
+    invariants: a table rebound inside the loop made the compiled loop a third slower);
+    ``pending_force[0]`` carries the delayed command from one segment to the next."""
+    pending = pending_force[0]
     delay = fk.delay if kind == FIXED else k.delay  # the firmware's delay is its calibration's
-    for i in range(log.shape[0]):
+    for i in range(begin, end):
         a_cnt, p_cnt = plant_sense(ps, v_half[2 * i], r_half[2 * i], noise[i, 0], noise[i, 1],
                                    c, s, log, i)
         command = 0.0
         if closed_loop:
             if kind == FIXED:
-                if sched.on and (i == 0 or sched.speed[i] != sched.speed[i - 1]):
-                    fk = coefficients_at(sched.tables, sched.speed[i], sched.base)
                 command = float(fw_step(fw, a_cnt, p_cnt, fk))
                 force = command * force_lsb
             else:
-                if sched.on and (i == 0 or sched.speed[i] != sched.speed[i - 1]):
-                    k = controller_at(sched.ftables, sched.speed[i], sched.fbase)
                 command = float_step(ctrl, a_cnt, p_cnt, k)
                 force = command
             if delay == 0:
@@ -108,3 +138,4 @@ def run_loop(
         commands[i] = command
         plant_advance(ps, v_half[2 * i], v_half[2 * i + 1], v_half[2 * i + 2],
                       r_half[2 * i], r_half[2 * i + 1], r_half[2 * i + 2], dt, c)
+    pending_force[0] = pending
