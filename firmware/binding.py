@@ -81,6 +81,14 @@ def cal_struct(cal: Calibration) -> CalStruct:
     return cal_struct_of(cal.c_values())
 
 
+def struct_fields(s: CalStruct) -> dict[str, list[int]]:
+    """Every field of a ``porpoise_cal_t`` as the C code holds it, flattened row-major, by
+    name (the reverse of :func:`cal_struct_of`, in the form of
+    :func:`firmware_model.cal_layout.flat_fields`)."""
+    return {f.name: [int(v) for v in np.ravel(np.asarray(getattr(s, f.name)))] if f.shape
+            else [int(getattr(s, f.name))] for f in CAL_FIELDS}
+
+
 def cal_struct_of(values: dict[str, Any]) -> CalStruct:
     """A ``porpoise_cal_t`` holding the field ``values`` as they are (tests tamper them)."""
     s = CalStruct()

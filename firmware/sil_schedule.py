@@ -3,41 +3,23 @@ against the model (:mod:`firmware.sil`)."""
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
+from firmware.binding import struct_fields
 from firmware.schedule_binding import CSchedule
 from firmware.sil import Comparison, _first
 from firmware.sil_driver import DriverInput
-from firmware_model.cal_layout import CAL_FIELDS, flat_values, table_crc32
+from firmware_model.cal_layout import flat_fields
 from firmware_model.schedule import design_schedule
 from firmware_model.schedule_artefact import shipped_schedule
 from firmware_model.schedule_cal import (
-    SCHEDULED_FIELDS,
     SPEED_LSB_KMH,
     ScheduledCalibration,
     build_schedule_calibration,
-    coefficients_at,
 )
 
 SCHEDULE_KMH = (100.0, 200.0, 300.0)
 """The grid of the schedule the SIL compares (``porpoise sil``)."""
-
-
-def _c_table(table: Any) -> list[int]:
-    return [int(v) for f in CAL_FIELDS
-            for v in (np.ravel(np.asarray(getattr(table, f.name))) if f.shape
-                      else [getattr(table, f.name)])]
-
-
-def _model_table(sched: ScheduledCalibration, v: int) -> list[int]:
-    k = coefficients_at(sched.tables(), v, sched.points[0].coefficients())
-    values = dict(sched.c_points()[0])
-    for name in SCHEDULED_FIELDS:
-        values[name] = np.asarray(getattr(k, name)).tolist()
-    values["crc32"] = table_crc32(values)
-    return [v for f in CAL_FIELDS for v in flat_values(values, f)]
 
 
 def compare_schedule_tables(sched: ScheduledCalibration, *, seed: int = 5, n: int = 2000
@@ -48,7 +30,8 @@ def compare_schedule_tables(sched: ScheduledCalibration, *, seed: int = 5, n: in
     near = {v + d for v in sched.speeds for d in range(-3, 4)} | {0, 1, 0xFFFE, 0xFFFF}
     speeds = sorted(v for v in near if 0 <= v <= 0xFFFF) + rng.integers(0, 0x10000, n).tolist()
     cs = CSchedule(sched)
-    bad = np.flatnonzero([_c_table(cs.at(v)) != _model_table(sched, v) for v in speeds])
+    bad = np.flatnonzero([struct_fields(cs.at(v)) != flat_fields(
+        sched.table_at(v).c_values(hash32=sched.hash32)) for v in speeds])
     return Comparison("schedule", "tables", len(speeds), int(bad.size), _first(bad),
                       {"grid_counts": list(sched.speeds)})
 
@@ -58,15 +41,13 @@ def compare_schedule_run(scenario: str, sched: ScheduledCalibration) -> Comparis
     from hil.loop.simulation import ControllerKind, SimConfig, simulate
     from plant_sim.scenarios import parse_scenario
 
-    grid = tuple(v * SPEED_LSB_KMH for v in sched.speeds)
     model, c = (simulate(SimConfig(profile=parse_scenario(scenario), controller=kind,
-                                   schedule_kmh=grid), schedule=sched)
+                                   schedule_kmh=sched.speeds_kmh), schedule=sched)
                 for kind in (ControllerKind.FIXED, ControllerKind.C))
     bad = np.flatnonzero(model.commands != c.commands)
     return Comparison("schedule", f"run {scenario}", int(c.commands.size), int(bad.size),
                       _first(bad), {"floor_identical": bool(np.array_equal(
                           model.floor_height_m, c.floor_height_m))})
-
 
 
 def scheduled_driver_input(*, n: int = 6000, seed: int = 2, every: int = 10,

@@ -126,6 +126,11 @@ def flat_values(values: FieldValues, field: CField) -> list[int]:
     return ints
 
 
+def flat_fields(values: FieldValues) -> dict[str, list[int]]:
+    """Every field of ``values`` flattened row-major (:func:`flat_values`), by name."""
+    return {f.name: flat_values(values, f) for f in CAL_FIELDS}
+
+
 def serialise(values: FieldValues) -> bytes:
     """Every field but ``crc32``, in order, little endian: what the CRC-32 covers."""
     out = bytearray()

@@ -25,8 +25,8 @@ hold every interpolated table (each coefficient lies between its two neighbours'
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -85,9 +85,27 @@ class ScheduledCalibration:
         every point's C table carries (:meth:`c_points`)."""
         return int(self.content_hash[:8], 16)
 
+    @property
+    def speeds_kmh(self) -> tuple[float, ...]:
+        """The grid in km/h (a run's ``SimConfig.schedule_kmh``)."""
+        return tuple(kmh_of(v) for v in self.speeds)
+
     def c_points(self) -> list[dict[str, Any]]:
         """Each point's ``porpoise_cal_t`` fields, with the schedule's ``hash32``."""
         return [p.c_values(hash32=self.hash32) for p in self.points]
+
+    def table_at(self, v_counts: int) -> Calibration:
+        """The table the firmware runs at speed ``v_counts`` (:func:`coefficients_at`), as a
+        calibration: the first point's with every scheduled field interpolated (its
+        ``c_values(hash32=self.hash32)`` are what ``porpoise_sched_at`` writes, its
+        effective values the float realisation the integers stand for)."""
+        k = coefficients_at(self.tables(), v_counts, self.points[0].coefficients())
+        fields: dict[str, Any] = {}
+        for name in SCHEDULED_FIELDS:
+            x = np.asarray(getattr(k, name))
+            fields[name] = (int(x) if x.ndim == 0 else tuple(int(v) for v in x) if x.ndim == 1
+                            else tuple(tuple(int(v) for v in row) for row in x))
+        return replace(self.points[0], **fields)
 
     def tables(self) -> ScheduleTables:
         """The integer arrays :func:`coefficients_at` takes."""
@@ -124,14 +142,22 @@ def check_points(speeds: Sequence[int], points: Sequence[Calibration]) -> None:
             diff = sorted(k for k, x in _fixed_part(p).items() if first[k] != x)
             raise CalibrationError(f"the table at {v} counts differs from the first in "
                                    f"{diff}: every point must share formats and limits")
+    for span, name, va, vb in field_steps(speeds, points):
+        if span >= SPAN_MAX:
+            raise CalibrationError(f"{name} changes by {span} between {va} and {vb} "
+                                   f"counts: expected below 2^62 (the interpolation's "
+                                   f"product bound)")
+
+
+def field_steps(speeds: Sequence[int], points: Sequence[Calibration]
+                ) -> Iterator[tuple[int, str, int, int]]:
+    """For each pair of neighbouring points and each scheduled field, the largest step of
+    its values between them: ``(step, field, speed below, speed above)``."""
     for (va, pa), (vb, pb) in itertools.pairwise(zip(speeds, points, strict=True)):
         for name in SCHEDULED_FIELDS:
             lo, hi = np.ravel(getattr(pa, name)), np.ravel(getattr(pb, name))
-            span = max(abs(int(h) - int(lo_)) for lo_, h in zip(lo, hi, strict=True))
-            if span >= SPAN_MAX:
-                raise CalibrationError(f"{name} changes by {span} between {va} and {vb} "
-                                       f"counts: expected below 2^62 (the interpolation's "
-                                       f"product bound)")
+            yield (max(abs(int(h) - int(lo_)) for lo_, h in zip(lo, hi, strict=True)),
+                   name, va, vb)
 
 
 def _fixed_part(cal: Calibration) -> dict[str, Any]:

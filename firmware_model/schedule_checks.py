@@ -2,8 +2,8 @@
 
 * **Frozen speed**: at every grid point and at ``points_per_interval - 1`` speeds inside
   each interval, the loop of the plant linearised at that speed and the *quantised* table
-  the firmware interpolates there (:func:`quantised_table`), with the one-sample delay, is
-  stable (:func:`firmware_model.schedule.frozen_speed_sweep`).
+  the firmware interpolates there (``ScheduledCalibration.table_at``), with the one-sample
+  delay, is stable (:func:`firmware_model.schedule.frozen_speed_sweep`).
 * **Varying speed**: the speed changes while the car runs, so a frozen check is not
   enough. The statement made is for *arbitrary* variation (no bound on the speed's rate of
   change is assumed): the largest norm of those loops in one eigenvector basis bounds their
@@ -20,35 +20,15 @@
 
 from __future__ import annotations
 
-import itertools
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from firmware_model.calibration import Calibration
 from firmware_model.checks import overflow_report
 from firmware_model.fixed import SPAN_MAX
 from firmware_model.ranges import InputRanges, RangeError, switching_bounds
 from firmware_model.schedule import KMH, Schedule, SweepResult, frozen_speed_sweep
-from firmware_model.schedule_cal import (
-    SCHEDULED_FIELDS,
-    ScheduledCalibration,
-    coefficients_at,
-    speed_counts,
-)
-
-
-def quantised_table(sched: ScheduledCalibration, v_counts: int) -> Calibration:
-    """The table the firmware runs at speed ``v_counts``, as a calibration (its effective
-    values are the float realisation the integers stand for)."""
-    k = coefficients_at(sched.tables(), v_counts, sched.points[0].coefficients())
-    fields: dict[str, Any] = {}
-    for name in SCHEDULED_FIELDS:
-        x = np.asarray(getattr(k, name))
-        fields[name] = (int(x) if x.ndim == 0 else tuple(int(v) for v in x) if x.ndim == 1
-                        else tuple(tuple(int(v) for v in row) for row in x))
-    return replace(sched.points[0], **fields)
+from firmware_model.schedule_cal import ScheduledCalibration, field_steps, speed_counts
 
 
 def quantised_sweep(schedule: Schedule, sched: ScheduledCalibration, *,
@@ -56,14 +36,7 @@ def quantised_sweep(schedule: Schedule, sched: ScheduledCalibration, *,
     """:func:`frozen_speed_sweep` of the quantised tables (at the speed count nearest)."""
     return frozen_speed_sweep(
         schedule, points_per_interval=points_per_interval,
-        controller_at=lambda v: quantised_table(sched, speed_counts(v * KMH)).effective())
-
-
-def _largest_step(sched: ScheduledCalibration) -> int:
-    return max(abs(int(b) - int(a)) for p, q in itertools.pairwise(sched.points)
-               for name in SCHEDULED_FIELDS
-               for a, b in zip(np.ravel(getattr(p, name)), np.ravel(getattr(q, name)),
-                               strict=True))
+        controller_at=lambda v: sched.table_at(speed_counts(v * KMH)).effective())
 
 
 def schedule_overflow_check(sched: ScheduledCalibration) -> dict[str, Any]:
@@ -78,7 +51,7 @@ def schedule_overflow_check(sched: ScheduledCalibration) -> dict[str, Any]:
         return {"proved": False, "reason": str(exc), "variables": [], "headroom_bits": None,
                 "state_bound": "none"}
     rep = overflow_report(list(sched.points), bounds, ranges)
-    step = _largest_step(sched)
+    step = max(step for step, *_ in field_steps(sched.speeds, sched.points))
     limit = SPAN_MAX - 1
     head = int(np.floor(np.log2(limit / step))) if step else 62
     rep["variables"].append({"name": "interpolation step |hi - lo| (largest)",

@@ -13,34 +13,22 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from schedules import study_schedule, varied_schedule
 
-from firmware.binding import CalibrationRefusedError, CController, library, model_fw_state
+from firmware.binding import (
+    CalibrationRefusedError,
+    CController,
+    library,
+    model_fw_state,
+    struct_fields,
+)
 from firmware.schedule_binding import CSchedule
-from firmware_model.cal_layout import CAL_FIELDS, flat_values, table_crc32
+from firmware_model.cal_layout import flat_fields, table_crc32
 from firmware_model.controller import fw_init, fw_step
 from firmware_model.schedule_cal import coefficients_at
 
-NAMES = {"a": "a", "b": "b", "bias": "bias", "ks": "ks", "ki": "ki", "u0": "u0", "ce": "ce",
-         "e0": "e0"}
-
-
-def _c_fields(table) -> dict[str, list[int]]:
-    """Every field of a ``porpoise_cal_t``, flattened row-major."""
-    return {f.name: np.ravel(np.asarray(getattr(table, f.name))).astype(int).tolist()
-            if f.shape else [int(getattr(table, f.name))] for f in CAL_FIELDS}
-
-
-def _flat(values) -> dict[str, list[int]]:
-    return {f.name: flat_values(values, f) for f in CAL_FIELDS}
-
 
 def _model_fields(sched, v) -> dict[str, list[int]]:
-    k = coefficients_at(sched.tables(), v, sched.points[0].coefficients())
-    values = dict(sched.c_points()[0])
-    for name in NAMES:
-        x = getattr(k, name)
-        values[name] = int(x) if np.ndim(x) == 0 else np.asarray(x).tolist()
-    values["crc32"] = table_crc32(values)
-    return _flat(values)
+    """The model's table at ``v`` (``coefficients_at``) as ``porpoise_sched_at`` writes it."""
+    return flat_fields(sched.table_at(v).c_values(hash32=sched.hash32))
 
 
 def _speeds(sched) -> list[int]:
@@ -53,14 +41,14 @@ def test_the_c_table_equals_the_model_s_at_and_around_every_grid_speed(which):
     sched = study_schedule() if which == "study" else varied_schedule()
     cs = CSchedule(sched)
     for v in _speeds(sched):
-        assert _c_fields(cs.at(v)) == _model_fields(sched, v), v
+        assert struct_fields(cs.at(v)) == _model_fields(sched, v), v
 
 
 @settings(max_examples=200, deadline=None)
 @given(v=st.integers(0, 0xFFFF))
 def test_the_c_table_equals_the_model_s_at_any_speed(v):
     sched = varied_schedule()
-    assert _c_fields(CSchedule(sched).at(v)) == _model_fields(sched, v)
+    assert struct_fields(CSchedule(sched).at(v)) == _model_fields(sched, v)
 
 
 def _refused(match, *, speeds=None, points=None):
@@ -137,8 +125,8 @@ def test_a_study_point_s_table_is_its_calibration_s_but_for_the_identity():
     sched = study_schedule()
     cs = CSchedule(sched)
     for v, p in zip(sched.speeds, sched.points, strict=True):
-        assert _c_fields(cs.at(v)) == _flat(p.c_values(hash32=sched.hash32))
-        assert _c_fields(cs.at(v))["hash32"] != [p.hash32]
+        assert struct_fields(cs.at(v)) == flat_fields(p.c_values(hash32=sched.hash32))
+        assert struct_fields(cs.at(v))["hash32"] != [p.hash32]
 
 
 def test_the_compiled_in_schedule_is_the_shipped_one_and_passes_its_check():
@@ -150,4 +138,4 @@ def test_the_compiled_in_schedule_is_the_shipped_one_and_passes_its_check():
     assert library().porpoise_sched_check(ctypes.byref(s)) == 0
     assert s.n == len(shipped.points) and list(s.speed[:s.n]) == list(shipped.speeds)
     for i, values in enumerate(shipped.c_points()):
-        assert _c_fields(s.point[i]) == _flat(values)
+        assert struct_fields(s.point[i]) == flat_fields(values)

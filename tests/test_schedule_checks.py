@@ -17,7 +17,6 @@ from firmware_model.schedule import design_schedule, frozen_speed_sweep
 from firmware_model.schedule_cal import ScheduledCalibration
 from firmware_model.schedule_checks import (
     quantised_sweep,
-    quantised_table,
     schedule_check,
     schedule_overflow_check,
 )
@@ -49,7 +48,7 @@ def test_the_quantised_loops_are_the_float_ones_within_the_quantisation(schedule
 def test_a_grid_point_s_quantised_table_is_that_point_s_calibration():
     sched = study_schedule()
     for v, p in zip(sched.speeds, sched.points, strict=True):
-        assert quantised_table(sched, v) == replace(p, design=sched.points[0].design)
+        assert sched.table_at(v) == replace(p, design=sched.points[0].design)
 
 
 def test_one_table_everywhere_has_the_unscheduled_proof():

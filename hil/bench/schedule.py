@@ -79,7 +79,6 @@ def bench_scheduled_offline(*, scenario: str, repeats: int) -> dict[str, float]:
     from dataclasses import replace
 
     from firmware_model.schedule_artefact import shipped_schedule
-    from firmware_model.schedule_cal import kmh_of
     from hil.loop.simulation import ControllerKind, SimConfig, simulate
     from plant_sim.scenarios import parse_scenario
 
@@ -87,7 +86,7 @@ def bench_scheduled_offline(*, scenario: str, repeats: int) -> dict[str, float]:
     cal = sched.points[0]
     plain_cfg = SimConfig(profile=parse_scenario(scenario), hold_s=0.0,
                           controller=ControllerKind.FIXED)
-    sched_cfg = replace(plain_cfg, schedule_kmh=tuple(kmh_of(v) for v in sched.speeds))
+    sched_cfg = replace(plain_cfg, schedule_kmh=sched.speeds_kmh)
     simulate(plain_cfg, calibration=cal)
     simulate(sched_cfg, schedule=sched)  # compile / load both
     plain = _median_wall(lambda: simulate(plain_cfg, calibration=cal), repeats)

@@ -115,11 +115,10 @@ def row(case: Case, condition: Condition, *, firmware: str = "fixed") -> dict[st
     """One run's row: the study's metrics of the closed loop with the shipped firmware,
     unscheduled (``fixed``) or on the shipped schedule (``scheduled``; for a case with a
     reference raise, the schedule's grid designed with it)."""
-    from firmware_model.schedule_cal import kmh_of
     from hil.loop.simulation import simulate
 
     sched = _schedule(case.ref_raise_m) if firmware == "scheduled" else None
-    grid = tuple(kmh_of(v) for v in sched.speeds) if sched else ()
+    grid = sched.speeds_kmh if sched else ()
     cfg = _config(case, condition.environment, grid_kmh=grid)
     m = simulate(cfg, schedule=sched).metrics
     return {"scenario": case.name, "condition": condition.name, "firmware": firmware,
@@ -244,12 +243,11 @@ def startup_rows() -> list[dict[str, Any]]:
     its final height, and the largest force."""
     import numpy as np
 
-    from firmware_model.schedule_cal import kmh_of
     from hil.loop.simulation import ControllerKind, SimConfig, StartUp, simulate
     from plant_sim.scenarios import parse_scenario
 
     shipped = _schedule(0.0)
-    grid = tuple(kmh_of(v) for v in shipped.speeds)
+    grid = shipped.speeds_kmh
     rows = []
     for startup, kind, sched in ((StartUp.STUDY, ControllerKind.FLOAT, None),
                                  (StartUp.ECU, ControllerKind.FIXED, None),

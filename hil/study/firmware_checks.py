@@ -39,7 +39,7 @@ from firmware_model.checks import (
 from firmware_model.design import ControllerDesign, design
 from firmware_model.discretise import ActuatorSpec, Discretisation, realise
 from firmware_model.margins import margins_check
-from firmware_model.schedule_cal import ScheduledCalibration, kmh_of
+from firmware_model.schedule_cal import ScheduledCalibration
 from hil.loop.simulation import ControllerKind, SimConfig, SimResult, simulate
 from plant_sim.scenarios import parse_scenario
 from plant_sim.sensors import SensorSuite
@@ -54,7 +54,7 @@ def _pair_runs(name: str, *, ctrl: ControllerDesign, cal: Calibration, noise: fl
                duration: float | None = None, schedule: ScheduledCalibration | None = None
                ) -> tuple[SimResult, SimResult]:
     profile = parse_scenario(name)
-    grid = tuple(kmh_of(v) for v in schedule.speeds) if schedule else ()
+    grid = schedule.speeds_kmh if schedule else ()
     runs = []
     for kind in (ControllerKind.FLOAT, ControllerKind.FIXED):
         cfg = SimConfig(profile=profile, controller=kind, duration_s=duration,
