@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
+from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
 from plant_sim.atmosphere import Atmosphere
@@ -85,8 +86,14 @@ def kerb_specs(duration_s: float) -> tuple[str, ...]:
     return tuple(f"{name}@{fraction * duration_s:.1f}" for name, fraction in KERB_PLACES)
 
 
-FIRMWARES = ("fixed", "scheduled")
-"""The firmware of a row: the shipped calibration, or the shipped speed schedule."""
+class Firmware(StrEnum):
+    """The firmware of a row: the shipped calibration, or the shipped speed schedule."""
+
+    FIXED = "fixed"
+    SCHEDULED = "scheduled"
+
+
+FIRMWARES = tuple(Firmware)
 
 
 def _config(case: Case, env: Environment, *, grid_kmh: tuple[float, ...] = ()) -> SimConfig:
@@ -111,17 +118,18 @@ def _schedule(ref_raise_m: float) -> ScheduledCalibration:
                                                       ref_raise_m=ref_raise_m))
 
 
-def row(case: Case, condition: Condition, *, firmware: str = "fixed") -> dict[str, Any]:
+def row(case: Case, condition: Condition, *, firmware: Firmware = Firmware.FIXED
+        ) -> dict[str, Any]:
     """One run's row: the study's metrics of the closed loop with the shipped firmware,
     unscheduled (``fixed``) or on the shipped schedule (``scheduled``; for a case with a
     reference raise, the schedule's grid designed with it)."""
     from hil.loop.simulation import simulate
 
-    sched = _schedule(case.ref_raise_m) if firmware == "scheduled" else None
+    sched = _schedule(case.ref_raise_m) if firmware is Firmware.SCHEDULED else None
     grid = sched.speeds_kmh if sched else ()
     cfg = _config(case, condition.environment, grid_kmh=grid)
     m = simulate(cfg, schedule=sched).metrics
-    return {"scenario": case.name, "condition": condition.name, "firmware": firmware,
+    return {"scenario": case.name, "condition": condition.name, "firmware": firmware.value,
             "min_floor_height_mm": m.min_floor_height_m * 1e3,
             "peak_accel_g": m.accel_amplitude_g, "rms_accel_g": m.accel_rms_g,
             "max_force_kn": m.max_force_n / 1e3, "stalled": m.stalled,
@@ -174,7 +182,7 @@ ROW_HEAD = ("scenario", "condition", "firmware", "min floor [mm]", "peak accel [
 
 def row_cells(r: dict[str, Any]) -> tuple[str, ...]:
     """One row's cells under :data:`ROW_HEAD`."""
-    return (r["scenario"], r["condition"], r.get("firmware", "fixed"),
+    return (r["scenario"], r["condition"], r.get("firmware", Firmware.FIXED.value),
             f"{r['min_floor_height_mm']:.1f}",
             f"{r['peak_accel_g']:.3f}", f"{r['rms_accel_g']:.3f}", f"{r['max_force_kn']:.1f}",
             _yes(r["stalled"]), _yes(r["tyre_lift_off"]))
@@ -205,7 +213,7 @@ def matrix_markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def _label(r: dict[str, Any]) -> str:
-    return r["scenario"] + (", scheduled" if r.get("firmware") == "scheduled" else "")
+    return r["scenario"] + (", scheduled" if r.get("firmware") == Firmware.SCHEDULED else "")
 
 
 EFFECT_KEYS = ("min_floor_height_mm", "peak_accel_g", "rms_accel_g", "max_force_kn")
@@ -214,11 +222,12 @@ EFFECT_KEYS = ("min_floor_height_mm", "peak_accel_g", "rms_accel_g", "max_force_
 def scheduling_effect(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per scenario and condition run with both firmwares: scheduled minus fixed for each
     of :data:`EFFECT_KEYS` (``d_...``), and each firmware's stall and tyre lift-off."""
-    fixed = {(r["scenario"], r["condition"]): r for r in rows if r.get("firmware") == "fixed"}
+    fixed = {(r["scenario"], r["condition"]): r for r in rows
+             if r.get("firmware") == Firmware.FIXED}
     out = []
     for r in rows:
         f = fixed.get((r["scenario"], r["condition"]))
-        if r.get("firmware") != "scheduled" or f is None:
+        if r.get("firmware") != Firmware.SCHEDULED or f is None:
             continue
         out.append({"scenario": r["scenario"], "condition": r["condition"],
                     **{f"d_{k}": r[k] - f[k] for k in EFFECT_KEYS},
