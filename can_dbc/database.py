@@ -91,8 +91,10 @@ class Frame(StrEnum):
 
     ACTUATOR_CMD = "ActuatorCmd"
     SENSOR_DATA = "SensorData"
+    VEHICLE_SPEED = "VehicleSpeed"
     RUN_CONTROL = "RunControl"
     ECU_STATUS = "EcuStatus"
+    ECU_SPEED = "EcuSpeed"
     PLANT_TRUTH = "PlantTruth"
     CALIBRATION_ID = "CalibrationId"
 
@@ -112,7 +114,8 @@ class Frame(StrEnum):
         return self in CONTROL_FRAMES
 
 
-CONTROL_FRAMES: tuple[Frame, ...] = (Frame.ACTUATOR_CMD, Frame.SENSOR_DATA, Frame.RUN_CONTROL)
+CONTROL_FRAMES: tuple[Frame, ...] = (Frame.ACTUATOR_CMD, Frame.SENSOR_DATA, Frame.VEHICLE_SPEED,
+                                     Frame.RUN_CONTROL)
 """Frames protected by an alive counter and a CRC."""
 
 LOOP_FRAMES: tuple[Frame, ...] = (Frame.SENSOR_DATA, Frame.ACTUATOR_CMD)

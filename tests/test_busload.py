@@ -251,8 +251,10 @@ def test_the_report_states_the_dbcs_loop_rate() -> None:
 
 def test_a_2_khz_loop_fits_1_mbit_within_the_design_limit() -> None:
     bus = busload_report(DB, configs=[CLASSICAL_1M], loop_rate_hz=2000)["buses"]["c1M"]
-    # loop pair 250 us every 500 us = 50 %, PlantTruth 13.5 %, EcuStatus 1.35 %
-    assert bus["total_load_pct"] == pytest.approx(50.0 + 13.5 + 1.35)
+    # loop pair 250 us every 500 us = 50 %, PlantTruth 13.5 %, EcuStatus 1.35 %, the speed
+    # schedule's VehicleSpeed 0.95 % and EcuSpeed 1.15 % (counted though sent only when
+    # the ECU is scheduled: the worst case)
+    assert bus["total_load_pct"] == pytest.approx(50.0 + 13.5 + 1.35 + 0.95 + 1.15)
     assert not bus["exceeds_design_limit"]
     assert bus["frames"]["SensorData"]["cycle_time_us"] == pytest.approx(500.0)
     assert bus["frames"]["PlantTruth"]["cycle_time_us"] == 1000  # its own rate
@@ -317,10 +319,10 @@ def test_the_10_khz_loop_fails_the_check_on_every_bitrate(
 
 @pytest.mark.parametrize(("argv", "code"), [
     (["--bitrate", "1M", "--loop-rate", "2000"], 0),
-    (["--bitrate", "1M", "--loop-rate", "2206"], 0),  # the fastest within 70 %: 2206.4 Hz
-    (["--bitrate", "1M", "--loop-rate", "2207"], 1),
-    (["--bitrate", "1M", "--loop-rate", "2000", "--limit", "64"], 1),  # 64.85 % > 64 %
-    (["--bitrate", "1M", "--loop-rate", "2000", "--limit", "65"], 0),
+    (["--bitrate", "1M", "--loop-rate", "2122"], 0),  # the fastest within 70 %: 2122.0 Hz
+    (["--bitrate", "1M", "--loop-rate", "2123"], 1),
+    (["--bitrate", "1M", "--loop-rate", "2000", "--limit", "66"], 1),  # 66.95 % > 66 %
+    (["--bitrate", "1M", "--loop-rate", "2000", "--limit", "67"], 0),
     (["--bitrate", "500k", "--bitrate", "1M", "--loop-rate", "2000"], 1),  # 500k does not
     (["--loop-rate", "2000"], 0),  # the DBC's own bus, CAN 1M
     ([], 1),

@@ -380,8 +380,9 @@ def test_any_in_range_raw_value_round_trips_bit_exactly(
 
 def test_ids_are_ordered_by_priority_as_designed() -> None:
     by_id = [msg.name for msg in sorted(DB.messages, key=lambda m: m.frame_id)]
-    assert by_id == [Frame.ACTUATOR_CMD, Frame.SENSOR_DATA, Frame.RUN_CONTROL, Frame.ECU_STATUS,
-                     Frame.PLANT_TRUTH, Frame.CALIBRATION_ID]
+    assert by_id == [Frame.ACTUATOR_CMD, Frame.SENSOR_DATA, Frame.VEHICLE_SPEED,
+                     Frame.RUN_CONTROL, Frame.ECU_STATUS, Frame.ECU_SPEED, Frame.PLANT_TRUTH,
+                     Frame.CALIBRATION_ID]
     assert all(0 <= m.frame_id <= 0x7FF and not m.is_extended_frame for m in DB.messages)
     assert all(m.length <= 8 and not m.is_fd for m in DB.messages)
 

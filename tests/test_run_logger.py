@@ -97,9 +97,10 @@ def test_the_buffer_holds_the_asked_time_of_frames():
 def test_the_loop_rate_of_frames_comes_from_the_dbc():
     from hil.run.logger import loop_frames_per_s
 
-    # SensorData and ActuatorCmd every 100 us (20 000/s), PlantTruth every 1 ms, EcuStatus
-    # every 10 ms: the DBC's cycle times, summed
-    assert loop_frames_per_s() == pytest.approx(20_000 + 1_000 + 100)
+    # SensorData and ActuatorCmd every 100 us (20 000/s), PlantTruth every 1 ms, EcuStatus,
+    # and a scheduled run's VehicleSpeed and EcuSpeed, every 10 ms: the DBC's cycle times,
+    # summed (the buffers are sized for the worst case)
+    assert loop_frames_per_s() == pytest.approx(20_000 + 1_000 + 100 + 100 + 100)
 
 
 def test_porpoise_hil_exits_1_with_the_reason_when_its_log_is_incomplete(monkeypatch, capsys):

@@ -25,15 +25,23 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from firmware_model.calibration import shipped_calibration
+from firmware_model.schedule_artefact import shipped_schedule
 from hil.frames.codec import loop_codec
 from hil.frames.null_bus import NullBus
 from hil.frames.port import BusPort, FramePath, open_port
 from hil.frames.raw_port import RawPort
 from hil.frames.run_control import LoopMode, RunCommand, RunController
-from hil.loop.simulation import ControllerKind, SimConfig
+from hil.loop.simulation import ControllerKind, SimConfig, held_speed
 from hil.nodes.ecu import EcuNode
 from hil.nodes.plant import PlantNode
-from hil.nodes.session import compare_with_cosim, cosim_reference, run_pair, run_socket_pair
+from hil.nodes.session import (
+    compare_with_cosim,
+    cosim_reference,
+    ecu_node,
+    run_pair,
+    run_socket_pair,
+    scheduled_config,
+)
 from plant_sim.atmosphere import Atmosphere
 from plant_sim.environment import Environment
 from plant_sim.kerbs import parse_kerb
@@ -41,6 +49,7 @@ from plant_sim.scenarios import parse_scenario
 from plant_sim.wind import Wind
 
 CAL = shipped_calibration()
+SCHEDULE = shipped_schedule()
 CODEC = loop_codec()
 CAL_ID = 0x700  # CalibrationId (can_dbc/porpoise.dbc)
 
@@ -115,15 +124,16 @@ class _Relay:
             s.close()
 
 
-def _raw_run(cfg: SimConfig) -> dict[int, list[bytes]]:
+def _raw_run(cfg: SimConfig, schedule=None) -> dict[int, list[bytes]]:
     """As :func:`run_pair` runs it: START, the lockstep run, STOP (the RunControl frames
     written where the plant writes, as a third node would)."""
     relay = _Relay()
     ctl_bus = NullBus()
     ctl = RunController(ctl_bus)
+    cfg = scheduled_config(cfg, schedule)
     try:
-        ecu = EcuNode(bus=NullBus(keep_sent=False), calibration=CAL,
-                      use_port=RawPort(sock=relay.ecu))
+        ecu = ecu_node(NullBus(keep_sent=False), calibration=CAL, schedule=schedule,
+                       use_port=RawPort(sock=relay.ecu))
         thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": 5.0}, daemon=True)
         thread.start()
         ctl.send(RunCommand.START, run_id=1, mode=LoopMode.LOCKSTEP)
@@ -143,12 +153,12 @@ def _raw_run(cfg: SimConfig) -> dict[int, list[bytes]]:
     return dict(relay.frames)
 
 
-def _python_can_run(cfg: SimConfig) -> dict[int, list[bytes]]:
+def _python_can_run(cfg: SimConfig, schedule=None) -> dict[int, list[bytes]]:
     channel = "wire-compare"
     log = can.Bus(interface="virtual", channel=channel)
     frames: dict[int, list[bytes]] = defaultdict(list)
     try:
-        run_pair(cfg, calibration=CAL, channel=channel)
+        run_pair(cfg, calibration=CAL, channel=channel, schedule=schedule)
         while (msg := log.recv(timeout=0.1)) is not None:
             frames[msg.arbitration_id].append(build_can_frame(msg))
     finally:
@@ -156,13 +166,30 @@ def _python_can_run(cfg: SimConfig) -> dict[int, list[bytes]]:
     return dict(frames)
 
 
-def test_both_paths_put_the_same_bytes_on_the_wire_for_a_whole_run():
+@pytest.mark.parametrize("schedule", [None, SCHEDULE], ids=["unscheduled", "scheduled"])
+def test_both_paths_put_the_same_bytes_on_the_wire_for_a_whole_run(schedule):
     cfg = _config(duration_s=0.05, hold_s=1.1)  # past the warm-up: the firmware acts
-    raw, ref = _raw_run(cfg), _python_can_run(cfg)
+    raw, ref = _raw_run(cfg, schedule), _python_can_run(cfg, schedule)
     assert sorted(raw) == sorted(ref)
     for ident in ref:
         assert raw[ident] == ref[ident], f"0x{ident:03X}: the frames differ"
     assert len(raw[CODEC.sensor_id]) == len(raw[CODEC.actuator_id]) == cfg.n_steps
+    speeds = len(raw.get(CODEC.speed_id, []))  # one every 100 cycles, in a scheduled run
+    assert speeds == (0 if schedule is None else -(-cfg.n_steps // 100))
+
+
+def test_the_scheduled_wire_loops_are_bit_identical_to_the_cosimulation():
+    cfg = _config(profile=parse_scenario("ramp:190:215:0.5"), duration_s=0.5, hold_s=1.1)
+    report, ecu = run_socket_pair(cfg, calibration=CAL, schedule=SCHEDULE)
+    ref = cosim_reference(cfg, calibration=CAL, schedule=SCHEDULE)
+    assert compare_with_cosim(report.commands, ref).bit_identical
+    held = held_speed(scheduled_config(cfg, SCHEDULE))
+    assert held[0] < 20000 < held[-1]  # it crossed a grid point
+    assert ecu.scheduled is not None and ecu.scheduled.report() == {
+        "held": int(held[-1]), "stale": 0, "timeouts": 0, "implausible": 0}
+    assert ecu.stats.speed_frames == -(-cfg.n_steps // 100)
+    unscheduled = cosim_reference(cfg, calibration=CAL)
+    assert np.any(unscheduled.commands != ref.commands)  # the schedule did act
 
 
 # -- bad frames: the ECU's wire loop judges them as python-can's path does -----------------

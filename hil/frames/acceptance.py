@@ -9,13 +9,17 @@ A frame on the bus is taken by the ECU, or refused for one reason, in this order
 2. its identifier: not in the DBC (``UNKNOWN_ID``), or a frame of the DBC this node does not
    receive (``OTHER_NODE``: filtered, as an acceptance filter would, not counted as an
    error);
-3. for SensorData and RunControl, their payload: :func:`hil.frames.codec.check_loop_frame`
-   (the DLC, then the E2E CRC and counter of :mod:`firmware_model.e2e`, on the receiver's
-   own state): ``WRONG_DLC``, ``E2E_CRC``, ``E2E_COUNTER``; for RunControl, then its command
-   value (``UNKNOWN_COMMAND`` outside the DBC's table).
+3. for SensorData, VehicleSpeed and RunControl, their payload:
+   :func:`hil.frames.codec.check_loop_frame` (the DLC, then the E2E CRC and counter of
+   :mod:`firmware_model.e2e`, on the receiver's own state): ``WRONG_DLC``, ``E2E_CRC``,
+   ``E2E_COUNTER``; for RunControl, then its command value (``UNKNOWN_COMMAND`` outside the
+   DBC's table). VehicleSpeed is checked only by a scheduled ECU (an unscheduled one ignores
+   it, as another node's frame); its rejections count in the same EcuStatus counters as
+   SensorData's.
 
-Steps 1 and 2 are :meth:`Acceptance.screen`; step 3 is :meth:`Acceptance.sensor_payload` and
-:meth:`Acceptance.run_control`, and :meth:`Acceptance.judge` is the three in a row. The
+Steps 1 and 2 are :meth:`Acceptance.screen`; step 3 is :meth:`Acceptance.sensor_payload`,
+:meth:`Acceptance.speed_payload` and :meth:`Acceptance.run_control`, and
+:meth:`Acceptance.judge` is the three in a row. The
 ECU node (:mod:`hil.nodes.ecu`) screens every frame here; during a run it hands a
 SensorData payload to its compiled task (:func:`hil.loop.ecu_task.sensor_task`), which
 starts with the very same ``check_loop_frame`` on the same receiver state, and turns the
@@ -115,6 +119,9 @@ class ReceiveTable:
     run_control_id: int
     run_control_dlc: int
     run_control_data_id: int
+    speed_id: int
+    speed_dlc: int
+    speed_data_id: int
     known_ids: frozenset[int]  # every identifier of the DBC
     own_ids: frozenset[int]  # the frames the ECU sends
     run_control: Message = field(compare=False, hash=False, repr=False)  # its decoder
@@ -124,10 +131,13 @@ def receive_table(db: Database | None = None) -> ReceiveTable:
     """The ECU's :class:`ReceiveTable` of ``db`` (default: the project's DBC)."""
     db = db or load_database()
     sensor, ctl = message(db, Frame.SENSOR_DATA), message(db, Frame.RUN_CONTROL)
+    speed = message(db, Frame.VEHICLE_SPEED)
     return ReceiveTable(
         sensor_id=sensor.frame_id, sensor_dlc=sensor.length,
         sensor_data_id=e2e_data_id(sensor) or 0, run_control_id=ctl.frame_id,
         run_control_dlc=ctl.length, run_control_data_id=e2e_data_id(ctl) or 0,
+        speed_id=speed.frame_id, speed_dlc=speed.length,
+        speed_data_id=e2e_data_id(speed) or 0,
         known_ids=frozenset(m.frame_id for m in db.messages),
         own_ids=frozenset(m.frame_id for m in db.messages if Node.ECU in m.senders),
         run_control=ctl)
@@ -151,7 +161,7 @@ class Judgement:
 
 @dataclass
 class Acceptance:
-    """The ECU's receive side: its :class:`ReceiveTable` and its two E2E receivers.
+    """The ECU's receive side: its :class:`ReceiveTable` and its three E2E receivers.
 
     Parameters
     ----------
@@ -162,6 +172,10 @@ class Acceptance:
         ECU passes its own); default: a new one with ``MaxDeltaCounterInit``
         :data:`MAX_LOST_IN_A_ROW`.
 
+    scheduled : bool
+        Whether the ECU runs a speed schedule: only then is VehicleSpeed checked (else it
+        is :attr:`Verdict.OTHER_NODE`, ignored).
+
     Notes
     -----
     :meth:`reset` is the ECU's run reset (START, RESET).
@@ -169,7 +183,9 @@ class Acceptance:
 
     table: ReceiveTable = field(default_factory=receive_table)
     sensor_rx: E2eReceiver | None = None
+    scheduled: bool = False
     control_rx: E2eReceiver = field(init=False)
+    speed_rx: E2eReceiver = field(init=False)
 
     def __post_init__(self) -> None:
         t = self.table
@@ -181,6 +197,7 @@ class Acceptance:
                                   f"0x{t.sensor_data_id:04x}, got 0x{self.sensor_rx.data_id:04x}")
         self.control_rx = E2eReceiver(data_id=t.run_control_data_id,
                                       max_delta_counter=RUN_CONTROL_MAX_DELTA)
+        self.speed_rx = E2eReceiver(data_id=t.speed_data_id, max_delta_counter=MAX_LOST_IN_A_ROW)
 
     @property
     def sensor(self) -> E2eReceiver:
@@ -191,7 +208,8 @@ class Acceptance:
 
     def screen(self, msg: ReceivedFrame) -> Verdict | Frame:
         """Steps 1 and 2 (flags, identifier): the verdict when they decide it, else the
-        frame (SensorData or RunControl) whose payload is to be checked."""
+        frame (SensorData, VehicleSpeed of a scheduled ECU, or RunControl) whose payload is
+        to be checked."""
         if msg.is_error_frame:
             return Verdict.ERROR_FRAME
         if msg.is_remote_frame:
@@ -205,6 +223,8 @@ class Acceptance:
             return Frame.SENSOR_DATA
         if aid == t.run_control_id:
             return Frame.RUN_CONTROL
+        if aid == t.speed_id and self.scheduled:
+            return Frame.VEHICLE_SPEED
         return Verdict.OTHER_NODE if aid in t.known_ids else Verdict.UNKNOWN_ID
 
     def sensor_payload(self, data: bytes | bytearray) -> Verdict:
@@ -212,6 +232,12 @@ class Acceptance:
         t, rx = self.table, self.sensor
         return verdict_of_code(check_loop_frame(rx.state, t.sensor_data_id,
                                                 rx.max_delta_counter, t.sensor_dlc, data))
+
+    def speed_payload(self, data: bytes | bytearray) -> Verdict:
+        """Step 3 for VehicleSpeed: ``check_loop_frame`` on the speed receiver."""
+        t, rx = self.table, self.speed_rx
+        return verdict_of_code(check_loop_frame(rx.state, t.speed_data_id,
+                                                rx.max_delta_counter, t.speed_dlc, data))
 
     def run_control(self, data: bytes | bytearray) -> Judgement:
         """Step 3 for RunControl: ``check_loop_frame`` on the control receiver, then the
@@ -236,12 +262,15 @@ class Acceptance:
             return Judgement(kind)
         if kind is Frame.RUN_CONTROL:
             return self.run_control(msg.data)
+        if kind is Frame.VEHICLE_SPEED:
+            return Judgement(self.speed_payload(msg.data), Frame.VEHICLE_SPEED)
         return Judgement(self.sensor_payload(msg.data), Frame.SENSOR_DATA)
 
     def reset(self) -> None:
-        """The run reset: the sensor receiver forgets its counters (RunControl's does not,
-        the HIL keeps counting across runs)."""
+        """The run reset: the sensor and speed receivers forget their counters
+        (RunControl's does not, the HIL keeps counting across runs)."""
         self.sensor.reset()
+        self.speed_rx.reset()
 
 
 @jit

@@ -1,4 +1,5 @@
-"""Encoding and decoding of the loop frames, as the ECU and the plant do it on the wire.
+"""Encoding and decoding of the loop frames and VehicleSpeed, as the ECU and the plant do
+it on the wire.
 
 The layouts come from ``can_dbc/porpoise.dbc``; :func:`loop_codec` checks at start-up that
 the DBC still has the byte layout these packers assume (and fails with what it expected and
@@ -50,6 +51,7 @@ class Rejection(Enum):
 
 SENSOR_SIZE = 8
 ACTUATOR_SIZE = 6
+SPEED_SIZE = 4
 # frame: (payload bytes, expected (signal, start, length, signed)), as the packers below
 _LAYOUTS = {
     Frame.SENSOR_DATA: (SENSOR_SIZE, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
@@ -57,6 +59,8 @@ _LAYOUTS = {
                                       ("PotPosition", 48, 16, False)]),
     Frame.ACTUATOR_CMD: (ACTUATOR_SIZE, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
                                          ("CycleEcho", 16, 16, False), ("Force", 32, 16, True)]),
+    Frame.VEHICLE_SPEED: (SPEED_SIZE, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
+                                       ("Speed", 16, 16, False)]),
 }
 
 
@@ -118,6 +122,23 @@ def pack_actuator(out: MutablePayload, data_id: int, counter: int, cycle_echo: i
     protect(data_id, out, counter)
 
 
+@jit_inline
+def unpack_speed(data: Payload) -> tuple[int, int]:
+    """Counter and speed counts of a 4-byte VehicleSpeed payload."""
+    return data[1] & 0x0F, _u16(data, 2)
+
+
+@jit_inline
+def pack_speed(out: MutablePayload, data_id: int, counter: int, speed: int) -> None:
+    """Fill the 4-byte ``out``: the speed count, counter (mod 15) and CRC. Raises
+    ``ValueError`` for a speed outside its signal (uint16)."""
+    if not 0 <= speed <= 0xFFFF:
+        raise ValueError("VehicleSpeed: Speed must fit uint16")
+    out[1] = 0
+    _put16(out, 2, speed)
+    protect(data_id, out, counter)
+
+
 class RxCode(IntEnum):
     """:func:`check_loop_frame`'s result: accepted (two kinds), or why the frame is not."""
 
@@ -176,7 +197,7 @@ class ActuatorCommand(NamedTuple):
 
 @dataclass(frozen=True)
 class LoopCodec:
-    """IDs, DLCs, data IDs and packers of the two loop frames."""
+    """IDs, DLCs, data IDs and packers of the two loop frames and of VehicleSpeed."""
 
     sensor_id: int
     sensor_dlc: int
@@ -184,6 +205,14 @@ class LoopCodec:
     actuator_id: int
     actuator_dlc: int
     actuator_data_id: int
+    speed_id: int
+    speed_data_id: int
+
+    def encode_speed(self, *, counter: int, speed: int) -> bytearray:
+        """VehicleSpeed payload with counter and CRC (see :func:`pack_speed`)."""
+        data = bytearray(SPEED_SIZE)
+        pack_speed(data, self.speed_data_id, counter, speed)
+        return data
 
     def encode_sensor(self, *, counter: int, cycle: int, acc: int, pot: int) -> bytearray:
         """Sensor frame payload with counter and CRC (see :func:`pack_sensor`)."""
@@ -231,11 +260,14 @@ def loop_codec(db: Database | None = None) -> LoopCodec:
     for frame in _LAYOUTS:
         _check_layout(db, frame)
     sensor, actuator = message(db, Frame.SENSOR_DATA), message(db, Frame.ACTUATOR_CMD)
-    sid, aid = e2e_data_id(sensor), e2e_data_id(actuator)
-    if not sid or not aid:
-        raise FrameLayoutError("the loop frames must carry an E2EDataId attribute")
-    return LoopCodec(sensor.frame_id, sensor.length, sid, actuator.frame_id, actuator.length,
-                     aid)
+    speed = message(db, Frame.VEHICLE_SPEED)
+    sid, aid, vid = e2e_data_id(sensor), e2e_data_id(actuator), e2e_data_id(speed)
+    if not sid or not aid or not vid:
+        raise FrameLayoutError("the loop frames and VehicleSpeed must carry an E2EDataId "
+                               "attribute")
+    return LoopCodec(sensor_id=sensor.frame_id, sensor_dlc=sensor.length, sensor_data_id=sid,
+                     actuator_id=actuator.frame_id, actuator_dlc=actuator.length,
+                     actuator_data_id=aid, speed_id=speed.frame_id, speed_data_id=vid)
 
 
 @dataclass

@@ -5,8 +5,9 @@ On vcan0 the plant node (:class:`hil.nodes.plant.PlantNode`) hands a run of cycl
 same order and with the same compiled pieces (so the run stays bit-identical to the
 co-simulation and to python-can's path):
 
-1. the sensors at ``t_k`` and the SensorData frame (:func:`~hil.loop.plant_task.sense_frame`'s
-   work), written to the socket;
+1. in a scheduled run, every ``SPEED_PERIOD`` cycles, the VehicleSpeed frame (the speed
+   count the ECU is to hold from cycle ``k``); the sensors at ``t_k`` and the SensorData
+   frame (:func:`~hil.loop.plant_task.sense_frame`'s work), written to the socket;
 2. the step's integration with the command of cycle ``k - 1``, and every 10th cycle the
    PlantTruth frame (:func:`~hil.loop.plant_task.truth_frame`);
 3. frames read until the ActuatorCmd answering ``k``: frames of other identifiers (or with
@@ -28,7 +29,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from hil.frames.codec import RxCode, pack_sensor
+from hil.frames.codec import SPEED_SIZE, RxCode, pack_sensor, pack_speed
 from hil.frames.wire import DATA_OFFSET, can_id_of, wire_read, wire_write
 from hil.loop.plant_step import PlantState, plant_advance, plant_sense
 from hil.loop.plant_task import check_reply, truth_frame
@@ -50,6 +51,8 @@ class WireSlot(IntEnum):
     ACTUATOR_ID = 1
     ACTUATOR_DATA_ID = 2
     ACTUATOR_MAX_DELTA = 3
+    SPEED_DATA_ID = 4
+    SPEED_PERIOD = 5  # cycles between two VehicleSpeed frames; 0: none (unscheduled)
 
 
 class MonitorSlot(IntEnum):
@@ -96,13 +99,20 @@ def lockstep_cycles(fd: int, k0: int, k1: int, ps: PlantState, v_half: np.ndarra
                     log: np.ndarray, counts: np.ndarray, commands: np.ndarray, dt: float,
                     force_lsb: float, ids: np.ndarray, rx_state: np.ndarray,
                     monitor: np.ndarray, layout: np.ndarray, tx_sensor: np.ndarray,
-                    tx_truth: np.ndarray, rx: np.ndarray, rejected: np.ndarray
-                    ) -> tuple[int, int]:
+                    tx_truth: np.ndarray, rx: np.ndarray, rejected: np.ndarray,
+                    speed: np.ndarray, tx_speed: np.ndarray) -> tuple[int, int]:
     """Cycles ``k0`` to ``k1 - 1`` (see the module docstring): (the cycle it stopped at,
     a :class:`WireStatus`). ``DONE`` returns ``k1``; ``TIMEOUT`` the cycle whose command
     is missing (its sensor frame sent, its step integrated); ``WRITE_FAILED`` the cycle
-    whose frame was refused."""
+    whose frame was refused. ``speed``: the held speed count per cycle (read only with a
+    ``SPEED_PERIOD``)."""
+    period = ids[WireSlot.SPEED_PERIOD]
     for k in range(k0, k1):
+        if period > 0 and k % period == 0:
+            pack_speed(tx_speed[DATA_OFFSET:DATA_OFFSET + SPEED_SIZE],
+                       ids[WireSlot.SPEED_DATA_ID], k // period, speed[k])
+            if wire_write(fd, tx_speed) < 0:
+                return k, WireStatus.WRITE_FAILED
         a, p = plant_sense(ps, v_half[2 * k], r_half[2 * k], noise[k, 0], noise[k, 1], c, s,
                            log, k)
         counts[k, 0] = a

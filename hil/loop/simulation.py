@@ -302,10 +302,19 @@ def scheduled_firmware(config: SimConfig, schedule: ScheduledCalibration | None 
             warmup_s=config.warmup_s)
         schedule = schedule or build_schedule_calibration(
             floats, actuator=config.actuator, method=config.discretisation)
+    return schedule, speed_schedule(schedule, held_speed(config), floats=floats)
+
+
+def speed_period_samples(config: SimConfig) -> int:
+    """Samples between two speeds the ECU receives (:data:`SPEED_PERIOD_S`)."""
+    return round(SPEED_PERIOD_S / config.dt_s)
+
+
+def held_speed(config: SimConfig) -> np.ndarray:
+    """The speed count a scheduled ECU holds at each sample (the VehicleSpeed frames of a
+    HIL run carry it every :func:`speed_period_samples`)."""
     ground = speed_samples(config)[0:2 * config.n_steps:2]
-    period = round(SPEED_PERIOD_S / config.dt_s)
-    held = held_speed_counts(ground, period_samples=period)
-    return schedule, speed_schedule(schedule, held, floats=floats)
+    return held_speed_counts(ground, period_samples=speed_period_samples(config))
 
 
 def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,

@@ -27,6 +27,17 @@ Every 100 sensor frames (10 ms of loop time; every 100 ticks of its timer when t
 clock is driven, so that it keeps reporting while no sensor frame comes) an ``EcuStatus``
 frame reports the state, the last fault, the fault count and the rejection counters.
 
+A **scheduled** ECU (``schedule``: a :class:`~firmware_model.schedule_cal.ScheduledCalibration`)
+also takes the ``VehicleSpeed`` frame: checked as SensorData is (its rejections count in the
+same EcuStatus counters, and are not sensor faults), then, during a run, given to the speed
+input (:mod:`firmware_model.speed_input`: plausibility, timeout, the held speed); when the
+held speed changes the firmware's tables are interpolated anew
+(:func:`~firmware_model.schedule_cal.coefficients_at`) and its state carries over. Its 10 ms
+tick is the EcuStatus one: the speed input's tick, EcuStatus, then ``EcuSpeed`` (the held
+speed and the input's counters). START and RESET hold the schedule's first grid speed until
+the first valid frame. Its CalibrationId carries the schedule's hash. An unscheduled ECU
+ignores VehicleSpeed, as another node's frame.
+
 The ECU's own 10 kHz timer is :meth:`EcuNode.timer_tick`: a harness that drives the ECU's
 clock (the fault suite) calls it every cycle, and it detects a silent sensor without waiting
 for the next frame. In the process runs the plant is the time master (lockstep) and silence
@@ -46,8 +57,9 @@ import numpy as np
 
 from can_dbc import Frame, load_database
 from can_dbc.database import DBC_VERSION, message, version_numbers
-from firmware_model.calibration import Calibration
+from firmware_model.calibration import Calibration, FixedCoefficients
 from firmware_model.controller import fw_init, fw_reset
+from firmware_model.schedule_cal import ScheduledCalibration
 from firmware_model.supervisor import EcuState, Supervisor, SupervisorLimits
 from hil.errors import HilError
 from hil.frames.acceptance import (
@@ -64,6 +76,7 @@ from hil.frames.codec import (
     LoopReceiver,
     Rejection,
     loop_codec,
+    unpack_speed,
 )
 from hil.frames.port import FramePath, FramePort, ReceivedFrame, open_port
 from hil.frames.raw_port import CANFD_MTU, RawPort
@@ -71,6 +84,7 @@ from hil.frames.run_control import RunCommand
 from hil.frames.wire import frame_buffer
 from hil.loop.ecu_task import EcuSlot, node_state, sensor_task
 from hil.loop.ecu_wire import EcuWireStatus, serve_sensor_frames
+from hil.nodes.ecu_schedule import EcuSchedule
 from plant_sim.jit import entry_point
 
 STATUS_EVERY = 100
@@ -110,6 +124,7 @@ class EcuStats:
     run_control_rejected: int = 0
     frames_received: int = 0
     ignored: int = 0  # error, remote and other nodes' frames; sensor frames outside a run
+    speed_frames: int = 0  # valid VehicleSpeed frames given to the speed input in a run
     task_time_s: float = 0.0  # in the compiled sensor-frame task (hil.loop.ecu_task)
     timed_cycles: int = 0  # the frames task_time_s is of (not those of the wire loop)
 
@@ -122,7 +137,7 @@ class EcuStats:
         """Received frames with a known fate: answered, rejected (``rejected``: the sensor
         receiver's counts), ignored, or run control; equals ``frames_received``."""
         return (self.cycles + sum(rejected.values()) + self.ignored + self.run_controls
-                + self.run_control_rejected)
+                + self.run_control_rejected + self.speed_frames)
 
 
 @dataclass
@@ -138,6 +153,8 @@ class EcuNode:
     active: bool = False  # a run was started (START or RESET) and not stopped
     frame_path: FramePath = FramePath.AUTO  # raw SocketCAN where the bus allows it
     use_port: FramePort | None = None  # the port to use (default: open_port(bus, frame_path))
+    schedule: ScheduledCalibration | None = None  # scheduled on these tables (``calibration``
+    # is then its first point: the formats and limits every point shares)
     wire_task: ClassVar[bool] = True  # its sensor task may run in the compiled wire loop
 
     def __post_init__(self) -> None:
@@ -146,6 +163,7 @@ class EcuNode:
         self.port: FramePort = self.use_port or open_port(self.bus, self.frame_path)
         db = load_database()
         self._status = message(db, Frame.ECU_STATUS)
+        self._speed_status = message(db, Frame.ECU_SPEED)
         self._cal_id = message(db, Frame.CALIBRATION_ID)
         self._dbc_version = version_numbers(DBC_VERSION)
         self._fw, self._k = fw_init(self.calibration)
@@ -153,7 +171,8 @@ class EcuNode:
         self.sensor_rx = LoopReceiver(frame_id=c.sensor_id, dlc=c.sensor_dlc,
                                       data_id=c.sensor_data_id,
                                       max_delta_counter=MAX_LOST_IN_A_ROW)
-        self.acceptance = Acceptance(table=receive_table(db), sensor_rx=self.sensor_rx.e2e)
+        self.acceptance = Acceptance(table=receive_table(db), sensor_rx=self.sensor_rx.e2e,
+                                     scheduled=self.schedule is not None)
         self.supervisor = Supervisor(limits=self.limits)
         self._node = node_state()  # indexed by hil.loop.ecu_task.EcuSlot
         self._silent_ticks = 0
@@ -164,6 +183,13 @@ class EcuNode:
                               c.actuator_data_id], dtype=np.int64)
         self._task_args = (self.sensor_rx.e2e.state, self.supervisor.st, self.supervisor.lim,
                            self._node, self._fw, self._k, self._ids)
+        self.scheduled: EcuSchedule | None = None
+        if self.schedule is not None:
+            if self.calibration != self.schedule.points[0]:
+                raise HilError("a scheduled ECU runs on its schedule's first point as its "
+                               "calibration (its formats and limits); got another one")
+            self.scheduled = EcuSchedule(self.schedule)
+            self._use(self.scheduled.coefficients())
         # compiled (or loaded) now, not in the first cycle; called without numba's dispatch,
         # for the payload type python-can hands over
         self._task: Callable[..., int] = entry_point(
@@ -177,6 +203,23 @@ class EcuNode:
             self._wire_tx, 0, STATUS_EVERY))
 
     @property
+    def identity(self) -> int:
+        """The hash the CalibrationId frame carries: the schedule's, or the calibration's."""
+        return (self.schedule or self.calibration).hash32
+
+    @property
+    def coefficients(self) -> FixedCoefficients:
+        """The coefficients the firmware steps on now (a scheduled ECU's: at its held
+        speed)."""
+        return self._k
+
+    def _use(self, k: FixedCoefficients) -> None:
+        """Step the firmware on ``k`` from now on (a scheduled ECU's tables at a new
+        speed); its state carries over."""
+        self._k = k
+        self._task_args = (*self._task_args[:5], k, self._task_args[6])
+
+    @property
     def state(self) -> EcuState:
         """The state reported in EcuStatus (INIT while no run is active)."""
         return self.supervisor.state if self.active else EcuState.INIT
@@ -188,14 +231,14 @@ class EcuNode:
     def send_calibration_id(self) -> None:
         """The identity frame a log starts with."""
         major, minor, patch = self._dbc_version
-        data = self._cal_id.encode({"CalibrationId_CalHash": self.calibration.hash32,
+        data = self._cal_id.encode({"CalibrationId_CalHash": self.identity,
                                     "CalibrationId_DbcMajor": major,
                                     "CalibrationId_DbcMinor": minor,
                                     "CalibrationId_DbcPatch": patch})
         self._send(self._cal_id.frame_id, data)
 
     def send_status(self) -> None:
-        """State and rejection counters (12-bit, wrapping)."""
+        """State and rejection counters (12-bit, wrapping); a scheduled ECU's EcuSpeed."""
         r = self.sensor_rx.rejected
         data = self._status.encode({
             "EcuStatus_State": int(self.state),
@@ -209,6 +252,15 @@ class EcuNode:
         })
         self._node[EcuSlot.SATURATED] = 0
         self._send(self._status.frame_id, data)
+        if self.scheduled is not None:
+            self._send(self._speed_status.frame_id,
+                       self.scheduled.status_payload(self._speed_status))
+
+    def _tick_10ms(self) -> None:
+        """The 10 ms task: the speed input's tick (scheduled), then the status frames."""
+        if self.scheduled is not None:
+            self.scheduled.tick()
+        self.send_status()
 
     # -- frames in --------------------------------------------------------------------------
     def reset(self) -> None:
@@ -218,6 +270,8 @@ class EcuNode:
         self.supervisor.reset()
         self._node[:] = node_state()
         self._silent_ticks = 0
+        if self.scheduled is not None:
+            self._use(self.scheduled.reset())
         self.active = True
         self.send_calibration_id()
 
@@ -264,8 +318,22 @@ class EcuNode:
         self._send(self.codec.actuator_id, out)
         self.stats.cycles += 1
         if not self._timer_driven and self.stats.cycles % STATUS_EVERY == 0:
-            self.send_status()
+            self._tick_10ms()
         return _ANSWERED
+
+    def _on_speed(self, data: bytes | bytearray) -> Reception:
+        """A scheduled ECU's VehicleSpeed: checked, then (in a run) the speed input; the
+        tables follow a new held speed."""
+        verdict = self.acceptance.speed_payload(data)
+        if verdict is not Verdict.ACCEPTED:
+            return self._refused(verdict)
+        if not self.active or self.scheduled is None:
+            self.stats.ignored += 1  # a valid speed frame outside a run
+            return _PLAIN[verdict]
+        self.stats.speed_frames += 1
+        if (k := self.scheduled.on_frame(unpack_speed(data)[1])) is not None:
+            self._use(k)
+        return _PLAIN[verdict]
 
     def timer_tick(self) -> None:
         """The ECU's 100 us timer (see the module docstring): detects a silent sensor."""
@@ -274,7 +342,7 @@ class EcuNode:
             return
         self._ticks += 1
         if self._ticks % STATUS_EVERY == 0:  # every 10 ms of the ECU's clock, faults or not
-            self.send_status()
+            self._tick_10ms()
         self._silent_ticks = 0 if self._node[EcuSlot.FRAME_SINCE_TICK] else self._silent_ticks + 1
         self._node[EcuSlot.FRAME_SINCE_TICK] = 0
         if self._silent_ticks:
@@ -289,6 +357,8 @@ class EcuNode:
             return self._refused(kind)
         if kind is Frame.RUN_CONTROL:
             return self._on_run_control(msg.data)
+        if kind is Frame.VEHICLE_SPEED:
+            return self._on_speed(msg.data)
         return self._on_sensor(msg.data)
 
     def handle(self, msg: ReceivedFrame) -> RunCommand | None:
@@ -337,5 +407,5 @@ class EcuNode:
             self.stats.frames_received += 1
             self._refused(verdict_of_code(arg))
         else:  # STATUS_DUE
-            self.send_status()
+            self._tick_10ms()
         return False, None

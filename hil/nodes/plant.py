@@ -16,7 +16,11 @@ Per cycle ``k`` it calls the same compiled :func:`~hil.loop.plant_step.plant_sen
   sent to the matching command in hand), deadline misses and missing commands.
 
 Every 10 cycles (1 ms) a ``PlantTruth`` frame carries speed, floor height, floor C_L and the
-stall flag for logs and plots. The node talks only to a :class:`can.BusABC`.
+stall flag for logs and plots. In a scheduled run (``config.schedule_kmh``) every 100 cycles
+(10 ms) a ``VehicleSpeed`` frame, sent just before that cycle's SensorData, carries the
+ground speed the ECU is to hold from that cycle on: the co-simulation's held speed
+(:func:`~hil.loop.simulation.held_speed`), so that a lockstep run stays bit-identical to it.
+The node talks only to a :class:`can.BusABC`.
 """
 
 from __future__ import annotations
@@ -31,7 +35,15 @@ import numpy as np
 from can_dbc import Frame, load_database
 from can_dbc.database import message
 from hil.errors import HilError
-from hil.frames.codec import ACTUATOR_SIZE, SENSOR_SIZE, LoopCodec, LoopReceiver, RxCode, loop_codec
+from hil.frames.codec import (
+    ACTUATOR_SIZE,
+    SENSOR_SIZE,
+    SPEED_SIZE,
+    LoopCodec,
+    LoopReceiver,
+    RxCode,
+    loop_codec,
+)
 from hil.frames.port import FramePath, FramePort, ReceivedFrame, open_port
 from hil.frames.raw_port import CANFD_MTU, RawPort
 from hil.frames.run_control import LoopMode
@@ -46,7 +58,14 @@ from hil.loop.plant_wire import (
     WireStatus,
     lockstep_cycles,
 )
-from hil.loop.simulation import SimConfig, SimResult, prepare_plant, result_from_log
+from hil.loop.simulation import (
+    SimConfig,
+    SimResult,
+    held_speed,
+    prepare_plant,
+    result_from_log,
+    speed_period_samples,
+)
 from hil.nodes.actuator_monitor import ActuatorMonitor
 from plant_sim.jit import entry_point
 
@@ -189,6 +208,9 @@ class PlantNode:
         self._advance = entry_point(plant_advance, self._ps, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                                     prep.plant)
         self._commands = np.zeros(n, dtype=np.int64)
+        # a scheduled run's VehicleSpeed: the held count per cycle, every period cycles
+        self._speed = held_speed(cfg) if cfg.schedule_kmh else np.zeros(0, dtype=np.int64)
+        self._speed_period = speed_period_samples(cfg) if cfg.schedule_kmh else 0
         self._sent_at = np.zeros(n)
         self._latencies: list[float] = []
         self._misses = 0
@@ -197,7 +219,12 @@ class PlantNode:
         self._t_start = time.perf_counter()
 
     def sense(self, k: int) -> None:
-        """Cycle ``k``: read the sensors, send the SensorData frame."""
+        """Cycle ``k``: in a scheduled run the VehicleSpeed frame when due; read the sensors,
+        send the SensorData frame."""
+        period = self._speed_period
+        if period and k % period == 0:
+            self._send(self.codec.speed_id, self.codec.encode_speed(
+                counter=k // period, speed=int(self._speed[k])))
         out = bytearray(SENSOR_SIZE)
         self._sense(*self._sense_args, k, self.codec.sensor_data_id, out)
         self._send(self.codec.sensor_id, out)
@@ -293,9 +320,9 @@ class PlantNode:
         fd = raw.wire(read_timeout_s=self.reply_timeout_s)
         ids = np.zeros(len(WireSlot), dtype=np.int64)
         ids[[WireSlot.SENSOR_DATA_ID, WireSlot.ACTUATOR_ID, WireSlot.ACTUATOR_DATA_ID,
-             WireSlot.ACTUATOR_MAX_DELTA]] = (c.sensor_data_id, c.actuator_id,
-                                               c.actuator_data_id,
-                                               self.actuator_rx.max_delta_counter)
+             WireSlot.ACTUATOR_MAX_DELTA, WireSlot.SPEED_DATA_ID, WireSlot.SPEED_PERIOD]] = (
+            c.sensor_data_id, c.actuator_id, c.actuator_data_id,
+            self.actuator_rx.max_delta_counter, c.speed_data_id, self._speed_period)
         monitor = np.zeros(len(MonitorSlot), dtype=np.int64)
         rejected = np.zeros(len(RxCode), dtype=np.int64)
         args = (self._ps, prep.v_half, prep.r_half, prep.noise, prep.plant, prep.sensors,
@@ -303,7 +330,8 @@ class PlantNode:
                 self.config.actuator.lsb_n,
                 ids, self.actuator_rx.e2e.state, monitor, self._truth_layout,
                 frame_buffer(c.sensor_id, SENSOR_SIZE), frame_buffer(self._truth_id, TRUTH_SIZE),
-                np.zeros(CANFD_MTU, dtype=np.uint8), rejected)
+                np.zeros(CANFD_MTU, dtype=np.uint8), rejected, self._speed,
+                frame_buffer(c.speed_id, SPEED_SIZE))
         cycles = entry_point(lockstep_cycles, fd, 0, 0, *args)
         n, k = self.config.n_steps, 0
         while k < n:

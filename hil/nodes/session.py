@@ -5,6 +5,8 @@ each on its own :class:`can.BusABC` of the same channel: python-can's ``virtual`
 in-process tests, or ``socketcan`` on vcan0. (``porpoise ecu`` and ``porpoise plant`` run the
 same nodes as two processes.) :func:`cosim_reference` runs the in-process co-simulation of
 the same firmware, plant and seed; :func:`compare_with_cosim` checks every actuator command.
+With a ``schedule`` the ECU runs it (its first point as its calibration) and the plant sends
+the VehicleSpeed frames (:func:`scheduled_config`).
 """
 
 from __future__ import annotations
@@ -12,13 +14,14 @@ from __future__ import annotations
 import socket
 import threading
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import can
 import numpy as np
 
 from firmware_model.calibration import Calibration
+from firmware_model.schedule_cal import ScheduledCalibration
 from hil.errors import HilError
 from hil.frames.null_bus import NullBus
 from hil.frames.raw_port import RawPort
@@ -56,26 +59,42 @@ def open_bus(interface: str, channel: str, **kwargs: Any) -> can.BusABC:
     return can.Bus(interface=interface, channel=channel, **kwargs)
 
 
+def scheduled_config(config: SimConfig, schedule: ScheduledCalibration | None) -> SimConfig:
+    """``config`` on ``schedule``'s grid (the plant then sends VehicleSpeed); unchanged
+    without one."""
+    return config if schedule is None else replace(config, schedule_kmh=schedule.speeds_kmh)
+
+
+def ecu_node(bus: can.BusABC, *, calibration: Calibration,
+             schedule: ScheduledCalibration | None = None, **kwargs: Any) -> EcuNode:
+    """The ECU node on ``calibration``, or scheduled on ``schedule`` (on its first point)."""
+    if schedule is not None:
+        return EcuNode(bus=bus, calibration=schedule.points[0], schedule=schedule, **kwargs)
+    return EcuNode(bus=bus, calibration=calibration, **kwargs)
+
+
 def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = LoopMode.LOCKSTEP,
              interface: str = "virtual", channel: str | None = None,
-             timeout_s: float = 10.0, time_scale: float = 1.0
+             timeout_s: float = 10.0, time_scale: float = 1.0,
+             schedule: ScheduledCalibration | None = None,
              ) -> tuple[PlantRunReport, EcuNode]:
     """Run ``config`` with the ECU node in a thread and the plant node here (realtime: at
-    ``time_scale`` times wall time)."""
+    ``time_scale`` times wall time); scheduled on ``schedule`` when given."""
     channel = channel or f"porpoise-{uuid.uuid4().hex[:8]}"
     buses = [open_bus(interface, channel) for _ in range(3)]
     ecu_bus, plant_bus, ctl_bus = buses
+    config = scheduled_config(config, schedule)
     try:
-        ecu = EcuNode(bus=ecu_bus, calibration=calibration)
+        ecu = ecu_node(ecu_bus, calibration=calibration, schedule=schedule)
         thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": timeout_s},
                                   daemon=True, name="ecu")
         thread.start()
         ctl = RunController(ctl_bus)
         ctl.send(RunCommand.START, run_id=1, mode=mode)
         announced = wait_for_calibration_id(plant_bus, timeout_s=timeout_s)
-        if announced != calibration.hash32:
-            raise CalibrationMismatchError(f"expected calibration 0x{calibration.hash32:08x}, the "
-                                      f"ECU announced 0x{announced:08x}")
+        if announced != ecu.identity:
+            raise CalibrationMismatchError(f"expected calibration 0x{ecu.identity:08x}, the "
+                                           f"ECU announced 0x{announced:08x}")
         report = PlantNode(bus=plant_bus, config=config, time_scale=time_scale).run(mode=mode)
         ctl.send(RunCommand.STOP)
         thread.join(timeout=timeout_s)
@@ -87,18 +106,21 @@ def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = Lo
             bus.shutdown()
 
 
-def run_socket_pair(config: SimConfig, *, calibration: Calibration,
-                    timeout_s: float = 10.0) -> tuple[PlantRunReport, EcuNode]:
+def run_socket_pair(config: SimConfig, *, calibration: Calibration, timeout_s: float = 10.0,
+                    schedule: ScheduledCalibration | None = None
+                    ) -> tuple[PlantRunReport, EcuNode]:
     """Run ``config`` with the two nodes on the two ends of a datagram socket pair, each on
     a raw port (:class:`~hil.frames.raw_port.RawPort`): their compiled wire loops, frames in
     the kernel's ``can_frame`` layout, where the kernel has no AF_CAN (the host's cache
     warm-up for the VM, the tests). The ECU runs in a thread, and the run starts at once (no
     RunControl frame: the pair has no third socket); ``timeout_s`` is the ECU's idle
-    timeout."""
+    timeout; scheduled on ``schedule`` when given."""
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
     buses = [NullBus(keep_sent=False) for _ in range(2)]
+    config = scheduled_config(config, schedule)
     try:
-        ecu = EcuNode(bus=buses[0], calibration=calibration, use_port=RawPort(sock=b))
+        ecu = ecu_node(buses[0], calibration=calibration, schedule=schedule,
+                       use_port=RawPort(sock=b))
         ecu.reset()
         thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": timeout_s},
                                   daemon=True, name="ecu")
@@ -114,10 +136,11 @@ def run_socket_pair(config: SimConfig, *, calibration: Calibration,
             bus.shutdown()
 
 
-def cosim_reference(config: SimConfig, *, calibration: Calibration) -> SimResult:
-    """The in-process co-simulation with the same firmware calibration."""
-    cfg = SimConfig(**{**config.__dict__, "controller": ControllerKind.FIXED})
-    return simulate(cfg, calibration=calibration)
+def cosim_reference(config: SimConfig, *, calibration: Calibration,
+                    schedule: ScheduledCalibration | None = None) -> SimResult:
+    """The in-process co-simulation with the same firmware calibration (or schedule)."""
+    cfg = replace(scheduled_config(config, schedule), controller=ControllerKind.FIXED)
+    return simulate(cfg, calibration=None if schedule else calibration, schedule=schedule)
 
 
 def compare_with_cosim(commands: np.ndarray, reference: SimResult) -> Comparison:

@@ -1,0 +1,181 @@
+"""The scheduled ECU on the bus: VehicleSpeed in, tables at the held speed, EcuSpeed out;
+lockstep on python-can's virtual bus bit-identical to the co-simulation (the raw-socket
+path is in tests/test_wire_loops.py, vcan0 in the vcan session)."""
+
+from __future__ import annotations
+
+import can
+import numpy as np
+import pytest
+
+from can_dbc import Frame, load_database
+from can_dbc.database import message
+from firmware_model.calibration import shipped_calibration
+from firmware_model.schedule_artefact import shipped_schedule
+from firmware_model.schedule_cal import coefficients_at
+from firmware_model.speed_input import SPEED_STEP_MAX_COUNTS
+from hil.errors import HilError
+from hil.frames.acceptance import Verdict
+from hil.frames.codec import Rejection, loop_codec
+from hil.frames.null_bus import NullBus
+from hil.loop.simulation import ControllerKind, SimConfig, held_speed
+from hil.nodes.ecu import EcuNode
+from hil.nodes.session import (
+    compare_with_cosim,
+    cosim_reference,
+    ecu_node,
+    run_pair,
+    scheduled_config,
+)
+from plant_sim.scenarios import parse_scenario
+
+CAL = shipped_calibration()
+SCHEDULE = shipped_schedule()
+CODEC = loop_codec()
+DB = load_database()
+ECU_SPEED = message(DB, Frame.ECU_SPEED)
+CAL_ID = message(DB, Frame.CALIBRATION_ID)
+
+
+def _same(a, b) -> bool:
+    return all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(a, b, strict=True))
+
+
+def _k_at(counts: int):
+    return coefficients_at(SCHEDULE.tables(), counts, SCHEDULE.points[0].coefficients())
+
+
+def _speed(counter: int, counts: int) -> can.Message:
+    return can.Message(arbitration_id=CODEC.speed_id, is_extended_id=False,
+                       data=CODEC.encode_speed(counter=counter, speed=counts))
+
+
+def _sensor(cycle: int) -> can.Message:
+    return can.Message(arbitration_id=CODEC.sensor_id, is_extended_id=False,
+                       data=CODEC.encode_sensor(counter=cycle, cycle=cycle, acc=2000, pot=3000))
+
+
+def _scheduled() -> tuple[EcuNode, NullBus]:
+    bus = NullBus()
+    ecu = ecu_node(bus, calibration=CAL, schedule=SCHEDULE)
+    ecu.reset()
+    return ecu, bus
+
+
+def _speed_frames(bus: NullBus) -> list[dict[str, int]]:
+    return [ECU_SPEED.decode(m.data, scaling=False, decode_choices=False) for m in bus.sent
+            if m.arbitration_id == ECU_SPEED.frame_id]
+
+
+def test_a_scheduled_lockstep_run_is_bit_identical_to_the_cosimulation():
+    cfg = SimConfig(profile=parse_scenario("ramp:190:215:0.5"), duration_s=0.5, hold_s=1.1,
+                    controller=ControllerKind.FIXED)
+    channel = "scheduled-lockstep"
+    log = can.Bus(interface="virtual", channel=channel)
+    try:
+        report, ecu = run_pair(cfg, calibration=CAL, schedule=SCHEDULE, channel=channel)
+        frames = []
+        while (msg := log.recv(timeout=0.1)) is not None:
+            frames.append(msg)
+    finally:
+        log.shutdown()
+    ref = cosim_reference(cfg, calibration=CAL, schedule=SCHEDULE)
+    assert compare_with_cosim(report.commands, ref).bit_identical
+    assert np.any(cosim_reference(cfg, calibration=CAL).commands != ref.commands)
+    held = held_speed(scheduled_config(cfg, SCHEDULE))
+    assert held[0] < 20_000 < held[-1]
+    # every 10 ms the ECU reports the speed it holds: the one the plant sent at that cycle
+    reported = [ECU_SPEED.decode(m.data, scaling=False, decode_choices=False) for m in frames
+                if m.arbitration_id == ECU_SPEED.frame_id]
+    periodic = reported[:-1]  # the last one is STOP's
+    assert len(periodic) == cfg.n_steps // 100
+    assert [r["EcuSpeed_Held"] for r in periodic] == list(held[::100][:len(periodic)])
+    assert all(r["EcuSpeed_Stale"] == 0 and r["EcuSpeed_Implausible"] == 0 for r in reported)
+    ids = [m.data for m in frames if m.arbitration_id == CAL_ID.frame_id]
+    assert CAL_ID.decode(ids[0])["CalibrationId_CalHash"] == SCHEDULE.hash32
+    assert ecu.coefficients is not None and _same(ecu.coefficients, _k_at(int(held[-1])))
+
+
+def test_a_valid_speed_moves_the_tables_and_the_state_carries_over():
+    ecu, _ = _scheduled()
+    assert _same(ecu.coefficients, SCHEDULE.points[0].coefficients())  # first grid speed
+    for cycle in range(5):
+        ecu.receive(_sensor(cycle))
+    state = [x.copy() for x in ecu._fw]  # the firmware state, to see it carry over
+    assert ecu.receive(_speed(0, 10_350)).verdict is Verdict.ACCEPTED
+    assert _same(ecu.coefficients, _k_at(10_350))
+    assert _same(ecu._fw, state)
+    assert int(state[0].any()) == 1  # it had moved: a reset would have zeroed it
+    assert ecu.stats.speed_frames == 1
+
+
+def test_a_corrupted_speed_frame_is_counted_as_a_crc_error_and_changes_nothing():
+    ecu, _ = _scheduled()
+    bad = bytearray(CODEC.encode_speed(counter=0, speed=15_000))
+    bad[0] ^= 0x01
+    got = ecu.receive(can.Message(arbitration_id=CODEC.speed_id, is_extended_id=False,
+                                  data=bad))
+    assert got.verdict is Verdict.E2E_CRC
+    assert ecu.sensor_rx.rejected[Rejection.BAD_CRC] == 1
+    assert _same(ecu.coefficients, SCHEDULE.points[0].coefficients())
+    assert ecu.supervisor.fault_count == 0  # not a sensor fault
+    short = can.Message(arbitration_id=CODEC.speed_id, is_extended_id=False, data=b"\0\0\0")
+    assert ecu.receive(short).verdict is Verdict.WRONG_DLC
+
+
+def test_without_speed_for_more_than_30_ms_the_input_is_stale_and_holds_the_last_speed():
+    ecu, bus = _scheduled()
+    ecu.receive(_speed(0, 22_000))
+    for cycle in range(600):  # 60 ms of sensor frames, no speed after the first
+        ecu.receive(_sensor(cycle))
+    reports = _speed_frames(bus)
+    assert [r["EcuSpeed_Stale"] for r in reports] == [0, 0, 0, 1, 1, 1]
+    assert reports[-1]["EcuSpeed_Timeouts"] == 1 and reports[-1]["EcuSpeed_Held"] == 22_000
+    assert _same(ecu.coefficients, _k_at(22_000))
+    ecu.receive(_speed(1, 22_100))  # fresh again, the jump within 4 ticks' limit
+    assert _same(ecu.coefficients, _k_at(22_100))
+
+
+@pytest.mark.parametrize("over", [0, 1])
+def test_an_implausible_step_is_refused_and_reported(over):
+    ecu, bus = _scheduled()
+    ecu.receive(_speed(0, 22_000))
+    ecu.receive(_speed(1, 22_000 + SPEED_STEP_MAX_COUNTS + over))
+    for cycle in range(100):
+        ecu.receive(_sensor(cycle))
+    report = _speed_frames(bus)[-1]
+    assert report["EcuSpeed_Implausible"] == over
+    assert report["EcuSpeed_Held"] == 22_000 + (0 if over else SPEED_STEP_MAX_COUNTS)
+
+
+def test_a_valid_speed_outside_a_run_is_ignored():
+    bus = NullBus()
+    ecu = ecu_node(bus, calibration=CAL, schedule=SCHEDULE)  # no START
+    assert ecu.receive(_speed(0, 25_000)).verdict is Verdict.ACCEPTED
+    assert ecu.stats.ignored == 1 and ecu.stats.speed_frames == 0
+    assert _same(ecu.coefficients, SCHEDULE.points[0].coefficients())
+
+
+def test_an_unscheduled_ecu_ignores_vehicle_speed_and_sends_no_ecu_speed():
+    bus = NullBus()
+    ecu = EcuNode(bus=bus, calibration=CAL)
+    ecu.reset()
+    k = ecu.coefficients
+    assert ecu.receive(_speed(0, 25_000)).verdict is Verdict.OTHER_NODE
+    for cycle in range(100):
+        ecu.receive(_sensor(cycle))
+    assert ecu.coefficients is k and not _speed_frames(bus)
+    assert ecu.stats.ignored == 1 and sum(ecu.sensor_rx.rejected.values()) == 0
+
+
+def test_a_reset_returns_to_the_first_grid_speed():
+    ecu, bus = _scheduled()
+    ecu.receive(_speed(0, 28_000))
+    ecu.reset()
+    assert _same(ecu.coefficients, SCHEDULE.points[0].coefficients())
+    assert CAL_ID.decode(bus.sent[-1].data)["CalibrationId_CalHash"] == SCHEDULE.hash32
+
+
+def test_a_scheduled_ecu_runs_on_its_first_point():
+    with pytest.raises(HilError, match="first point"):
+        EcuNode(bus=NullBus(), calibration=SCHEDULE.points[1], schedule=SCHEDULE)
