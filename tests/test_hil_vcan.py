@@ -123,3 +123,39 @@ def test_the_c_ecu_executable_runs_the_loop_over_vcan0_bit_identically(vcan_sess
         assert got[ident] == want[ident], f"0x{ident:03X}: the C ECU's frames differ"
     print(f"C ECU: {summary['cycles_per_s']:.0f} cycles/s, model ECU "
           f"{model['cycles_per_s']:.0f} (both raw path, logged)")
+
+
+SPEED_ID, ECU_SPEED_ID = 0x030, 0x110  # VehicleSpeed, EcuSpeed (can_dbc/porpoise.dbc)
+
+
+def test_a_scheduled_run_over_vcan0_is_bit_identical_and_its_log_replays(vcan_session):
+    summary = vcan_session.report("hil-sched")
+    assert summary["bit_identical_to_cosim"] is True, vcan_session.stderr("hil-sched")[-3000:]
+    assert summary["cycles"] == 14_000 and summary["ecu_rejected_frames"] == 0
+    assert summary["schedule_kmh"] == [100.0, 200.0, 300.0]
+    assert summary["ecu_process"]["scheduled"] is True
+    assert summary["ecu_process"]["speed"]["stale"] == 0
+    assert summary["log_complete"] is True
+    frames = _frames_by_id(Path(summary["log"]))
+    assert len(frames[SPEED_ID]) == 140  # one every 10 ms, from cycle 0
+    assert len(frames[ECU_SPEED_ID]) == 141  # every 10 ms, and STOP's
+    held = [f[0] + 256 * f[1] for f in frames[ECU_SPEED_ID]]
+    assert held[0] < 20_000 < held[-1]  # it crossed the grid point
+    r = subprocess.run([sys.executable, "-m", "hil", "replay", summary["log"], "--schedule",
+                        "--json"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    replayed = json.loads(r.stdout)
+    assert replayed["mismatches"] == 0 and replayed["complete"] is True
+    assert replayed["frames_checked"] == 14_000
+
+
+def test_the_c_ecu_runs_the_schedule_over_vcan0_as_the_model_does(vcan_session):
+    summary = vcan_session.report("hil-sched-c")
+    assert summary["bit_identical_to_cosim"] is True, vcan_session.stderr("hil-sched-c")[-3000:]
+    assert summary["ecu_impl"] == "c" and summary["ecu_process"]["scheduled"] is True
+    assert summary["cycles"] == 14_000 and summary["ecu_rejected_frames"] == 0
+    model = vcan_session.report("hil-sched")
+    got, want = _frames_by_id(Path(summary["log"])), _frames_by_id(Path(model["log"]))
+    for ident in (0x010, 0x100, ECU_SPEED_ID, 0x700):
+        assert got[ident] == want[ident], f"0x{ident:03X}: the C ECU's frames differ"
+

@@ -4,6 +4,8 @@ path is in tests/test_wire_loops.py, vcan0 in the vcan session)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import can
 import numpy as np
 import pytest
@@ -18,6 +20,7 @@ from hil.errors import HilError
 from hil.frames.acceptance import Verdict
 from hil.frames.codec import Rejection, loop_codec
 from hil.frames.null_bus import NullBus
+from hil.logs.replay import ReplayInputError, replay
 from hil.loop.simulation import ControllerKind, SimConfig, held_speed
 from hil.nodes.ecu import EcuNode
 from hil.nodes.session import (
@@ -27,6 +30,7 @@ from hil.nodes.session import (
     run_pair,
     scheduled_config,
 )
+from hil.run.bus_log import BusLog
 from plant_sim.scenarios import parse_scenario
 
 CAL = shipped_calibration()
@@ -94,6 +98,55 @@ def test_a_scheduled_lockstep_run_is_bit_identical_to_the_cosimulation():
     ids = [m.data for m in frames if m.arbitration_id == CAL_ID.frame_id]
     assert CAL_ID.decode(ids[0])["CalibrationId_CalHash"] == SCHEDULE.hash32
     assert ecu.coefficients is not None and _same(ecu.coefficients, _k_at(int(held[-1])))
+
+
+@pytest.fixture(scope="module")
+def scheduled_log(tmp_path_factory) -> Path:
+    """A scheduled lockstep run across the 200 km/h grid point, logged (candump)."""
+    cfg = SimConfig(profile=parse_scenario("ramp:195:205:0.2"), duration_s=0.2, hold_s=1.05,
+                    controller=ControllerKind.FIXED)
+    path = tmp_path_factory.mktemp("sched") / "scheduled.log"
+    channel = "scheduled-log"
+    with can.Bus(interface="virtual", channel=channel) as bus:
+        log = BusLog(bus=bus, path=path)
+        try:
+            run_pair(cfg, calibration=CAL, schedule=SCHEDULE, channel=channel)
+        finally:
+            log.stop()
+    return path
+
+
+def test_a_scheduled_log_replays_bit_for_bit_on_the_schedule(scheduled_log):
+    rep = replay(scheduled_log, calibration=CAL, schedule=SCHEDULE)
+    assert rep.mismatches == 0 and rep.complete and rep.frames_checked == 12_500
+    assert rep.verdicts["accepted"] > 12_500  # sensor and speed frames
+    assert rep.calibration_hash32 == f"0x{SCHEDULE.hash32:08x}"
+
+
+def test_a_scheduled_log_is_refused_without_the_schedule_with_a_hint(scheduled_log):
+    with pytest.raises(ReplayInputError, match="replay it with --schedule"):
+        replay(scheduled_log, calibration=CAL)
+    with pytest.raises(ReplayInputError, match="firmware model"):
+        replay(scheduled_log, calibration=CAL, schedule=SCHEDULE, firmware="c")
+
+
+def test_a_changed_speed_in_the_log_changes_the_answers(scheduled_log, tmp_path):
+    """The replay's tables follow the logged speeds: one VehicleSpeed frame re-encoded at
+    another speed (a valid frame, CRC and counter kept right) parts the answers from the
+    log."""
+    lines = scheduled_log.read_text().splitlines()
+    speed_lines = [i for i, ln in enumerate(lines) if f" {CODEC.speed_id:03X}#" in ln]
+    i = speed_lines[len(speed_lines) // 2]
+    head, rest = lines[i].rsplit("#", 1)
+    data, _, flags = rest.partition(" ")  # python-can's writer may add a direction flag
+    payload = bytes.fromhex(data)
+    counts = payload[2] + 256 * payload[3]
+    new = CODEC.encode_speed(counter=payload[1] & 0x0F, speed=counts + 300)
+    lines[i] = f"{head}#{new.hex().upper()}" + (f" {flags}" if flags else "")
+    changed = tmp_path / "changed.log"
+    changed.write_text("\n".join(lines) + "\n")
+    rep = replay(changed, calibration=CAL, schedule=SCHEDULE)
+    assert rep.mismatches > 0 and rep.first_mismatch is not None
 
 
 def test_a_valid_speed_moves_the_tables_and_the_state_carries_over():
@@ -179,3 +232,30 @@ def test_a_reset_returns_to_the_first_grid_speed():
 def test_a_scheduled_ecu_runs_on_its_first_point():
     with pytest.raises(HilError, match="first point"):
         EcuNode(bus=NullBus(), calibration=SCHEDULE.points[1], schedule=SCHEDULE)
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--schedule", "/nonexistent.json"], "cannot read schedule"),
+    (["--schedule", "--calibration", "x.json"], "got both"),
+])
+def test_a_bad_schedule_option_is_one_line_and_exit_2_before_anything_starts(
+        argv, needle, capsys):
+    from hil.cli import main
+
+    assert main(["hil", "--vm", "never", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+
+
+def test_the_c_ecu_refuses_a_schedule_it_was_not_built_with(tmp_path):
+    from firmware_model.schedule_artefact import schedule_json
+    from firmware_model.schedule_cal import ScheduledCalibration
+    from hil.run.c_ecu_process import CEcuError, check_schedule
+
+    other = ScheduledCalibration(speeds=(10_000, 25_000), points=SCHEDULE.points[:2])
+    path = tmp_path / "other.json"
+    path.write_text(schedule_json(other))
+    check_schedule(None)
+    check_schedule("shipped")
+    with pytest.raises(CEcuError, match="the schedule it was built with"):
+        check_schedule(str(path))

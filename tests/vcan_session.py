@@ -54,6 +54,13 @@ PYTHON_CAN_ARGV = (HIL_ARGV.replace("$OUT/hil ", "$OUT/hil-python-can ")
 frame (tests/test_hil_vcan.py)."""
 C_ECU_ARGV = HIL_ARGV.replace("$OUT/hil ", "$OUT/hil-c ") + " --ecu-impl c"
 """The same run with the C ECU executable (firmware/host/porpoise_ecu_node.c)."""
+SCHED_ARGV = ("hil --interface socketcan --channel vcan0 --scenario ramp:195:205:0.3 "
+              "--hold 1.1 --duration 0.3 --out $OUT/hil-sched --timeout 1200 --finish caller "
+              "--schedule")
+"""A run of the shipped speed schedule across its 200 km/h grid point (VehicleSpeed over
+vcan0)."""
+SCHED_C_ARGV = SCHED_ARGV.replace("$OUT/hil-sched ", "$OUT/hil-sched-c ") + " --ecu-impl c"
+"""The same scheduled run with the C ECU executable (``--schedule``)."""
 C_PINGPONG_ROUND_TRIPS = 5000
 VCAN_FAULT = "corrupt-crc:2,duration=40"
 """The fault run over vcan0, by the in-process ECU and by the C ECU executable."""
@@ -63,6 +70,8 @@ STEPS: tuple[Step, ...] = (
     Step("hil", f"$PY -m hil {HIL_ARGV}", finish_argv=HIL_ARGV),
     Step("hil-python-can", f"$PY -m hil {PYTHON_CAN_ARGV}"),
     Step("hil-c", f"$PY -m hil {C_ECU_ARGV}", finish_argv=C_ECU_ARGV),
+    Step("hil-sched", f"$PY -m hil {SCHED_ARGV}", finish_argv=SCHED_ARGV),
+    Step("hil-sched-c", f"$PY -m hil {SCHED_C_ARGV}", finish_argv=SCHED_C_ARGV),
     Step("c-pingpong", f'"$C_PINGPONG" vcan0 {C_PINGPONG_ROUND_TRIPS}'),
     Step("play", f'head -n {PLAYED_LINES} "$(readlink -f $OUT/hil/latest)/can.log" '
          "> $OUT/short.log && $PY -m hil play $OUT/short.log --interface socketcan "

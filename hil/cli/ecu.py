@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_bus, add_calibration
+from hil.cli.options import add_bus, add_calibration, add_schedule
 from hil.cli.output import add_json, emit, flat_text
 
 if TYPE_CHECKING:
@@ -27,6 +27,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p = subparsers.add_parser("ecu", help="run the ECU node (fixed-point firmware) on a CAN bus")
     add_bus(p)
     add_calibration(p)
+    add_schedule(p)
     p.add_argument("--timeout", type=float, default=IDLE_TIMEOUT_S,
                    help="stop after this long without a frame [s]")
     p.add_argument("--ready-file", help="write this file once listening (for the runner)")

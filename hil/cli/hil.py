@@ -15,7 +15,14 @@ import sys
 from typing import TYPE_CHECKING
 
 from hil.cli.ecu import ECU_IMPLS
-from hil.cli.options import HIL_RUN, add_bus, add_calibration, add_mode, add_run_options
+from hil.cli.options import (
+    HIL_RUN,
+    add_bus,
+    add_calibration,
+    add_mode,
+    add_run_options,
+    add_schedule,
+)
 from hil.cli.output import add_json, emit, flat_text, progress
 from hil.cli.plant import check_hil_delay
 from hil.run.defaults import FinishAt
@@ -35,6 +42,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     add_run_options(p, defaults=HIL_RUN)
     add_mode(p)
     add_calibration(p)
+    add_schedule(p)
     p.add_argument("--ecu-impl", choices=ECU_IMPLS, default=ECU_IMPLS[0],
                    help="the ECU process: model (Python node, compiled firmware model) or c "
                    "(the C firmware's executable; `make hil ECU=c`)")
@@ -55,12 +63,15 @@ def add_subparser(subparsers: Subparsers) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from hil.run.hil_run import run_hil
+    from hil.run.run_config import schedule_from
 
     check_hil_delay(args)
+    schedule_from(args)  # a bad --schedule (or with --calibration) before anything starts
     if args.ecu_impl == "c":
-        from hil.run.c_ecu_process import check_calibration
+        from hil.run.c_ecu_process import check_calibration, check_schedule
 
         check_calibration(args.calibration)  # before a VM boots for nothing
+        check_schedule(args.schedule)
     rep = run_hil(args, progress)
     if isinstance(rep, int):  # the exit code of the run inside the VM
         return rep

@@ -153,6 +153,29 @@ def add_calibration(parser: argparse.ArgumentParser, *,
     parser.add_argument("--calibration", help=help_text)
 
 
+SHIPPED_SCHEDULE = "shipped"
+"""``--schedule`` without a file: the shipped schedule artefact."""
+
+
+def add_schedule(parser: argparse.ArgumentParser) -> None:
+    """``--schedule [FILE]`` (read by :func:`hil.run.run_config.schedule_from`)."""
+    parser.add_argument("--schedule", nargs="?", const=SHIPPED_SCHEDULE, default=None,
+                        metavar="FILE",
+                        help="run the speed-scheduled firmware: the schedule artefact FILE "
+                        "(porpoise calibrate --schedule), or the shipped one without FILE; "
+                        "the plant then sends VehicleSpeed every 10 ms")
+
+
+def firmware_argv(args: argparse.Namespace) -> list[str]:
+    """The ``--calibration`` and ``--schedule`` of ``args`` as a node's command line takes
+    them (what the ECU runs and the plant expects it to announce)."""
+    out: list[str] = []
+    for name in ("calibration", "schedule"):
+        if (value := getattr(args, name, None)) is not None:
+            out += [f"--{name}", str(value)]
+    return out
+
+
 def add_run_options(parser: argparse.ArgumentParser, *,
                     defaults: RunDefaults | None = None) -> argparse._ArgumentGroup:
     """The run options, as one argument group; returns the group.

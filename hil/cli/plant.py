@@ -8,7 +8,14 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_bus, add_calibration, add_mode, add_run_options, add_tuning
+from hil.cli.options import (
+    add_bus,
+    add_calibration,
+    add_mode,
+    add_run_options,
+    add_schedule,
+    add_tuning,
+)
 from hil.cli.output import add_json, emit, flat_text, progress
 from hil.errors import SimulationError
 
@@ -30,6 +37,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     add_run_options(p)
     add_mode(p)
     add_calibration(p, help_text="calibration the ECU must announce (default: shipped)")
+    add_schedule(p)
     p.add_argument("--out", default="out/hil/plant", help="output folder")
     p.add_argument("--run-id", type=int, default=1)
     p.add_argument("--timeout", type=float, default=HANDSHAKE_TIMEOUT_S,

@@ -9,7 +9,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_calibration
+from hil.cli.options import add_calibration, add_schedule
 from hil.cli.output import add_json, emit, metrics_text
 
 if TYPE_CHECKING:
@@ -25,6 +25,7 @@ def add_subparser(subparsers: Subparsers) -> None:
                               "command")
     p.add_argument("log", help=LOG_HELP)
     add_calibration(p)
+    add_schedule(p)  # after LOG on the command line, or with its FILE
     p.add_argument("--firmware", choices=("model", "c"), default="model",
                    help="the Python firmware model, or the C firmware (firmware/) frame by "
                    "frame")
@@ -37,10 +38,11 @@ def add_subparser(subparsers: Subparsers) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from hil.logs.replay import replay
-    from hil.run.run_config import calibration_from
+    from hil.run.run_config import calibration_from, schedule_from
 
     rep = replay(Path(args.log), calibration=calibration_from(args),
-                 allow_partial=args.allow_partial, firmware=args.firmware)
+                 allow_partial=args.allow_partial, firmware=args.firmware,
+                 schedule=schedule_from(args))
     out = rep.as_dict()
     emit(out, as_json=args.json, text=metrics_text(out))
     return 0 if rep.passed(allow_partial=args.allow_partial) else 1

@@ -20,6 +20,7 @@ import can
 import numpy as np
 
 from firmware_model.calibration import Calibration
+from firmware_model.schedule_cal import ScheduledCalibration
 from hil.frames.acceptance import VERDICTS, ReceiveTable, Verdict
 from hil.frames.codec import ACTUATOR_SIZE, LoopCodec
 from hil.frames.null_bus import NullBus
@@ -118,9 +119,11 @@ class GapFinder:
 
 def judge_frame_by_frame(frames: list[can.Message], fed: list[int], *,
                          calibration: Calibration, table: ReceiveTable,
-                         node: type[EcuNode] = EcuNode) -> Judged:
+                         node: type[EcuNode] = EcuNode,
+                         schedule: ScheduledCalibration | None = None) -> Judged:
     """Every fed frame through a fresh ECU node on a bus that keeps what it sends (``node``:
-    the node's class, :class:`firmware.ecu_node.CEcuNode` for the C firmware)."""
+    the node's class, :class:`firmware.ecu_node.CEcuNode` for the C firmware; scheduled on
+    ``schedule`` when given, ``calibration`` then being its first point)."""
     bus = NullBus(keep_sent=True)
     codes = np.empty(len(fed), dtype=np.int8)
     answers: list[bytes] = []
@@ -128,7 +131,8 @@ def judge_frame_by_frame(frames: list[can.Message], fed: list[int], *,
     finder = GapFinder(table)
     commands: Counter[RunCommand] = Counter()
     try:
-        ecu = node(bus=bus, calibration=calibration)
+        ecu = (node(bus=bus, calibration=calibration) if schedule is None
+               else node(bus=bus, calibration=schedule.points[0], schedule=schedule))
         actuator_id = ecu.codec.actuator_id
         for k, i in enumerate(fed):
             reception = ecu.receive(frames[i])

@@ -17,6 +17,11 @@ this DBC, a log whose CalibrationId frame names another calibration or DBC versi
 missing or reordered sensor frames where the answers part from the log because of them.
 ``--allow-partial`` checks what is usable up to the first gap and reports the gaps instead.
 
+A log of the speed-scheduled firmware (its CalibrationId names the schedule) is replayed with
+``schedule`` (``porpoise replay LOG --schedule [FILE]``): the ECU node scheduled on it, frame
+by frame (the fast path is the unscheduled firmware's), VehicleSpeed frames included, so its
+tables follow the logged speeds as the live ECU's did.
+
 A frame the ECU refuses (a wrong DLC, CRC or counter, an unknown identifier) is part of the
 replay, not unusable input: the report counts the verdicts and names the first refused
 frame. The check is ``complete`` only when it covered the whole run: every line read, no
@@ -37,6 +42,7 @@ from can_dbc.database import message
 from can_dbc.errors import DbcVersionError
 from can_dbc.version import check_log_version
 from firmware_model.calibration import Calibration
+from firmware_model.schedule_cal import ScheduledCalibration
 from hil.frames.acceptance import ReceiveTable, is_own_frame, receive_table
 from hil.frames.codec import loop_codec
 from hil.frames.run_control import decode_raw
@@ -86,22 +92,35 @@ class ReplayReport:
         return self.mismatches == 0 and (self.complete or allow_partial)
 
 
-def _identity(frames: list[can.Message], cal: Calibration, path: Path, db: Database) -> None:
+def _identity(frames: list[can.Message], firmware: Calibration | ScheduledCalibration,
+              path: Path, db: Database) -> None:
     ident = message(db, Frame.CALIBRATION_ID)
     for i, m in enumerate(frames):
         if m.arbitration_id != ident.frame_id or len(m.data) != ident.length:
             continue
         f = decode_raw(ident, m.data)
-        if f["CalibrationId_CalHash"] != cal.hash32:
+        if f["CalibrationId_CalHash"] != firmware.hash32:
             raise ReplayInputError(
                 f"{path}: frame {i}: the log was made with calibration "
-                f"0x{f['CalibrationId_CalHash']:08x}, the replay uses 0x{cal.hash32:08x}")
+                f"0x{f['CalibrationId_CalHash']:08x}, the replay uses 0x{firmware.hash32:08x}"
+                f"{_schedule_hint(f['CalibrationId_CalHash'], firmware)}")
         version = (f["CalibrationId_DbcMajor"], f["CalibrationId_DbcMinor"],
                    f["CalibrationId_DbcPatch"])
         try:
             check_log_version(version)  # the same major version (can_dbc/version.py)
         except DbcVersionError as exc:
             raise ReplayInputError(f"{path}: frame {i}: {exc}") from exc
+
+
+def _schedule_hint(logged: int, firmware: Calibration | ScheduledCalibration) -> str:
+    """A hint when the log's firmware is the shipped schedule and the replay's is not."""
+    if isinstance(firmware, ScheduledCalibration):
+        return ""
+    from firmware_model.schedule_artefact import shipped_schedule
+
+    if logged == shipped_schedule().hash32:
+        return " (the log's is the shipped speed schedule: replay it with --schedule)"
+    return ""
 
 
 @dataclass
@@ -121,8 +140,10 @@ class LoadedLog:
 
 
 def load_log(path: Path, *, calibration: Calibration, db: Database,
-             allow_partial: bool = False) -> LoadedLog:
-    """Read ``path`` and check it is usable with ``calibration`` and this DBC.
+             allow_partial: bool = False,
+             schedule: ScheduledCalibration | None = None) -> LoadedLog:
+    """Read ``path`` and check it is usable with ``calibration`` (or ``schedule``) and this
+    DBC.
 
     Raises
     ------
@@ -138,7 +159,7 @@ def load_log(path: Path, *, calibration: Calibration, db: Database,
                and not o and not m.is_extended_id for m, o in zip(frames, own, strict=True)):
         raise ReplayInputError(f"{path}: no SensorData frames of this DBC "
                                f"(ID 0x{table.sensor_id:03x}, {table.sensor_dlc} bytes)")
-    _identity(frames, calibration, path, db)
+    _identity(frames, schedule or calibration, path, db)
     actuator_id = message(db, Frame.ACTUATOR_CMD).frame_id
     return LoadedLog(log, table, [i for i, o in enumerate(own) if not o],
                      [i for i, o in enumerate(own) if o and frames[i].arbitration_id ==
@@ -146,10 +167,24 @@ def load_log(path: Path, *, calibration: Calibration, db: Database,
 
 
 def judge_log(log: LoadedLog, *, calibration: Calibration, fast: bool = True,
-              firmware: str = "model") -> Judged:
+              firmware: str = "model",
+              schedule: ScheduledCalibration | None = None) -> Judged:
     """The ECU's verdicts and answers on ``log``: the fast path when the log is clean (and
     ``fast``), else the ECU node frame by frame; ``firmware="c"`` runs every frame through
-    the C firmware's receive path (:mod:`firmware.ecu_node`), never the fast path."""
+    the C firmware's receive path (:mod:`firmware.ecu_node`), never the fast path; with a
+    ``schedule``, the scheduled ECU node frame by frame (the model only).
+
+    Raises
+    ------
+    ReplayInputError
+        A schedule with ``firmware="c"``.
+    """
+    if schedule is not None:
+        if firmware != "model":
+            raise ReplayInputError(f"{log.file.path}: a scheduled log replays through the "
+                                   f"firmware model (--firmware model), got {firmware!r}")
+        return judge_frame_by_frame(log.frames, log.fed, calibration=schedule.points[0],
+                                    table=log.table, schedule=schedule)
     if firmware != "model":
         from firmware.ecu_node import ecu_node_class  # builds the C firmware on first use
 
@@ -207,7 +242,8 @@ def _refuse(log: LoadedLog, gap: dict[str, Any]) -> ReplayInputError:
         "checks up to the gap)", frame=gap["frame"])
 
 
-def check_log(log: LoadedLog, judged: Judged, *, calibration: Calibration,
+def check_log(log: LoadedLog, judged: Judged, *,
+              calibration: Calibration | ScheduledCalibration,
               allow_partial: bool = False) -> ReplayReport:
     """Compare ``judged`` with ``log``'s commands (see the module docstring).
 
@@ -240,14 +276,19 @@ def check_log(log: LoadedLog, judged: Judged, *, calibration: Calibration,
 
 
 def replay(path: Path, *, calibration: Calibration, allow_partial: bool = False,
-           fast: bool = True, firmware: str = "model") -> ReplayReport:
+           fast: bool = True, firmware: str = "model",
+           schedule: ScheduledCalibration | None = None) -> ReplayReport:
     """Replay ``path`` through the firmware (see the module docstring).
 
     ``fast`` takes :mod:`hil.logs.replay_fast` for a clean log (the same result, one compiled
     firmware pass instead of the ECU node frame by frame). ``firmware``: ``"model"`` (the
     Python firmware) or ``"c"`` (the C firmware's receive path, frame by frame).
+    ``schedule``: the speed-scheduled firmware (model, frame by frame).
     """
     db = load_database()  # once: parsing the DBC costs milliseconds, mismatches may be many
-    log = load_log(path, calibration=calibration, db=db, allow_partial=allow_partial)
-    judged = judge_log(log, calibration=calibration, fast=fast, firmware=firmware)
-    return check_log(log, judged, calibration=calibration, allow_partial=allow_partial)
+    log = load_log(path, calibration=calibration, db=db, allow_partial=allow_partial,
+                   schedule=schedule)
+    judged = judge_log(log, calibration=calibration, fast=fast, firmware=firmware,
+                       schedule=schedule)
+    return check_log(log, judged, calibration=schedule or calibration,
+                     allow_partial=allow_partial)

@@ -50,7 +50,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import can
 import numpy as np
@@ -90,7 +90,7 @@ from plant_sim.jit import entry_point
 STATUS_EVERY = 100
 """Sensor frames between two EcuStatus frames (10 ms at 10 kHz)."""
 
-__all__ = ["MAX_LOST_IN_A_ROW", "EcuNode", "EcuState", "EcuStats", "Reception",
+__all__ = ["MAX_LOST_IN_A_ROW", "EcuNode", "EcuState", "EcuStats", "Reception", "ecu_node",
            "supervisor_limits"]
 
 
@@ -409,3 +409,12 @@ class EcuNode:
         else:  # STATUS_DUE
             self._tick_10ms()
         return False, None
+
+
+def ecu_node(bus: can.BusABC, *, calibration: Calibration,
+             schedule: ScheduledCalibration | None = None, **kwargs: Any) -> EcuNode:
+    """The ECU node on ``calibration``, or scheduled on ``schedule`` (on its first point:
+    ``calibration`` is then not used)."""
+    if schedule is not None:
+        return EcuNode(bus=bus, calibration=schedule.points[0], schedule=schedule, **kwargs)
+    return EcuNode(bus=bus, calibration=calibration, **kwargs)

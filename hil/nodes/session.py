@@ -27,7 +27,7 @@ from hil.frames.null_bus import NullBus
 from hil.frames.raw_port import RawPort
 from hil.frames.run_control import LoopMode, RunCommand, RunController, wait_for_calibration_id
 from hil.loop.simulation import ControllerKind, SimConfig, SimResult, simulate
-from hil.nodes.ecu import EcuNode
+from hil.nodes.ecu import EcuNode, ecu_node
 from hil.nodes.plant import PlantNode, PlantRunReport
 
 
@@ -63,14 +63,6 @@ def scheduled_config(config: SimConfig, schedule: ScheduledCalibration | None) -
     """``config`` on ``schedule``'s grid (the plant then sends VehicleSpeed); unchanged
     without one."""
     return config if schedule is None else replace(config, schedule_kmh=schedule.speeds_kmh)
-
-
-def ecu_node(bus: can.BusABC, *, calibration: Calibration,
-             schedule: ScheduledCalibration | None = None, **kwargs: Any) -> EcuNode:
-    """The ECU node on ``calibration``, or scheduled on ``schedule`` (on its first point)."""
-    if schedule is not None:
-        return EcuNode(bus=bus, calibration=schedule.points[0], schedule=schedule, **kwargs)
-    return EcuNode(bus=bus, calibration=calibration, **kwargs)
 
 
 def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = LoopMode.LOCKSTEP,

@@ -6,8 +6,10 @@ ECU node in C with the C receive path; this module builds it (or takes it from t
 cache: the VM's runs find the one the host built before the boot), runs it in the
 foreground and returns its report.
 
-It runs the calibration it was compiled with, the shipped one: another ``--calibration``
-is refused here, before anything starts, rather than by the plant's calibration check.
+It runs the calibration it was compiled with, the shipped one, or with ``--schedule`` the
+shipped schedule it was compiled with (``--schedule`` to the executable): another
+``--calibration`` or schedule file is refused here, before anything starts, rather than by
+the plant's calibration check.
 """
 
 from __future__ import annotations
@@ -52,6 +54,27 @@ def check_calibration(calibration: str | None) -> None:
                         "model ECU (--impl model) for another calibration")
 
 
+def check_schedule(schedule: str | None) -> None:
+    """Refuse a schedule the C ECU was not built with.
+
+    Raises
+    ------
+    CEcuError
+        ``schedule`` names a file whose schedule is not the shipped one.
+    """
+    from hil.cli.options import SHIPPED_SCHEDULE
+
+    if schedule is None or schedule == SHIPPED_SCHEDULE:
+        return
+    from firmware_model.schedule_artefact import load_schedule, shipped_schedule
+
+    given, shipped = load_schedule(Path(schedule)), shipped_schedule()
+    if given.hash32 != shipped.hash32:
+        raise CEcuError(f"--impl c runs the schedule it was built with (0x{shipped.hash32:08x}, "
+                        f"the shipped one); {schedule} is 0x{given.hash32:08x}: use the "
+                        "model ECU (--impl model) for another schedule")
+
+
 def run_c_ecu(args: argparse.Namespace) -> dict[str, Any]:
     """Serve as the C ECU on ``args.channel`` until STOP or ``--timeout`` seconds idle.
 
@@ -64,7 +87,10 @@ def run_c_ecu(args: argparse.Namespace) -> dict[str, Any]:
         raise CEcuError(f"--impl c: expected --interface socketcan (the C ECU opens a raw "
                         f"AF_CAN socket), got {args.interface!r}")
     check_calibration(args.calibration)
+    check_schedule(args.schedule)
     cmd = [str(c_ecu_executable()), args.channel, "--timeout", str(args.timeout)]
+    if args.schedule is not None:
+        cmd.append("--schedule")
     if args.ready_file:
         cmd += ["--ready-file", args.ready_file]
     done = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=sys.stderr, text=True,

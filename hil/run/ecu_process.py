@@ -16,9 +16,9 @@ from typing import Any
 import can
 
 from hil.frames.port import FramePath
-from hil.nodes.ecu import EcuNode
+from hil.nodes.ecu import ecu_node
 from hil.run.logger import buffer_bus
-from hil.run.run_config import calibration_from
+from hil.run.run_config import calibration_from, schedule_from
 
 RX_BUFFER_S = 1.0
 """The ECU socket's receive buffer holds this long of the loop at its design rate: a play at
@@ -31,8 +31,8 @@ def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
     bus = can.Bus(interface=args.interface, channel=args.channel)
     buffer_bus(bus, seconds=RX_BUFFER_S)  # for when the ECU is off the CPU (a play at its timing)
     try:
-        ecu = EcuNode(bus=bus, calibration=calibration_from(args),
-                      frame_path=FramePath(args.frame_path))
+        ecu = ecu_node(bus, calibration=calibration_from(args), schedule=schedule_from(args),
+                       frame_path=FramePath(args.frame_path))
         if args.ready_file:  # the runner starts the plant once the ECU listens
             Path(args.ready_file).write_text(f"{time.time()}\n")
         sys.stderr.write(f"  .. ecu: ready on {args.interface}:{args.channel}, "
@@ -46,4 +46,6 @@ def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
             "rejected_frames": {r.value: n for r, n in ecu.sensor_rx.rejected.items()},
             "sensor_task_us": (ecu.stats.task_time_s / ecu.stats.timed_cycles * 1e6
                                if ecu.stats.timed_cycles else None),  # python-can's path
-            "calibration_hash": ecu.calibration.content_hash}
+            "calibration_hash": (ecu.schedule or ecu.calibration).content_hash,
+            "scheduled": ecu.scheduled is not None,
+            **({"speed": ecu.scheduled.report()} if ecu.scheduled else {})}

@@ -25,6 +25,7 @@ from hil.errors import HilError
 
 if TYPE_CHECKING:
     from firmware_model.calibration import Calibration
+    from firmware_model.schedule_cal import ScheduledCalibration
     from hil.loop.simulation import SimConfig, SimResult
     from hil.nodes.plant import PlantRunReport
 
@@ -85,8 +86,10 @@ def load_loop(out: Path, *, config: SimConfig) -> tuple[SimResult, np.ndarray]:
 
 
 def finish_run(out: Path, *, config: SimConfig, calibration: Calibration,
-               progress: Callable[[str], None]) -> dict[str, Any]:
-    """Complete the run folder ``out``; return its whole summary.
+               progress: Callable[[str], None],
+               schedule: ScheduledCalibration | None = None) -> dict[str, Any]:
+    """Complete the run folder ``out``; return its whole summary (a scheduled run's
+    co-simulation on ``schedule``).
 
     ``summary["phases_s"]["after"]`` gets the time this took.
     """
@@ -100,14 +103,15 @@ def finish_run(out: Path, *, config: SimConfig, calibration: Calibration,
     hil, commands = load_loop(out, config=config)
     if summary["mode"] == "lockstep":
         progress("co-simulation of the same run, for the bit-identity check")
-        cmp = compare_with_cosim(commands, cosim_reference(config, calibration=calibration))
+        cmp = compare_with_cosim(commands, cosim_reference(config, calibration=calibration,
+                                                           schedule=schedule))
         summary["bit_identical_to_cosim"] = cmp.bit_identical
         summary["cosim_comparison"] = cmp.as_dict()
         summary.update(sim_time_log(out, summary, progress=progress))  # log_sim_time
     else:
         summary["bit_identical_to_cosim"] = None  # realtime runs are not deterministic
     progress("open loop of the same scenario, for the plots")
-    ol = simulate(replace(config, closed_loop=False))
+    ol = simulate(replace(config, closed_loop=False, schedule_kmh=()))
     summary["open_loop_min_floor_height_m"] = ol.metrics.min_floor_height_m
     summary["plot"] = str(plot_runs([("closed loop (HIL)", hil), ("open loop", ol)],
                                     out / "plot.png",

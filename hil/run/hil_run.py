@@ -63,14 +63,12 @@ def _node_cmd(args: argparse.Namespace, node: str, extra: list[str]) -> list[str
 
 
 def _plant_args(args: argparse.Namespace, run_dir: Path) -> list[str]:
-    """The ``porpoise plant`` options: every run option of ``porpoise hil``, whole."""
-    from hil.cli.options import run_option_argv
+    """The ``porpoise plant`` options: every run option of ``porpoise hil``, whole, and the
+    firmware the ECU is to announce."""
+    from hil.cli.options import firmware_argv, run_option_argv
 
-    out = [*run_option_argv(args), "--mode", args.mode, "--time-scale", str(args.time_scale),
-           "--out", str(run_dir), "--json", "--loop-only"]
-    if args.calibration:
-        out += ["--calibration", args.calibration]
-    return out
+    return [*run_option_argv(args), "--mode", args.mode, "--time-scale", str(args.time_scale),
+            "--out", str(run_dir), "--json", "--loop-only", *firmware_argv(args)]
 
 
 def stop_processes(procs: list[subprocess.Popen[str]], *, close_pipes: bool) -> None:
@@ -149,12 +147,12 @@ def finish_here(args: argparse.Namespace, run_dir: Path,
                 progress: Callable[[str], None]) -> dict[str, Any]:
     """:func:`finish_run` of a ``porpoise hil`` run folder here, its time added to
     ``after``; ``total`` set (from this process's start)."""
-    from hil.run.run_config import calibration_from, hil_config
+    from hil.run.run_config import calibration_from, hil_config, schedule_from
 
     t0 = time.time()
     loop_after = read_summary(run_dir)["phases_s"]["after"]
     summary = finish_run(run_dir, config=hil_config(args), calibration=calibration_from(args),
-                         progress=progress)
+                         schedule=schedule_from(args), progress=progress)
     phases = summary["phases_s"]
     phases["total"] = time.time() - _STARTED_AT
     phases["after"] = loop_after + (time.time() - t0)
@@ -171,7 +169,7 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
            "--frame-path", args.frame_path, *run_option_argv(args), "--mode", args.mode,
            "--time-scale", str(args.time_scale), "--timeout", str(args.timeout),
            "--ecu-impl", args.ecu_impl]
-    for name in ("calibration", "log", "log_rcvbuf"):
+    for name in ("calibration", "schedule", "log", "log_rcvbuf"):
         value = getattr(args, name)
         if value is not None:
             out += [f"--{name.replace('_', '-')}", str(value)]
@@ -191,6 +189,8 @@ def run_hil(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[s
         door = open_door(args.channel, policy=VmPolicy(args.vm), progress=progress)
         if not door.on_host:
             return _in_vm(args, progress)
+    from hil.cli.options import firmware_argv
+
     root = Path(args.out)
     run_dir = new_run_dir(root, args.scenario)
     log_path = run_dir / (args.log or "can.log")
@@ -201,7 +201,8 @@ def run_hil(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[s
         # Both start at once: their imports overlap (minutes in the VM), and the plant
         # repeats START every second until the ECU, once listening, answers.
         ecu = subprocess.Popen(_node_cmd(args, "ecu", ["--json", "--timeout", str(args.timeout),
-                                                       "--impl", args.ecu_impl]),
+                                                       "--impl", args.ecu_impl,
+                                                       *firmware_argv(args)]),
                                stdout=subprocess.PIPE, text=True)
         procs.append(ecu)
         plant = subprocess.Popen(_node_cmd(args, "plant", [*_plant_args(args, run_dir),

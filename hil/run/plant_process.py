@@ -19,6 +19,7 @@ from typing import Any
 from can_dbc import Frame, load_database
 from can_dbc.database import message
 from firmware_model.calibration import Calibration
+from firmware_model.schedule_cal import ScheduledCalibration
 from hil.frames.port import FramePath
 from hil.frames.run_control import (
     HandshakeError,
@@ -33,7 +34,7 @@ from hil.nodes.plant import PlantNode, PlantRunReport
 from hil.nodes.session import CalibrationMismatchError, open_bus
 from hil.run.finish import finish_run, save_loop
 from hil.run.realtime import judge_report
-from hil.run.run_config import calibration_from
+from hil.run.run_config import calibration_from, schedule_from
 
 
 def _start(ctl: RunController, bus: Any, *, run_id: int, mode: LoopMode,
@@ -74,7 +75,8 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
               progress: Callable[[str], None]) -> dict[str, Any]:
     """Drive one run against the ECU on the bus; write the run folder."""
     mode = LoopMode.REALTIME if args.mode == "realtime" else LoopMode.LOCKSTEP
-    cal = calibration_from(args)
+    cal, schedule = calibration_from(args), schedule_from(args)
+    identity = schedule or cal  # what the ECU must announce
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bus = open_bus(args.interface, args.channel)
@@ -83,9 +85,10 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
         node = PlantNode(bus=bus, config=config, reply_timeout_s=args.reply_timeout,
                          frame_path=FramePath(args.frame_path), time_scale=args.time_scale)
         announced = _start(ctl, bus, run_id=args.run_id, mode=mode, timeout_s=args.timeout)
-        if announced != cal.hash32:
-            raise CalibrationMismatchError(f"expected calibration 0x{cal.hash32:08x}, the ECU "
-                                      f"announced 0x{announced:08x}")
+        if announced != identity.hash32:
+            raise CalibrationMismatchError(
+                f"expected {'schedule' if schedule else 'calibration'} 0x{identity.hash32:08x}, "
+                f"the ECU announced 0x{announced:08x}")
         n = config.n_steps
         progress(f"plant: {mode.name.lower()} run of {n} cycles ({n * config.dt_s:.1f} s "
                  f"simulated) on {args.interface}:{args.channel}")
@@ -96,12 +99,13 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
         ecu_status = _final_ecu_status(bus, wait_s=0.5)
     finally:
         bus.shutdown()
-    return _summarise(args, config, cal, report, ecu_status, out, progress,
+    return _summarise(args, config, cal, schedule, report, ecu_status, out, progress,
                       loop_started_at=loop_started_at)
 
 
 def _summarise(args: argparse.Namespace, config: SimConfig, cal: Calibration,
-               report: PlantRunReport, ecu_status: dict[str, int] | None, out: Path,
+               schedule: ScheduledCalibration | None, report: PlantRunReport,
+               ecu_status: dict[str, int] | None, out: Path,
                progress: Callable[[str], None], *, loop_started_at: float
                ) -> dict[str, Any]:
     summary: dict[str, Any] = {
@@ -110,7 +114,8 @@ def _summarise(args: argparse.Namespace, config: SimConfig, cal: Calibration,
         "scenario": config.profile.name, "environment": config.environment.describe(),
         "cycles": int(report.commands.size),
         "cycles_per_s": report.cycles_per_s, "wall_time_s": report.wall_s,
-        "calibration_hash": cal.content_hash,
+        "calibration_hash": (schedule or cal).content_hash,
+        "schedule_kmh": list(config.schedule_kmh),
         "ecu_status": ecu_status,
         "ecu_rejected_frames": (sum(v for k, v in ecu_status.items() if k.startswith("Rej"))
                                 if ecu_status else None),
@@ -131,4 +136,4 @@ def _summarise(args: argparse.Namespace, config: SimConfig, cal: Calibration,
     save_loop(out, report=report, summary=summary)
     if getattr(args, "loop_only", False):
         return summary
-    return finish_run(out, config=config, calibration=cal, progress=progress)
+    return finish_run(out, config=config, calibration=cal, schedule=schedule, progress=progress)

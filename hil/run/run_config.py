@@ -16,16 +16,48 @@ from typing import TYPE_CHECKING, Any
 
 from firmware_model.calibration import Calibration, load_calibration, shipped_calibration
 from firmware_model.design import DesignInputs, LqiTuning, ObserverTuning
-from hil.errors import SimulationError
+from hil.errors import HilError, SimulationError
 
 if TYPE_CHECKING:
+    from firmware_model.schedule_cal import ScheduledCalibration
     from hil.loop.simulation import SimConfig
     from plant_sim.environment import Environment
 
 
+class FirmwareOptionError(HilError):
+    """``--calibration`` and ``--schedule`` together: a schedule holds its own tables."""
+
+
 def calibration_from(args: argparse.Namespace) -> Calibration:
-    """The ``--calibration FILE`` given, or the shipped one."""
+    """The ``--calibration FILE`` given, or the shipped one; with ``--schedule``, the
+    schedule's first point (the formats and limits every point shares)."""
+    schedule = schedule_from(args)
+    if schedule is not None:
+        return schedule.points[0]
     return load_calibration(Path(args.calibration)) if args.calibration else shipped_calibration()
+
+
+def schedule_from(args: argparse.Namespace) -> ScheduledCalibration | None:
+    """The ``--schedule [FILE]`` given (the shipped one without a file), else ``None``.
+
+    Raises
+    ------
+    FirmwareOptionError
+        ``--calibration`` was given too.
+    CalibrationError
+        The file is not a valid schedule artefact (its reason).
+    """
+    value = getattr(args, "schedule", None)
+    if value is None:
+        return None
+    if getattr(args, "calibration", None):
+        raise FirmwareOptionError(
+            f"expected --calibration or --schedule, got both ({args.calibration}, {value}): a "
+            "schedule holds its own tables")
+    from firmware_model.schedule_artefact import load_schedule, shipped_schedule
+    from hil.cli.options import SHIPPED_SCHEDULE
+
+    return shipped_schedule() if value == SHIPPED_SCHEDULE else load_schedule(Path(value))
 
 
 def design_inputs(args: argparse.Namespace) -> DesignInputs:
@@ -40,7 +72,8 @@ def design_inputs(args: argparse.Namespace) -> DesignInputs:
 
 
 def hil_config(args: argparse.Namespace) -> SimConfig:
-    """The plant's side of a HIL run: the closed loop with the fixed-point firmware.
+    """The plant's side of a HIL run: the closed loop with the fixed-point firmware (on the
+    ``--schedule``'s grid when given: the plant then sends VehicleSpeed).
 
     The firmware runs on its calibration alone, so a namespace without the tuning options
     (``porpoise hil`` takes none) gets the study's design inputs, which it does not use.
@@ -50,7 +83,9 @@ def hil_config(args: argparse.Namespace) -> SimConfig:
     from hil.loop.simulation import ControllerKind
 
     design = design_inputs(args) if hasattr(args, "v_star") else DesignInputs()
-    return replace(sim_config(args, closed_loop=True, design=design),
+    schedule = schedule_from(args)
+    return replace(sim_config(args, closed_loop=True, design=design,
+                              schedule_kmh=schedule.speeds_kmh if schedule else ()),
                    controller=ControllerKind.FIXED)
 
 
@@ -76,7 +111,8 @@ def environment(args: argparse.Namespace) -> Environment:
 
 
 def sim_config(args: argparse.Namespace, *, closed_loop: bool,
-               design: DesignInputs | None = None) -> SimConfig:
+               design: DesignInputs | None = None,
+               schedule_kmh: tuple[float, ...] = ()) -> SimConfig:
     """A :class:`~hil.loop.simulation.SimConfig` from the run and tuning options.
 
     A ``--hold`` of ``None`` takes :class:`SimConfig`'s own (the study's 3 s); ``design``
@@ -103,5 +139,5 @@ def sim_config(args: argparse.Namespace, *, closed_loop: bool,
         closed_loop=closed_loop, duration_s=args.duration, seed=args.seed,
         delay_samples=args.delay, ref_raise_m=args.ref_raise, sensors=sensors,
         design_inputs=design or design_inputs(args), controller=ControllerKind(args.controller),
-        startup=StartUp(args.startup), **optional,
+        startup=StartUp(args.startup), schedule_kmh=schedule_kmh, **optional,
     )
