@@ -10,7 +10,9 @@ Folders, shipped with the package (package data):
   :mod:`firmware_model.e2e`), ``porpoise_codec`` (the loop frames of
   :mod:`hil.frames.codec`), ``porpoise_ecu`` (the whole receive path of
   :mod:`hil.loop.ecu_task`: the entry points of the CAN receive interrupt and of the 10 kHz
-  timer), ``porpoise_cal`` (the calibration's CRC-32 and format check at init). The
+  timer; scheduled, the VehicleSpeed frame's and the 10 ms task's), ``porpoise_speed`` (the
+  scheduled ECU's speed input of :mod:`firmware_model.speed_input`), ``porpoise_cal`` (the
+  calibration's CRC-32 and format check at init). The
   calibration table's type and numbers come from the generated header
   ``firmware_model/data/porpoise_calibration.h``;
 * ``host/``: what only the host builds: ``porpoise_sil`` (the state in the model's layout,

@@ -140,13 +140,15 @@ def firmware_sources() -> list[Path]:
 
 
 def sources(artefact: Artefact) -> list[Path]:
-    """The C files of ``artefact``: the firmware, the SIL access, and the driver's main; the
+    """The C files of ``artefact``: the firmware (every file of ``src/``), the SIL access,
+    and the driver's main; the ECU node's protocol and its command line and socket; the
     ping-pong is a host tool of its own."""
     host = package_dir("host")
     if artefact is Artefact.PINGPONG:
         return [host / "porpoise_pingpong.c"]
     if artefact is Artefact.ECU_NODE:
-        return [*firmware_sources(), host / "porpoise_ecu_node.c"]
+        return [*firmware_sources(), host / "porpoise_ecu_node.c",
+                host / "porpoise_ecu_node_io.c"]
     files = [*firmware_sources(), host / "porpoise_sil.c"]
     if artefact is not Artefact.LIBRARY:
         files.append(host / "porpoise_driver.c")

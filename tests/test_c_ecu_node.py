@@ -42,8 +42,8 @@ def exe():
     return build(Artefact.ECU_NODE)
 
 
-def _defines(name: str) -> dict[str, int]:
-    text = (package_dir("host") / name).read_text()
+def _defines(name: str, folder: str = "host") -> dict[str, int]:
+    text = (package_dir(folder) / name).read_text()
     pattern = r"#define (PORPOISE_\w+) (0x[0-9A-Fa-f]+|\d+)u"
     return {m[1]: int(m[2], 0) for m in re.finditer(pattern, text)}
 
@@ -51,15 +51,24 @@ def _defines(name: str) -> dict[str, int]:
 def test_the_c_nodes_identifiers_and_version_are_the_dbcs():
     d = _defines("porpoise_can_ids.h")
     for frame, key in ((Frame.ACTUATOR_CMD, "ACTUATOR_CMD"), (Frame.SENSOR_DATA, "SENSOR_DATA"),
-                       (Frame.RUN_CONTROL, "RUN_CONTROL"), (Frame.ECU_STATUS, "ECU_STATUS"),
+                       (Frame.VEHICLE_SPEED, "VEHICLE_SPEED"), (Frame.RUN_CONTROL, "RUN_CONTROL"),
+                       (Frame.ECU_STATUS, "ECU_STATUS"), (Frame.ECU_SPEED, "ECU_SPEED"),
                        (Frame.PLANT_TRUTH, "PLANT_TRUTH"),
                        (Frame.CALIBRATION_ID, "CALIBRATION_ID")):
         assert d[f"PORPOISE_ID_{key}"] == message(DB, frame).frame_id, key
-    assert len(DB.messages) == 6  # every frame of the DBC is known to the node
+    assert len(DB.messages) == 8  # every frame of the DBC is known to the node
     ctl = message(DB, Frame.RUN_CONTROL)
     assert d["PORPOISE_RUN_CONTROL_DLC"] == ctl.length
     assert d["PORPOISE_RUN_CONTROL_DATA_ID"] == e2e_data_id(ctl)
     assert d["PORPOISE_ECU_STATUS_DLC"] == message(DB, Frame.ECU_STATUS).length
+    assert d["PORPOISE_ECU_SPEED_DLC"] == message(DB, Frame.ECU_SPEED).length
+    assert e2e_data_id(message(DB, Frame.ECU_SPEED)) is None  # no E2E on a status frame
+    # the frames the firmware checks itself (porpoise_codec.h): DLCs and E2E data IDs
+    codec = _defines("porpoise_codec.h", "include")
+    for frame, key in ((Frame.SENSOR_DATA, "SENSOR"), (Frame.ACTUATOR_CMD, "ACTUATOR"),
+                       (Frame.VEHICLE_SPEED, "VEHICLE_SPEED")):
+        assert codec[f"PORPOISE_{key}_DLC"] == message(DB, frame).length, key
+        assert codec[f"PORPOISE_{key}_DATA_ID"] == e2e_data_id(message(DB, frame)), key
     assert d["PORPOISE_CALIBRATION_ID_DLC"] == message(DB, Frame.CALIBRATION_ID).length
     assert d["PORPOISE_RUN_CONTROL_MAX_DELTA"] == RUN_CONTROL_MAX_DELTA
     assert {c: d[f"PORPOISE_CMD_{c.name}"] for c in RunCommand} == {c: c.value for c in RunCommand}

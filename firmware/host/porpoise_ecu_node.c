@@ -3,79 +3,72 @@
  * (`porpoise ecu --impl c`, `make hil ECU=c`).
  *
  *   porpoise_ecu_node CHANNEL [--timeout S] [--ready-file PATH] [--rcvbuf BYTES]
- *                     [--status-each-frame]
+ *                     [--status-each-frame] [--schedule]
  *   porpoise_ecu_node --fd N [--timeout S] ...     (a socket already open: the host tests)
  *
  * It speaks the protocol of the Python ECU node (hil/nodes/ecu.py), frame for frame:
  *   - RunControl: DLC and E2E Profile 1 check on its own receiver (any counter jump), the
  *     command value; START and RESET reset the firmware (porpoise_ecu_reset) and announce
- *     the calibration (CalibrationId: PORPOISE_CAL_HASH32 and the DBC's version), STOP ends
+ *     the calibration (CalibrationId: the table's hash32 and the DBC's version), STOP ends
  *     the run with a last EcuStatus and the process; a refused one is counted and ignored;
  *   - SensorData during a run: porpoise_ecu_on_sensor_frame (the receive interrupt's work),
- *     the ActuatorCmd answer, an EcuStatus every 100 answered frames (with
- *     --status-each-frame: after every SensorData frame of the run, answered or refused, so
- *     that the fault harness, hil/faults/external_ecu.py, knows the frame handled and the
- *     state it left); outside a run it is checked on the same receiver and ignored;
+ *     the ActuatorCmd answer, an EcuStatus every 100 answered frames (the 10 ms task; with
+ *     --status-each-frame also after every other SensorData frame of the run, answered or
+ *     refused, so that the fault harness, hil/faults/external_ecu.py, knows the frame
+ *     handled and the state it left); outside a run it is checked on the same receiver and
+ *     ignored;
  *   - as the acceptance (hil/frames/acceptance.py) screens: error, remote and CAN FD frames
  *     and the DBC's frames of other nodes are ignored; a 29-bit identifier or one not in the
  *     DBC is counted in EcuStatus_RejUnknownId.
+ * With --schedule the firmware runs the compiled-in speed schedule (porpoise_schedule,
+ * porpoise_ecu_init_scheduled; refused at start if porpoise_sched_check fails): its
+ * CalibrationId carries the schedule's hash32; VehicleSpeed frames are checked on their own
+ * receiver (refusals in the SensorData counters) and, during a run, given to the speed
+ * input (porpoise_ecu_on_speed_frame); the 10 ms task first ticks the speed input
+ * (porpoise_ecu_on_status_tick), and every EcuStatus is followed by an EcuSpeed frame (at
+ * STOP too, without a tick). Without it VehicleSpeed is ignored and no EcuSpeed is sent.
  * The plant is the time master (lockstep): the 10 kHz timer is not armed.
  *
  * At the end (STOP, or no frame for --timeout seconds) it prints one JSON line with its
- * counters. Exit 0; 2 on a usage or socket error; 3 if the firmware refused its calibration.
+ * counters. Exit 0; 2 on a usage or socket error; 3 if the firmware refused its calibration
+ * or its schedule.
  *
  * Host code: POSIX and Linux headers, not firmware (no MISRA claim); C99, warnings as
- * errors, as every file of the project's C.
+ * errors, as every file of the project's C. The command line and the socket:
+ * porpoise_ecu_node_io.c.
  */
 #define _DEFAULT_SOURCE 1
 
 #include <errno.h>
 #include <linux/can.h>
-#include <linux/can/raw.h>
-#include <net/if.h>
 #include <stdint.h>
 #include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-#include <sys/ioctl.h>
-#include <sys/socket.h>
-#include <sys/time.h>
 #include <unistd.h>
 
 #include "porpoise_can_ids.h"
-#include "porpoise_ecu.h"
-#include "porpoise_fixed.h"
 #include "porpoise_calibration.h"
+#include "porpoise_ecu.h"
+#include "porpoise_ecu_node_io.h"
+#include "porpoise_fixed.h"
+#include "porpoise_schedule.h"
 
-enum { FRAME_BYTES = 16, FD_FRAME_BYTES = 72, STATUS_EVERY = 100 };
-
-#define DEFAULT_RCVBUF (21100 * 1024) /* 1 s of the loop's frames (hil/run/logger.py) */
+enum { STATUS_EVERY = 100 };
 
 typedef struct {
     int fd;
     porpoise_ecu_t ecu;
     porpoise_e2e_rx_t control_rx;
     int active;
+    int scheduled;
     uint32_t cycles;
     uint32_t frames_received;
     uint32_t ignored;
     uint32_t run_controls;
     uint32_t run_control_rejected;
     uint32_t unknown_id;
+    uint32_t speed_frames; /* valid VehicleSpeed frames given to the speed input in a run */
     int status_each_frame;
 } node_t;
-
-static int send_frame(const node_t *n, uint32_t id, const uint8_t *data, uint8_t len)
-{
-    uint8_t f[FRAME_BYTES];
-    memset(f, 0, sizeof f);
-    f[0] = (uint8_t)(id & 0xFFu);
-    f[1] = (uint8_t)((id >> 8) & 0xFFu);
-    f[4] = len;
-    f[7] = len; /* len8_dlc, as python-can packs a classical frame */
-    memcpy(&f[8], data, len);
-    return (write(n->fd, f, sizeof f) == (ssize_t)sizeof f) ? 0 : -1;
-}
 
 static void put_le(uint8_t *out, uint64_t value, uint32_t bytes)
 {
@@ -84,17 +77,37 @@ static void put_le(uint8_t *out, uint64_t value, uint32_t bytes)
     }
 }
 
+/* The identity on the wire: the hash32 of the table the controller runs (the schedule's
+ * tables carry the schedule's). */
+static uint32_t identity(const node_t *n)
+{
+    return n->ecu.ctrl.cal->hash32;
+}
+
 static int send_calibration_id(const node_t *n)
 {
     uint8_t d[PORPOISE_CALIBRATION_ID_DLC];
-    put_le(d, PORPOISE_CAL_HASH32, 4u);
+    put_le(d, identity(n), 4u);
     d[4] = PORPOISE_DBC_MAJOR;
     d[5] = PORPOISE_DBC_MINOR;
     d[6] = PORPOISE_DBC_PATCH;
-    return send_frame(n, PORPOISE_ID_CALIBRATION_ID, d, PORPOISE_CALIBRATION_ID_DLC);
+    return porpoise_node_send(n->fd, PORPOISE_ID_CALIBRATION_ID, d, PORPOISE_CALIBRATION_ID_DLC);
 }
 
-/* EcuStatus: the 12-bit counters wrap (the DBC's rule), the state is INIT outside a run. */
+/* EcuSpeed: the held speed, the stale flag, the counters' low 12 bits (the DBC's rule). */
+static int send_speed(const node_t *n)
+{
+    const porpoise_speed_t *s = &n->ecu.speed;
+    uint64_t v = (uint64_t)s->held | ((uint64_t)(s->stale & 1u) << 16)
+                 | ((uint64_t)(s->timeouts % 4096u) << 20)
+                 | ((uint64_t)(s->implausible % 4096u) << 32);
+    uint8_t d[PORPOISE_ECU_SPEED_DLC];
+    put_le(d, v, PORPOISE_ECU_SPEED_DLC);
+    return porpoise_node_send(n->fd, PORPOISE_ID_ECU_SPEED, d, PORPOISE_ECU_SPEED_DLC);
+}
+
+/* EcuStatus: the 12-bit counters wrap (the DBC's rule), the state is INIT outside a run; a
+ * scheduled node's EcuSpeed right after it. */
 static int send_status(node_t *n)
 {
     const porpoise_ecu_t *e = &n->ecu;
@@ -108,7 +121,10 @@ static int send_status(node_t *n)
     uint8_t d[PORPOISE_ECU_STATUS_DLC];
     put_le(d, v, PORPOISE_ECU_STATUS_DLC);
     n->ecu.saturated = 0u;
-    return send_frame(n, PORPOISE_ID_ECU_STATUS, d, PORPOISE_ECU_STATUS_DLC);
+    if (porpoise_node_send(n->fd, PORPOISE_ID_ECU_STATUS, d, PORPOISE_ECU_STATUS_DLC) != 0) {
+        return -1;
+    }
+    return (n->scheduled != 0) ? send_speed(n) : 0;
 }
 
 static void count_refused(node_t *n, porpoise_rx_code_t code)
@@ -143,7 +159,7 @@ static int on_run_control(node_t *n, const uint8_t *data, uint32_t len)
     }
     if (command == PORPOISE_CMD_STOP) {
         n->active = 0;
-        return (send_status(n) == 0) ? 1 : -1;
+        return (send_status(n) == 0) ? 1 : -1; /* the last status: no 10 ms tick */
     }
     return 0; /* NOP */
 }
@@ -167,18 +183,41 @@ static int on_sensor(node_t *n, const uint8_t *data, uint32_t len)
     if (code > PORPOISE_RX_OK_SOME_LOST) {
         return (n->status_each_frame != 0) ? send_status(n) : 0; /* counted by the path */
     }
-    if (send_frame(n, PORPOISE_ID_ACTUATOR_CMD, out, PORPOISE_ACTUATOR_DLC) != 0) {
+    if (porpoise_node_send(n->fd, PORPOISE_ID_ACTUATOR_CMD, out, PORPOISE_ACTUATOR_DLC) != 0) {
         return -1;
     }
     n->cycles = porpoise_count_up(n->cycles);
-    return ((n->status_each_frame != 0) || ((n->cycles % STATUS_EVERY) == 0u)) ? send_status(n)
-                                                                                : 0;
+    if ((n->cycles % STATUS_EVERY) == 0u) { /* the 10 ms task */
+        porpoise_ecu_on_status_tick(&n->ecu);
+        return send_status(n);
+    }
+    return (n->status_each_frame != 0) ? send_status(n) : 0;
+}
+
+/* VehicleSpeed: ignored unchecked by an unscheduled node (another node's frame, as the
+ * acceptance has it); checked by a scheduled one, in a run given to the speed input. */
+static void on_speed(node_t *n, const uint8_t *data, uint32_t len)
+{
+    porpoise_rx_code_t code;
+    if (n->scheduled == 0) {
+        n->ignored = porpoise_count_up(n->ignored);
+        return;
+    }
+    code = porpoise_ecu_on_speed_frame(&n->ecu, data, len, (n->active != 0) ? 1 : 0);
+    if (code <= PORPOISE_RX_OK_SOME_LOST) {
+        if (n->active != 0) {
+            n->speed_frames = porpoise_count_up(n->speed_frames);
+        } else {
+            n->ignored = porpoise_count_up(n->ignored); /* a valid frame outside a run */
+        }
+    } /* a refused one: counted by porpoise_ecu_on_speed_frame */
 }
 
 static int known_id(uint32_t id)
 {
     return (id == PORPOISE_ID_ACTUATOR_CMD) || (id == PORPOISE_ID_SENSOR_DATA)
-           || (id == PORPOISE_ID_RUN_CONTROL) || (id == PORPOISE_ID_ECU_STATUS)
+           || (id == PORPOISE_ID_VEHICLE_SPEED) || (id == PORPOISE_ID_RUN_CONTROL)
+           || (id == PORPOISE_ID_ECU_STATUS) || (id == PORPOISE_ID_ECU_SPEED)
            || (id == PORPOISE_ID_PLANT_TRUTH) || (id == PORPOISE_ID_CALIBRATION_ID);
 }
 
@@ -198,7 +237,7 @@ static int on_frame(node_t *n, const uint8_t *f, ssize_t size)
         n->unknown_id = porpoise_count_up(n->unknown_id); /* 29-bit: not the DBC's */
         return 0;
     }
-    if (size == FD_FRAME_BYTES) {
+    if (size == PORPOISE_NODE_FD_FRAME_BYTES) {
         n->ignored = porpoise_count_up(n->ignored); /* CAN FD: this is a classical node */
         return 0;
     }
@@ -208,45 +247,14 @@ static int on_frame(node_t *n, const uint8_t *f, ssize_t size)
     if (id == PORPOISE_ID_RUN_CONTROL) {
         return on_run_control(n, &f[8], len);
     }
-    if (known_id(id) != 0) {
+    if (id == PORPOISE_ID_VEHICLE_SPEED) {
+        on_speed(n, &f[8], len);
+    } else if (known_id(id) != 0) {
         n->ignored = porpoise_count_up(n->ignored); /* a frame of another node */
     } else {
         n->unknown_id = porpoise_count_up(n->unknown_id);
     }
     return 0;
-}
-
-static int open_channel(const char *channel, int rcvbuf)
-{
-    struct sockaddr_can addr;
-    struct ifreq ifr;
-    can_err_mask_t errors = CAN_ERR_MASK;
-    int s = socket(PF_CAN, SOCK_RAW, CAN_RAW);
-    if (s < 0) {
-        perror("porpoise_ecu_node: socket(PF_CAN)");
-        return -1;
-    }
-    memset(&ifr, 0, sizeof ifr);
-    strncpy(ifr.ifr_name, channel, IFNAMSIZ - 1);
-    if (ioctl(s, SIOCGIFINDEX, &ifr) < 0) {
-        fprintf(stderr, "porpoise_ecu_node: no CAN interface %s: %s\n", channel, strerror(errno));
-        (void)close(s);
-        return -1;
-    }
-    /* as python-can's bus: error frames received; the buffer as the Python ECU's */
-    (void)setsockopt(s, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &errors, (socklen_t)sizeof errors);
-    if (setsockopt(s, SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, (socklen_t)sizeof rcvbuf) != 0) {
-        (void)setsockopt(s, SOL_SOCKET, SO_RCVBUF, &rcvbuf, (socklen_t)sizeof rcvbuf);
-    }
-    memset(&addr, 0, sizeof addr);
-    addr.can_family = AF_CAN;
-    addr.can_ifindex = ifr.ifr_ifindex;
-    if (bind(s, (struct sockaddr *)&addr, (socklen_t)sizeof addr) < 0) {
-        perror("porpoise_ecu_node: bind");
-        (void)close(s);
-        return -1;
-    }
-    return s;
 }
 
 static void report(const node_t *n)
@@ -256,17 +264,25 @@ static void report(const node_t *n)
            "\"ignored\": %u, \"run_controls\": %u, \"run_control_rejected\": %u, "
            "\"rejected_frames\": {\"unknown_id\": %u, \"bad_dlc\": %u, \"bad_crc\": %u, "
            "\"wrong_sequence\": %u}, \"calibration_hash32\": \"%08x\", \"state\": %u, "
-           "\"fault_count\": %u}\n",
+           "\"fault_count\": %u, \"scheduled\": %s, \"speed_frames\": %u",
            n->cycles, n->cycles, n->frames_received, n->ignored, n->run_controls,
            n->run_control_rejected, n->unknown_id, e->rejected[PORPOISE_REJ_BAD_DLC],
            e->rejected[PORPOISE_REJ_BAD_CRC], e->rejected[PORPOISE_REJ_WRONG_SEQUENCE],
-           (unsigned)PORPOISE_CAL_HASH32, (unsigned)e->sup.state, e->sup.fault_count);
+           (unsigned)identity(n), (unsigned)e->sup.state, e->sup.fault_count,
+           (n->scheduled != 0) ? "true" : "false", n->speed_frames);
+    if (n->scheduled != 0) {
+        printf(", \"speed\": {\"held\": %u, \"stale\": %u, \"timeouts\": %u, "
+               "\"implausible\": %u}",
+               (unsigned)e->speed.held, (unsigned)e->speed.stale, e->speed.timeouts,
+               e->speed.implausible);
+    }
+    printf("}\n");
 }
 
 /* Frames until STOP or the idle timeout: 0, or 2 on a socket error. */
 static int serve(node_t *n)
 {
-    uint8_t f[FD_FRAME_BYTES];
+    uint8_t f[PORPOISE_NODE_FD_FRAME_BYTES];
     for (;;) {
         ssize_t got = read(n->fd, f, sizeof f);
         int r;
@@ -283,7 +299,7 @@ static int serve(node_t *n)
         if (got == 0) {
             return 0; /* the socket was shut down (only a test's socket pair does that) */
         }
-        if ((got != FRAME_BYTES) && (got != FD_FRAME_BYTES)) {
+        if ((got != PORPOISE_NODE_FRAME_BYTES) && (got != PORPOISE_NODE_FD_FRAME_BYTES)) {
             continue; /* not a CAN frame: nothing the kernel hands a CAN socket */
         }
         r = on_frame(n, f, got);
@@ -297,90 +313,36 @@ static int serve(node_t *n)
     }
 }
 
-typedef struct {
-    const char *channel;
-    const char *ready_file;
-    int fd;
-    double timeout_s;
-    int rcvbuf;
-    int status_each_frame;
-} options_t;
-
-static int parse(int argc, char **argv, options_t *o)
-{
-    o->channel = NULL;
-    o->ready_file = NULL;
-    o->fd = -1;
-    o->timeout_s = 60.0;
-    o->rcvbuf = DEFAULT_RCVBUF;
-    o->status_each_frame = 0;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
-        if ((strcmp(a, "--timeout") == 0) && (v != NULL)) {
-            o->timeout_s = strtod(v, NULL);
-            i++;
-        } else if ((strcmp(a, "--ready-file") == 0) && (v != NULL)) {
-            o->ready_file = v;
-            i++;
-        } else if ((strcmp(a, "--fd") == 0) && (v != NULL)) {
-            o->fd = (int)strtol(v, NULL, 10);
-            i++;
-        } else if ((strcmp(a, "--rcvbuf") == 0) && (v != NULL)) {
-            o->rcvbuf = (int)strtol(v, NULL, 10);
-            i++;
-        } else if (strcmp(a, "--status-each-frame") == 0) {
-            o->status_each_frame = 1;
-        } else if ((a[0] != '-') && (o->channel == NULL)) {
-            o->channel = a;
-        } else {
-            fprintf(stderr, "porpoise_ecu_node: unexpected argument %s\n", a);
-            return -1;
-        }
-    }
-    if (((o->channel == NULL) == (o->fd < 0)) || !(o->timeout_s > 0.0)) {
-        fprintf(stderr, "usage: porpoise_ecu_node CHANNEL|--fd N [--timeout S > 0] "
-                        "[--ready-file PATH] [--rcvbuf BYTES] [--status-each-frame]\n");
-        return -1;
-    }
-    return 0;
-}
-
 int main(int argc, char **argv)
 {
     static node_t n;
     static const porpoise_sup_limits_t lim = PORPOISE_SUP_LIMITS_DEFAULT;
     static const porpoise_ecu_config_t cfg = PORPOISE_ECU_CONFIG_DEFAULT;
-    options_t o;
-    struct timeval tv;
+    porpoise_node_options_t o;
     int rc;
-    if (parse(argc, argv, &o) != 0) {
+    if (porpoise_node_parse(argc, argv, &o) != 0) {
         return 2;
     }
-    if (porpoise_ecu_init(&n.ecu, &porpoise_calibration, &lim, &cfg) != PORPOISE_OK) {
+    n.scheduled = o.schedule;
+    if ((o.schedule != 0)
+        && (porpoise_ecu_init_scheduled(&n.ecu, &porpoise_schedule, &lim, &cfg) != PORPOISE_OK)) {
+        fprintf(stderr, "porpoise_ecu_node: the firmware refused its speed schedule\n");
+        return 3;
+    }
+    if ((o.schedule == 0)
+        && (porpoise_ecu_init(&n.ecu, &porpoise_calibration, &lim, &cfg) != PORPOISE_OK)) {
         fprintf(stderr, "porpoise_ecu_node: the firmware refused its calibration\n");
         return 3;
     }
     porpoise_e2e_rx_init(&n.control_rx, PORPOISE_E2E_DEFAULT_MAX_NO_NEW_OR_REPEATED_DATA,
                          PORPOISE_E2E_DEFAULT_SYNC_COUNTER_INIT);
     n.status_each_frame = o.status_each_frame;
-    n.fd = (o.fd >= 0) ? o.fd : open_channel(o.channel, o.rcvbuf);
+    n.fd = porpoise_node_open(&o);
     if (n.fd < 0) {
         return 2;
     }
-    tv.tv_sec = (time_t)o.timeout_s;
-    tv.tv_usec = (suseconds_t)((o.timeout_s - (double)tv.tv_sec) * 1e6);
-    (void)setsockopt(n.fd, SOL_SOCKET, SO_RCVTIMEO, &tv, (socklen_t)sizeof tv);
-    if (o.ready_file != NULL) {
-        FILE *ready = fopen(o.ready_file, "w");
-        if (ready == NULL) {
-            fprintf(stderr, "porpoise_ecu_node: cannot write %s\n", o.ready_file);
-            return 2;
-        }
-        (void)fprintf(ready, "ready\n");
-        (void)fclose(ready);
-    }
-    fprintf(stderr, "  .. ecu (C): ready on %s\n", (o.channel != NULL) ? o.channel : "a socket");
+    fprintf(stderr, "  .. ecu (C): ready on %s%s\n", (o.channel != NULL) ? o.channel : "a socket",
+            (o.schedule != 0) ? ", on the speed schedule" : "");
     rc = serve(&n);
     report(&n);
     (void)close(n.fd);

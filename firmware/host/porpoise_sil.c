@@ -31,7 +31,8 @@ uint32_t porpoise_sil_layout(uint32_t out[6])
 }
 
 /*
- * sizeof of porpoise_cal_t (0), porpoise_ctrl_t (1), porpoise_ecu_t (2), else 0.
+ * sizeof of porpoise_cal_t (0), porpoise_ctrl_t (1), porpoise_ecu_t (2), porpoise_speed_t
+ * (3), else 0.
  *
  * Scaling and overflow: constants.
  */
@@ -44,6 +45,8 @@ size_t porpoise_sil_sizeof(uint32_t which)
         n = sizeof(porpoise_ctrl_t);
     } else if (which == 2u) {
         n = sizeof(porpoise_ecu_t);
+    } else if (which == 3u) {
+        n = sizeof(porpoise_speed_t);
     } else {
         /* unknown */
     }
@@ -382,6 +385,21 @@ int32_t porpoise_sil_sensor_task(int64_t *rx, int64_t *sup, const int64_t *lim, 
         fw_diag[i] = st[FW_AT + 8u + i];
     }
     return code;
+}
+
+/*
+ * A scheduled ECU's speed input (S->speed) into out, and the table its controller runs on
+ * (*S->ctrl.cal: the working table at the held speed; a NULL table leaves table as it is).
+ *
+ * Scaling and overflow: copies.
+ */
+void porpoise_sil_ecu_speed(const porpoise_ecu_t *S, porpoise_speed_t *speed,
+                            porpoise_cal_t *table)
+{
+    *speed = S->speed;
+    if (S->ctrl.cal != NULL) {
+        *table = *S->ctrl.cal;
+    }
 }
 
 /*

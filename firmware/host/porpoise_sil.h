@@ -46,6 +46,8 @@ int32_t porpoise_sil_ecu_import(porpoise_ecu_t *S, const int64_t in[PORPOISE_SIL
 void porpoise_sil_ecu_run(porpoise_ecu_t *S, const uint8_t *kinds, const uint8_t *dlcs,
                           const uint8_t *frames, uint32_t n, uint8_t *codes, uint8_t *outs,
                           int64_t *states);
+void porpoise_sil_ecu_speed(const porpoise_ecu_t *S, porpoise_speed_t *speed,
+                            porpoise_cal_t *table);
 int64_t porpoise_sil_fixed(uint32_t op, int64_t x, int64_t y, int64_t z);
 void porpoise_sil_defaults(int64_t lim[PORPOISE_SIL_LIM_LEN], int64_t cfg[5]);
 int32_t porpoise_sil_sensor_task(int64_t *rx, int64_t *sup, const int64_t *lim, int64_t *node,

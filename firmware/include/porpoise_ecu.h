@@ -9,6 +9,16 @@
  * detection of hil/nodes/ecu.py EcuNode.timer_tick). porpoise_ecu_reset is the RunControl
  * START or RESET. In the lockstep build the plant is the time master: only
  * porpoise_ecu_on_sensor_frame runs, once per received frame, and the timer is not armed.
+ *
+ * A scheduled ECU (porpoise_ecu_init_scheduled: a speed schedule instead of one table) runs
+ * the controller on its own working table, the schedule's table at the held speed
+ * (porpoise_sched_at). porpoise_ecu_on_speed_frame is the receive interrupt's work for a
+ * VehicleSpeed frame: the DLC and E2E check on its own receiver (a refusal is counted with
+ * the SensorData rejections and is not a sensor fault), then, during a run, the speed input
+ * (porpoise_speed.h); a new held speed rewrites the working table, the controller's state
+ * carries over. porpoise_ecu_on_status_tick is the 10 ms task's (the speed input's tick),
+ * run just before the EcuStatus frame. A reset holds the schedule's first grid speed.
+ * hil/nodes/ecu.py EcuNode with a schedule is the model.
  */
 #ifndef PORPOISE_ECU_H
 #define PORPOISE_ECU_H
@@ -17,6 +27,8 @@
 #include "porpoise_codec.h"
 #include "porpoise_ctrl.h"
 #include "porpoise_e2e.h"
+#include "porpoise_sched.h"
+#include "porpoise_speed.h"
 #include "porpoise_sup.h"
 #include "porpoise_types.h"
 
@@ -54,15 +66,25 @@ typedef struct {
     uint32_t silent_ticks;      /* timer ticks in a row without an accepted frame */
     uint32_t rejected[3];       /* porpoise_rejection_t counts, saturating, kept by reset */
     porpoise_ecu_config_t cfg;
+    const porpoise_sched_t *sched; /* the speed schedule; NULL: unscheduled (one table) */
+    porpoise_cal_t table;          /* scheduled: the table at the held speed (ctrl runs it) */
+    porpoise_e2e_rx_t speed_rx;    /* scheduled: the VehicleSpeed receiver */
+    porpoise_speed_t speed;        /* scheduled: the speed input */
 } porpoise_ecu_t;
 
 porpoise_status_t porpoise_ecu_init(porpoise_ecu_t *S, const porpoise_cal_t *cal,
                                     const porpoise_sup_limits_t *lim,
                                     const porpoise_ecu_config_t *cfg);
+porpoise_status_t porpoise_ecu_init_scheduled(porpoise_ecu_t *S, const porpoise_sched_t *sched,
+                                              const porpoise_sup_limits_t *lim,
+                                              const porpoise_ecu_config_t *cfg);
 void porpoise_ecu_reset(porpoise_ecu_t *S);
 porpoise_rx_code_t porpoise_ecu_on_sensor_frame(porpoise_ecu_t *S, const uint8_t *data,
                                                 uint32_t dlc,
                                                 uint8_t out[PORPOISE_ACTUATOR_DLC]);
 void porpoise_ecu_on_tick(porpoise_ecu_t *S);
+porpoise_rx_code_t porpoise_ecu_on_speed_frame(porpoise_ecu_t *S, const uint8_t *data,
+                                               uint32_t dlc, int32_t in_run);
+void porpoise_ecu_on_status_tick(porpoise_ecu_t *S);
 
 #endif /* PORPOISE_ECU_H */

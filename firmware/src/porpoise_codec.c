@@ -1,5 +1,6 @@
 /*
- * The loop frames (porpoise_codec.h): C port of hil/frames/codec.py's packers.
+ * The loop frames and VehicleSpeed (porpoise_codec.h): C port of hil/frames/codec.py's
+ * packers.
  */
 #include "porpoise_codec.h"
 
@@ -68,6 +69,19 @@ void porpoise_unpack_actuator(const uint8_t data[PORPOISE_ACTUATOR_DLC],
     out->counter = (uint8_t)(data[1] & 0x0Fu);
     out->cycle_echo = get_u16(data, 2u);
     out->force = get_i16(data, 4u);
+}
+
+/*
+ * Counter and speed counts of a 4-byte VehicleSpeed payload (hil/frames/codec.py
+ * unpack_speed).
+ *
+ * Scaling and overflow: raw counts of 0.01 km/h, as sent; see get_u16.
+ */
+void porpoise_unpack_vehicle_speed(const uint8_t data[PORPOISE_VEHICLE_SPEED_DLC],
+                                    porpoise_vehicle_speed_t *out)
+{
+    out->counter = (uint8_t)(data[1] & 0x0Fu);
+    out->speed = get_u16(data, 2u);
 }
 
 /*

@@ -1,6 +1,7 @@
 /*
- * The ECU's receive path (porpoise_ecu.h): C port of hil/loop/ecu_task.py sensor_task and
- * of the silent-sensor part of hil/nodes/ecu.py EcuNode.timer_tick.
+ * The ECU's receive path (porpoise_ecu.h): C port of hil/loop/ecu_task.py sensor_task, of
+ * the silent-sensor part of hil/nodes/ecu.py EcuNode.timer_tick and of a scheduled
+ * EcuNode's speed side (hil/nodes/ecu_schedule.py).
  */
 #include "porpoise_ecu.h"
 
@@ -8,27 +9,27 @@
 #include "porpoise_fixed.h"
 
 /*
- * Check and keep the calibration (porpoise_ctrl_init), the limits (porpoise_sup_init) and
- * the frame configuration, then reset. Anything but PORPOISE_OK leaves the ECU refusing to
- * run: it answers no frame (PORPOISE_RX_NOT_READY).
+ * The inits' common part, S not NULL: no counts, not ready; then the frame configuration,
+ * the calibration (porpoise_ctrl_init) and the limits (porpoise_sup_init); on PORPOISE_OK
+ * ready and reset.
  *
  * Scaling and overflow: see the two inits.
  */
-porpoise_status_t porpoise_ecu_init(porpoise_ecu_t *S, const porpoise_cal_t *cal,
-                                    const porpoise_sup_limits_t *lim,
-                                    const porpoise_ecu_config_t *cfg)
+static porpoise_status_t init_on(porpoise_ecu_t *S, const porpoise_cal_t *cal,
+                                 const porpoise_sup_limits_t *lim,
+                                 const porpoise_ecu_config_t *cfg)
 {
     porpoise_status_t st = PORPOISE_E_NULL;
-    if (S != NULL) {
-        uint32_t i;
-        S->ready = 0u;
-        for (i = 0u; i < 3u; i++) {
-            S->rejected[i] = 0u;
-        }
+    uint32_t i;
+    S->ready = 0u;
+    for (i = 0u; i < 3u; i++) {
+        S->rejected[i] = 0u;
     }
-    if ((S != NULL) && (cfg != NULL)) {
+    if (cfg != NULL) {
         S->cfg = *cfg;
         porpoise_e2e_rx_init(&S->rx, cfg->max_no_new_or_repeated_data, cfg->sync_counter_init);
+        porpoise_e2e_rx_init(&S->speed_rx, PORPOISE_E2E_DEFAULT_MAX_NO_NEW_OR_REPEATED_DATA,
+                             PORPOISE_E2E_DEFAULT_SYNC_COUNTER_INIT);
         st = porpoise_ctrl_init(&S->ctrl, cal);
         if (st == PORPOISE_OK) {
             st = porpoise_sup_init(&S->sup, lim);
@@ -42,13 +43,70 @@ porpoise_status_t porpoise_ecu_init(porpoise_ecu_t *S, const porpoise_cal_t *cal
 }
 
 /*
- * RunControl START or RESET: firmware, receiver, state machine and the node's own state
- * back to power-on (hil/nodes/ecu.py EcuNode.reset); the rejection counts are kept.
+ * Check and keep the calibration (porpoise_ctrl_init), the limits (porpoise_sup_init) and
+ * the frame configuration, then reset: an unscheduled ECU. Anything but PORPOISE_OK leaves
+ * the ECU refusing to run: it answers no frame (PORPOISE_RX_NOT_READY).
  *
- * Scaling and overflow: stores of constants only.
+ * Scaling and overflow: see the two inits.
+ */
+porpoise_status_t porpoise_ecu_init(porpoise_ecu_t *S, const porpoise_cal_t *cal,
+                                    const porpoise_sup_limits_t *lim,
+                                    const porpoise_ecu_config_t *cfg)
+{
+    porpoise_status_t st = PORPOISE_E_NULL;
+    if (S != NULL) {
+        S->sched = NULL;
+        st = init_on(S, cal, lim, cfg);
+    }
+    return st;
+}
+
+/*
+ * A scheduled ECU: check the schedule (porpoise_sched_check), put the controller on the
+ * ECU's working table at the schedule's first grid speed, then as porpoise_ecu_init. A
+ * refused schedule (or calibration, limits) leaves the ECU unscheduled and refusing to
+ * run: it answers no frame (PORPOISE_RX_NOT_READY).
+ *
+ * Scaling and overflow: see porpoise_sched_check, porpoise_sched_at and the two inits.
+ */
+porpoise_status_t porpoise_ecu_init_scheduled(porpoise_ecu_t *S, const porpoise_sched_t *sched,
+                                              const porpoise_sup_limits_t *lim,
+                                              const porpoise_ecu_config_t *cfg)
+{
+    porpoise_status_t st = PORPOISE_E_NULL;
+    if (S != NULL) {
+        S->sched = NULL;
+        S->ready = 0u;
+        st = porpoise_sched_check(sched);
+        if (st == PORPOISE_OK) {
+            porpoise_sched_at(sched, sched->speed[0], &S->table);
+            S->sched = sched;
+            st = init_on(S, &S->table, lim, cfg);
+            if (st != PORPOISE_OK) {
+                S->sched = NULL;
+            }
+        }
+    }
+    return st;
+}
+
+/*
+ * RunControl START or RESET: firmware, receiver, state machine and the node's own state
+ * back to power-on (hil/nodes/ecu.py EcuNode.reset); the rejection counts are kept. A
+ * scheduled ECU also resets its VehicleSpeed receiver and its speed input, which holds the
+ * schedule's first grid speed, and its working table is that speed's again (the
+ * controller's state is reset as an unscheduled one's: it does not depend on the table).
+ *
+ * Scaling and overflow: stores of constants only; see porpoise_sched_at.
  */
 void porpoise_ecu_reset(porpoise_ecu_t *S)
 {
+    if (S->sched != NULL) {
+        uint16_t first = S->sched->speed[0];
+        porpoise_sched_at(S->sched, first, &S->table);
+        porpoise_speed_reset(&S->speed, first);
+        porpoise_e2e_rx_reset(&S->speed_rx);
+    }
     porpoise_ctrl_reset(&S->ctrl);
     porpoise_e2e_rx_reset(&S->rx);
     porpoise_sup_reset(&S->sup);
@@ -191,5 +249,54 @@ void porpoise_ecu_on_tick(porpoise_ecu_t *S)
         if (S->silent_ticks > 0u) {
             porpoise_sup_silent(&S->sup, S->silent_ticks);
         }
+    }
+}
+
+/*
+ * One received VehicleSpeed payload of dlc bytes (the CAN receive interrupt) of a
+ * scheduled ECU: its porpoise_rx_code_t. The DLC and the E2E CRC and counter are checked
+ * on the speed receiver (MaxDeltaCounterInit PORPOISE_MAX_LOST_IN_A_ROW), whether or not a
+ * run is active; a refused frame is counted with the SensorData rejections and is not
+ * reported to the state machine (it is not a sensor fault). A valid one goes to the speed
+ * input when in_run is nonzero (outside a run it is ignored); a new held speed rewrites
+ * the working table (porpoise_sched_at) and the controller's state carries over. An
+ * unscheduled ECU, or one that refused its init, changes nothing: PORPOISE_RX_NOT_READY.
+ *
+ * Scaling and overflow: the speed is a uint16 count of 0.01 km/h; see porpoise_speed_frame
+ * and porpoise_sched_at; the rejection counts saturate.
+ */
+porpoise_rx_code_t porpoise_ecu_on_speed_frame(porpoise_ecu_t *S, const uint8_t *data,
+                                               uint32_t dlc, int32_t in_run)
+{
+    porpoise_rx_code_t code = PORPOISE_RX_NOT_READY;
+    if ((S->ready != 0u) && (S->sched != NULL)) {
+        code = porpoise_check_loop_frame(&S->speed_rx, PORPOISE_VEHICLE_SPEED_DATA_ID,
+                                         PORPOISE_MAX_LOST_IN_A_ROW, PORPOISE_VEHICLE_SPEED_DLC,
+                                         data, dlc);
+        if (code > PORPOISE_RX_OK_SOME_LOST) {
+            count_rejection(S, code);
+        } else if (in_run != 0) {
+            porpoise_vehicle_speed_t frame;
+            porpoise_unpack_vehicle_speed(data, &frame);
+            if (porpoise_speed_frame(&S->speed, frame.speed) == PORPOISE_SPEED_CHANGED) {
+                porpoise_sched_at(S->sched, S->speed.held, &S->table);
+            }
+        } else {
+            /* a valid frame outside a run: ignored */
+        }
+    }
+    return code;
+}
+
+/*
+ * The 10 ms task of a scheduled ECU, run just before its EcuStatus frame: the speed
+ * input's tick (timeout detection). Nothing for an unscheduled ECU.
+ *
+ * Scaling and overflow: see porpoise_speed_tick.
+ */
+void porpoise_ecu_on_status_tick(porpoise_ecu_t *S)
+{
+    if ((S->ready != 0u) && (S->sched != NULL)) {
+        porpoise_speed_tick(&S->speed);
     }
 }
