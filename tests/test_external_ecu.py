@@ -32,6 +32,7 @@ def test_the_allowed_faults_keep_one_sensor_frame_per_cycle_and_need_no_timer():
 
 def test_the_executables_report_accounts_for_every_frame_it_handled():
     report = {"cycles": 90, "ignored": 4, "run_controls": 2, "run_control_rejected": 1,
+              "speed_frames": 7,
               "rejected_frames": {"unknown_id": 3, "bad_dlc": 0, "bad_crc": 45,
                                   "wrong_sequence": 0}}
-    assert accounted(report) == 90 + 4 + 2 + 1 + 3 + 45
+    assert accounted(report) == 90 + 4 + 2 + 1 + 7 + 3 + 45

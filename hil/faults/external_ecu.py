@@ -138,8 +138,9 @@ class ExternalEcu:
 
 
 def accounted(report: dict[str, Any]) -> int:
-    """Frames the executable says it handled: answered, refused, ignored, run control."""
+    """Frames the executable says it handled: answered, refused, ignored, run control, and
+    (a scheduled one) the valid VehicleSpeed frames it took in a run."""
     rejected = report["rejected_frames"]
     return (int(report["cycles"]) + sum(int(v) for v in rejected.values())
             + int(report["ignored"]) + int(report["run_controls"])
-            + int(report["run_control_rejected"]))
+            + int(report["run_control_rejected"]) + int(report["speed_frames"]))
