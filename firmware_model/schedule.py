@@ -57,7 +57,11 @@ class Schedule:
     controllers: tuple[DiscreteController, ...]
     sensors: SensorSuite
     inputs: DesignInputs
-    """The plant and tunings of every point (each point's ``v_star_mps`` is its speed)."""
+    """The plant and tunings of every point (each point's ``v_star_mps`` is its speed, its
+    ``eps1_max_m`` scaled by its :attr:`eps1_scales`)."""
+    eps1_scales: tuple[float, ...] = ()
+    """Each point's factor on the height tolerance ``eps1_max_m`` (empty: 1 everywhere): a
+    tuning schedule, e.g. softer at low speed."""
 
     @property
     def speeds_kmh(self) -> tuple[float, ...]:
@@ -101,25 +105,30 @@ def design_schedule(speeds_kmh: Sequence[float], *, inputs: DesignInputs | None 
                     sensors: SensorSuite | None = None, actuator: ActuatorSpec | None = None,
                     ts: float = SAMPLE_TIME_S, method: Discretisation = Discretisation.ZOH,
                     delay: int = 1, ref_raise_m: float = 0.0,
-                    warmup_s: float = WARMUP_S) -> Schedule:
+                    warmup_s: float = WARMUP_S,
+                    eps1_scales: Sequence[float] = ()) -> Schedule:
     """The study's design and its realisation at each speed of the grid.
 
     ``inputs`` gives the plant and tunings (its own ``v_star_mps`` is replaced by each grid
     speed); the reference height is the same at every speed (the study's ``z_max + h``,
-    raised by ``ref_raise_m``).
+    raised by ``ref_raise_m``). ``eps1_scales`` (one per grid speed, or empty) scales the
+    height tolerance ``eps1_max_m`` point by point: a larger one is a softer controller.
 
     Raises
     ------
     DesignError
-        A bad grid (:func:`check_grid`), or a speed where the design fails.
+        A bad grid (:func:`check_grid`) or scales (:func:`check_scales`), or a speed where
+        the design fails.
     """
     check_grid(speeds_kmh)
+    scales = check_scales(eps1_scales, len(speeds_kmh))
     base = inputs or DesignInputs()
     sensors, actuator = sensors or SensorSuite(), actuator or ActuatorSpec()
     designs, controllers = [], []
-    for v_kmh in speeds_kmh:
+    for v_kmh, scale in zip(speeds_kmh, scales, strict=True):
+        lqi = replace(base.lqi, eps1_max_m=base.lqi.eps1_max_m * scale)
         try:
-            d = design(replace(base, v_star_mps=v_kmh / KMH))
+            d = design(replace(base, v_star_mps=v_kmh / KMH, lqi=lqi))
         except DesignError as exc:
             raise DesignError(f"the design at {v_kmh:g} km/h failed: {exc}") from exc
         designs.append(d)
@@ -127,7 +136,42 @@ def design_schedule(speeds_kmh: Sequence[float], *, inputs: DesignInputs | None 
                                    method=method, delay=delay, ref_raise_m=ref_raise_m,
                                    warmup_s=warmup_s))
     return Schedule(speeds_mps=tuple(v / KMH for v in speeds_kmh), designs=tuple(designs),
-                    controllers=tuple(controllers), sensors=sensors, inputs=base)
+                    controllers=tuple(controllers), sensors=sensors, inputs=base,
+                    eps1_scales=tuple(eps1_scales))
+
+
+def check_scales(scales: Sequence[float], points: int) -> tuple[float, ...]:
+    """The per-point ``eps1_max`` factors, one per grid point (1 everywhere when empty).
+
+    Raises
+    ------
+    DesignError
+        Not one per grid point, or a factor that is not a finite number above 0.
+    """
+    if not scales:
+        return (1.0,) * points
+    if len(scales) != points:
+        raise DesignError(f"expected one eps1 scale per grid speed ({points}), got "
+                          f"{len(scales)}: {list(scales)}")
+    bad = [s for s in scales if not (np.isfinite(s) and s > 0.0)]
+    if bad:
+        raise DesignError(f"eps1 scales must be finite numbers above 0, got {bad}")
+    return tuple(float(s) for s in scales)
+
+
+def parse_scales(text: str) -> tuple[float, ...]:
+    """The factors of ``--schedule-eps1-scale F,F,...``.
+
+    Raises
+    ------
+    DesignError
+        A part that is not a number (the count is checked against the grid later).
+    """
+    try:
+        return tuple(float(p) for p in text.split(",") if p.strip())
+    except ValueError:
+        raise DesignError(f"--schedule-eps1-scale expects factors separated by commas (e.g. "
+                          f"4,1,1,1), got {text!r}") from None
 
 
 def bracket(speeds_mps: Sequence[float], v_mps: float) -> tuple[int, float]:
@@ -196,6 +240,26 @@ class SweepResult:
         return self.switching_bound < 1.0
 
 
+def loop_matrices(schedule: Schedule, speeds_mps: Sequence[float] | np.ndarray, *,
+                  controller_at: Callable[[float], DiscreteController] | None = None,
+                  ) -> list[np.ndarray]:
+    """The closed loop's matrix at each speed: the plant linearised there (its own
+    equilibrium), the controller there (``controller_at(v_mps)``; by default the float
+    realisation interpolated, :func:`interpolate`), the realisation's one-sample delay."""
+    from firmware_model.loop_analysis import discrete_closed_loop, tilde_realisation
+
+    base = schedule.inputs
+    acc, pot = schedule.sensors.accelerometer, schedule.sensors.potentiometer
+    loops = []
+    for v in speeds_mps:
+        plant = design(replace(base, v_star_mps=float(v)))
+        dc = controller_at(float(v)) if controller_at else interpolate(schedule, float(v))
+        r = tilde_realisation(dc, acc_lsb_mps2=acc.lsb_g * base.params.car.g,
+                              pot_lsb_m=pot.lsb_m)
+        loops.append(discrete_closed_loop(plant, r, ts=dc.ts, delay=dc.delay))
+    return loops
+
+
 def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10,
                        controller_at: Callable[[float], DiscreteController] | None = None,
                        ) -> SweepResult:
@@ -204,25 +268,13 @@ def frozen_speed_sweep(schedule: Schedule, *, points_per_interval: int = 10,
     the controller there (``controller_at(v_mps)``; by default the float realisation
     interpolated, :func:`interpolate`), the realisation's one-sample delay; and each loop's
     norm in one basis, for the bound under a varying speed (:class:`SweepResult`)."""
-    from firmware_model.loop_analysis import (
-        discrete_closed_loop,
-        spectral_radius,
-        tilde_realisation,
-    )
+    from firmware_model.loop_analysis import spectral_radius
 
-    base = schedule.inputs
     grid = np.asarray(schedule.speeds_mps)
     speeds = np.unique(np.concatenate([
         np.linspace(a, b, points_per_interval + 1) for a, b in itertools.pairwise(grid)
     ]))
-    acc, pot = schedule.sensors.accelerometer, schedule.sensors.potentiometer
-    loops = []
-    for v in speeds:
-        plant = design(replace(base, v_star_mps=float(v)))
-        dc = controller_at(float(v)) if controller_at else interpolate(schedule, float(v))
-        r = tilde_realisation(dc, acc_lsb_mps2=acc.lsb_g * base.params.car.g,
-                              pot_lsb_m=pot.lsb_m)
-        loops.append(discrete_closed_loop(plant, r, ts=dc.ts, delay=dc.delay))
+    loops = loop_matrices(schedule, speeds, controller_at=controller_at)
     k_basis = len(speeds) // 2
     _, basis = np.linalg.eig(loops[k_basis])
     inverse = np.linalg.inv(basis)

@@ -5,11 +5,13 @@
   the firmware interpolates there (``ScheduledCalibration.table_at``), with the one-sample
   delay, is stable (:func:`firmware_model.schedule.frozen_speed_sweep`).
 * **Varying speed**: the speed changes while the car runs, so a frozen check is not
-  enough. The statement made is for *arbitrary* variation (no bound on the speed's rate of
-  change is assumed): the largest norm of those loops in one eigenvector basis bounds their
+  enough. Two statements: for *arbitrary* variation (no bound on the speed's rate of
+  change is assumed), the largest norm of those loops in one eigenvector basis bounds their
   joint spectral radius; below 1, the loop is stable however the speed moves, assuming the
   plant is its linear design model at each speed (:class:`firmware_model.schedule.
-  SweepResult`; a floating-point statement over the swept speeds).
+  SweepResult`; a floating-point statement over the swept speeds). And for the speed
+  updates the ECU makes (a held speed at least 10 ms, steps within the speed input's
+  plausibility limit): :mod:`firmware_model.schedule_dwell`. Either one below 1 passes.
 * **Overflow**: the proof of :func:`firmware_model.checks.overflow_check` on the same
   footing, for the step running on any table between two grid points: the state bounds
   hold while the tables switch at any rate (:func:`firmware_model.ranges.switching_bounds`,
@@ -29,6 +31,7 @@ from firmware_model.fixed import SPAN_MAX
 from firmware_model.ranges import InputRanges, RangeError, switching_bounds
 from firmware_model.schedule import KMH, Schedule, SweepResult, frozen_speed_sweep
 from firmware_model.schedule_cal import ScheduledCalibration, field_steps, speed_counts
+from firmware_model.schedule_dwell import DwellResult, dwell_check
 
 
 def quantised_sweep(schedule: Schedule, sched: ScheduledCalibration, *,
@@ -37,6 +40,12 @@ def quantised_sweep(schedule: Schedule, sched: ScheduledCalibration, *,
     return frozen_speed_sweep(
         schedule, points_per_interval=points_per_interval,
         controller_at=lambda v: sched.table_at(speed_counts(v * KMH)).effective())
+
+
+def quantised_dwell(schedule: Schedule, sched: ScheduledCalibration) -> DwellResult:
+    """:func:`~firmware_model.schedule_dwell.dwell_check` of the quantised tables."""
+    return dwell_check(
+        schedule, controller_at=lambda v: sched.table_at(speed_counts(v * KMH)).effective())
 
 
 def schedule_overflow_check(sched: ScheduledCalibration) -> dict[str, Any]:
@@ -78,12 +87,15 @@ def schedule_check(schedule: Schedule, sched: ScheduledCalibration, *,
     sweep = quantised_sweep(schedule, sched, points_per_interval=points_per_interval)
     overflow = schedule_overflow_check(sched)
     frozen = _sweep_dict(sweep)
+    dwell = quantised_dwell(schedule, sched)
     return {
         "grid_kmh": list(schedule.speeds_kmh), "grid_counts": list(sched.speeds),
+        "eps1_scales": list(schedule.eps1_scales) or [1.0] * len(schedule.speeds_kmh),
         "hash32": f"{sched.hash32:08x}", "frozen_speed": frozen, "overflow": overflow,
         "varying_speed_assumes": "arbitrary variation of the speed (no rate bound); the "
                                  "plant linear at each speed; a floating-point bound over "
                                  "the swept speeds",
-        "passed": bool(frozen["stable"] and frozen["stable_while_varying"]
+        "speed_updates": dwell.as_dict(),
+        "passed": bool(frozen["stable"] and (frozen["stable_while_varying"] or dwell.stable)
                        and overflow["proved"]),
     }

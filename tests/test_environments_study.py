@@ -93,8 +93,11 @@ def test_the_command_prints_the_rows_as_json(capsys):
     out, err = capsys.readouterr()
     rep = json.loads(out)
     assert len(rep["rows"]) == 2 * (2 * len(CONDITIONS) + 1)
-    assert [r["startup"] for r in rep["startup"]] == ["study", "ecu", "ecu"]
+    assert [r["startup"] for r in rep["startup"]] == ["study", "ecu", "ecu", "ecu", "ecu"]
     assert rep["startup"][2]["controller"] == "fixed, scheduled"
+    # the soft starts are softer than the shipped firmware's, the stronger the more
+    peaks = [r["peak_accel_g"] for r in rep["startup"]]
+    assert peaks[0] > peaks[1] == peaks[2] > peaks[3] > peaks[4]
     assert len(rep["scheduling_effect"]) == 2 * len(CONDITIONS) + 1
     assert "26/26" in err and "start-up at 0 km/h" in err  # progress on stderr
 

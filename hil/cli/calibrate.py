@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from firmware_model.tuning import SCHEDULE_GRID_KMH
-from hil.cli.options import speed_grid
+from hil.cli.options import add_schedule_grid
 from hil.cli.output import add_json, emit, metrics_text
 
 if TYPE_CHECKING:
@@ -20,10 +20,9 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--method", choices=("zoh", "tustin"), default="zoh")
     p.add_argument("--out", help="write the JSON here (default: print a summary)")
     p.add_argument("--header", help="also write a C header here")
-    p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
-                   help="build the speed schedule designed at these speeds instead (its JSON "
-                   "and C header; the shipped one: "
-                   f"{','.join(f'{v:g}' for v in SCHEDULE_GRID_KMH)})")
+    add_schedule_grid(p, help_text=(
+        "build the speed schedule designed at these speeds instead (its JSON and C header; "
+        f"the shipped one: {','.join(f'{v:g}' for v in SCHEDULE_GRID_KMH)})"))
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -62,8 +61,9 @@ def _schedule(args: argparse.Namespace, method: Any) -> int:
     from firmware_model.schedule_artefact import c_schedule_header, schedule_json
     from firmware_model.schedule_cal import build_schedule_calibration
 
-    sched = build_schedule_calibration(design_schedule(args.schedule, method=method),
-                                       method=method)
+    sched = build_schedule_calibration(
+        design_schedule(args.schedule, method=method, eps1_scales=args.schedule_eps1_scale),
+        method=method)
     p = sched.points[0]
     report: dict[str, Any] = {"content_hash": sched.content_hash,
                               "hash32": f"0x{sched.hash32:08x}",

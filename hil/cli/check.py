@@ -8,7 +8,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil.cli.options import speed_grid
+from hil.cli.options import add_schedule_grid
 from hil.cli.output import add_json, emit, progress
 
 if TYPE_CHECKING:
@@ -25,10 +25,9 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--no-sim", action="store_true",
                    help="skip the closed-loop comparison (fixed against float)")
     p.add_argument("--plot", help="write Bode plots of the controller, continuous vs discrete")
-    p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
-                   help="check the speed schedule designed at these speeds instead: frozen "
-                   "and varying speed stability and the overflow proof of its fixed-point "
-                   "tables")
+    add_schedule_grid(p, help_text=(
+        "check the speed schedule designed at these speeds instead: frozen and "
+        "varying speed stability and the overflow proof of its fixed-point tables"))
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -98,6 +97,15 @@ def check_text(rep: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _dwell_line(d: dict[str, Any]) -> str:
+    worst = max(d["gain_per_periods"], key=lambda g: g["gain"])
+    at = " -> ".join(f"{v:.0f}" for v in worst["at_kmh"])
+    return (f"speed updates (every 10 ms, at most {d['step_kmh_per_period']:g} km/h per "
+            f"period): {_pass(d['stable'])}, largest gain {d['bound']:.7f} ({at} km/h after "
+            f"{worst['periods']} period(s); {d['speeds']} speeds every {d['spacing_kmh']:g} "
+            f"km/h, basis condition {d['basis_condition']:.1e})")
+
+
 def schedule_check_text(rep: dict[str, Any]) -> str:
     """The schedule check's report for a person."""
     f = rep["frozen_speed"]
@@ -110,6 +118,7 @@ def schedule_check_text(rep: dict[str, Any]) -> str:
         f"varying speed: {_pass(f['stable_while_varying'])}, joint spectral radius <= "
         f"{f['switching_bound']:.7f} (norm in the eigenbasis at {f['basis_kmh']:.0f} km/h, "
         f"condition {f['basis_condition']:.1e}); assumes {rep['varying_speed_assumes']}",
+        _dwell_line(rep["speed_updates"]),
         *_overflow_lines(rep["overflow"]),
         *(_fixed_vs_float_lines(rep["fixed_vs_float"]) if "fixed_vs_float" in rep else []),
         f"passed: {rep['passed']}",
@@ -122,7 +131,8 @@ def _run_schedule(args: argparse.Namespace, method: Any) -> int:
     from firmware_model.schedule_checks import schedule_check
 
     progress(f"designing and quantising the schedule at {args.schedule} km/h")
-    schedule = design_schedule(args.schedule, method=method)
+    schedule = design_schedule(args.schedule, method=method,
+                               eps1_scales=args.schedule_eps1_scale)
     sched = build_schedule_calibration(schedule, method=method)
     rep = schedule_check(schedule, sched)
     if not args.no_sim:
@@ -130,7 +140,8 @@ def _run_schedule(args: argparse.Namespace, method: Any) -> int:
         from hil.study.firmware_checks import fixed_vs_float
 
         rep["fixed_vs_float"] = fixed_vs_float(design(), sched.points[0], progress=progress,
-                                               schedule=sched)
+                                               schedule=sched,
+                                               eps1_scales=args.schedule_eps1_scale)
         rep["passed"] = bool(rep["passed"] and rep["fixed_vs_float"]["passed"])
     emit(rep, as_json=args.json, text=schedule_check_text(rep))
     return 0 if rep["passed"] else 1

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_tuning, speed_grid
+from hil.cli.options import add_schedule_grid, add_tuning
 from hil.cli.output import add_json, emit
 
 if TYPE_CHECKING:
@@ -19,10 +19,10 @@ def add_subparser(subparsers: Subparsers) -> None:
     """Add ``design`` and its options."""
     p = subparsers.add_parser("design", help="linearisation, LQI and observer design")
     add_tuning(p)
-    p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
-                   help="design at each of these speeds instead (each at its own equilibrium, "
-                   "the same reference height) and check the interpolated loop at frozen "
-                   "speeds between them")
+    add_schedule_grid(p, help_text=(
+        "design at each of these speeds instead (each at its own equilibrium, the "
+        "same reference height) and check the interpolated loop at frozen speeds "
+        "between them"))
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -44,7 +44,8 @@ def _schedule(args: argparse.Namespace) -> int:
     from hil.run.run_config import design_inputs
     from hil.study.schedule_report import schedule_report, schedule_text
 
-    schedule = design_schedule(args.schedule, inputs=design_inputs(args))
+    schedule = design_schedule(args.schedule, inputs=design_inputs(args),
+                               eps1_scales=args.schedule_eps1_scale)
     rep = schedule_report(schedule, frozen_speed_sweep(schedule))
     emit(rep, as_json=args.json, text=schedule_text(rep))
     return 0

@@ -140,6 +140,29 @@ def speed_grid(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _eps1_scales(text: str) -> tuple[float, ...]:
+    """``--schedule-eps1-scale F,F,...`` (:func:`firmware_model.schedule.parse_scales`)."""
+    from firmware_model.errors import DesignError
+    from firmware_model.schedule import parse_scales
+
+    try:
+        return parse_scales(text)
+    except DesignError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_schedule_grid(parser: argparse.ArgumentParser, *, help_text: str) -> None:
+    """``--schedule KMH,KMH,...`` (a schedule designed at these speeds) and its per-point
+    tuning ``--schedule-eps1-scale F,F,...``."""
+    parser.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
+                        help=help_text)
+    parser.add_argument("--schedule-eps1-scale", type=_eps1_scales, default=(),
+                        metavar="F,F,...",
+                        help="with --schedule: each grid point's factor on the height "
+                        "tolerance eps1_max (one per speed; larger is softer, e.g. 4,1,1,1 "
+                        "for a soft start on 50,100,200,300); default 1 everywhere")
+
+
 def _positive(text: str) -> float:
     value = float(text)
     if not value > 0:

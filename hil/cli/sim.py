@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_run_options, add_tuning, speed_grid
+from hil.cli.options import add_run_options, add_schedule_grid, add_tuning
 from hil.cli.output import add_json, emit, metrics_text
 
 if TYPE_CHECKING:
@@ -19,10 +19,10 @@ def add_subparser(subparsers: Subparsers) -> None:
     p = subparsers.add_parser("sim", help="simulate a scenario (closed loop by default)")
     add_run_options(p)
     _allow_c_firmware(p)
-    p.add_argument("--schedule", type=speed_grid, default=None, metavar="KMH,KMH,...",
-                   help="run the controller (float, fixed or c) on a speed schedule designed "
-                   "at these speeds (porpoise design --schedule); the firmware on its "
-                   "fixed-point tables, the float one on the float realisations")
+    add_schedule_grid(p, help_text=(
+        "run the controller (float, fixed or c) on a speed schedule designed at "
+        "these speeds (porpoise design --schedule); the firmware on its "
+        "fixed-point tables, the float one on the float realisations"))
     p.add_argument("--open-loop", action="store_true", help="passive suspension")
     p.add_argument("--compare", action="store_true",
                    help="also run the other loop and plot both")
@@ -47,7 +47,10 @@ def _config(args: argparse.Namespace, *, closed_loop: bool) -> SimConfig:
     from hil.run.run_config import sim_config
 
     config = sim_config(args, closed_loop=closed_loop)
-    return replace(config, schedule_kmh=args.schedule) if args.schedule else config
+    if not args.schedule:
+        return config
+    return replace(config, schedule_kmh=args.schedule,
+                   schedule_eps1_scale=args.schedule_eps1_scale)
 
 
 def _loop_name(closed: bool) -> str:

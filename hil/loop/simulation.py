@@ -119,6 +119,9 @@ class SimConfig:
         or ``C``, or the float realisations, ``FLOAT``) follow the ground speed it receives
         every :data:`SPEED_PERIOD_S` (:mod:`hil.loop.speed_feed`); empty (the default):
         unscheduled.
+    schedule_eps1_scale : tuple of float
+        A designed schedule's per-point factor on ``eps1_max`` (one per grid speed, or
+        empty: 1); not used when the run is given its schedule's tables.
     """
 
     profile: SpeedProfile
@@ -141,11 +144,16 @@ class SimConfig:
     discretisation: Discretisation = Discretisation.ZOH
     environment: Environment = field(default_factory=Environment)
     schedule_kmh: tuple[float, ...] = ()
+    schedule_eps1_scale: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if self.schedule_kmh and self.startup is StartUp.STUDY:
             raise SimulationError("a speed schedule runs with the ECU's start-up (warm-up, "
                                   "bumpless transfer), got startup study")
+        if self.schedule_eps1_scale and len(self.schedule_eps1_scale) != len(self.schedule_kmh):
+            raise SimulationError(f"expected one eps1 scale per schedule speed "
+                                  f"({len(self.schedule_kmh)}), got "
+                                  f"{list(self.schedule_eps1_scale)}")
         duration = self.trace_duration_s
         if not (duration > 0 and np.isfinite(duration)):
             raise SimulationError(
@@ -296,7 +304,8 @@ def scheduled_firmware(config: SimConfig, schedule: ScheduledCalibration | None 
         from firmware_model.schedule_cal import build_schedule_calibration
 
         floats = design_schedule(
-            config.schedule_kmh, inputs=config.design_inputs, sensors=config.sensors,
+            config.schedule_kmh, eps1_scales=config.schedule_eps1_scale,
+            inputs=config.design_inputs, sensors=config.sensors,
             actuator=config.actuator, ts=config.dt_s, method=config.discretisation,
             delay=config.delay_samples, ref_raise_m=config.ref_raise_m,
             warmup_s=config.warmup_s)

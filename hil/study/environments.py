@@ -243,33 +243,54 @@ SETTLE_BAND_M = 0.5e-3
 """Settled: the floor height stays within this of its final value [m]."""
 
 
+SOFT_START_GRID_KMH = (50.0, 100.0, 200.0, 300.0)
+"""The grid of the soft-start schedules: a point below the shipped grid, softer there."""
+SOFT_START_SCALES = ((1.2, 1.0, 1.0, 1.0), (4.0, 1.0, 1.0, 1.0))
+"""Their ``eps1_max`` factors: the largest the speed-update check certifies (x1.2; x1.5
+already fails it), and a stronger one that only the frozen-speed check passes (x4)."""
+
+
+@functools.cache
+def soft_start_schedule(scales: tuple[float, ...]) -> ScheduledCalibration:
+    """A soft-start schedule: :data:`SOFT_START_GRID_KMH` with ``eps1_max`` scaled."""
+    from firmware_model.schedule import design_schedule
+    from firmware_model.schedule_cal import build_schedule_calibration
+
+    return build_schedule_calibration(design_schedule(SOFT_START_GRID_KMH,
+                                                      eps1_scales=scales))
+
+
 def startup_rows() -> list[dict[str, Any]]:
     """The start-up at 0 km/h with the study's start (observer at the true state, control
     from the first sample; the float controller, as the study's Simulink) and the ECU's
-    (1 s warm-up, bumpless transfer; the shipped firmware, then the shipped schedule, which
-    holds its lowest grid point's table at 0 km/h): peak vertical acceleration, time
-    from the controller's take-over until the floor stays within :data:`SETTLE_BAND_M` of
-    its final height, and the largest force."""
+    (1 s warm-up, bumpless transfer; the shipped firmware, the shipped schedule, which
+    holds its lowest grid point's table at 0 km/h, and the soft-start schedules,
+    :data:`SOFT_START_SCALES`): peak vertical acceleration, time from the controller's
+    take-over until the floor stays within :data:`SETTLE_BAND_M` of its final height, and
+    the largest force."""
     import numpy as np
 
     from hil.loop.simulation import ControllerKind, SimConfig, StartUp, simulate
     from plant_sim.scenarios import parse_scenario
 
-    shipped = _schedule(0.0)
-    grid = shipped.speeds_kmh
+    cases: list[tuple[StartUp, ControllerKind, ScheduledCalibration | None, str]] = [
+        (StartUp.STUDY, ControllerKind.FLOAT, None, ""),
+        (StartUp.ECU, ControllerKind.FIXED, None, ""),
+        (StartUp.ECU, ControllerKind.FIXED, _schedule(0.0), ", scheduled")]
+    cases += [(StartUp.ECU, ControllerKind.FIXED, soft_start_schedule(s),
+               f", soft start x{s[0]:g} at {SOFT_START_GRID_KMH[0]:g} km/h")
+              for s in SOFT_START_SCALES]
     rows = []
-    for startup, kind, sched in ((StartUp.STUDY, ControllerKind.FLOAT, None),
-                                 (StartUp.ECU, ControllerKind.FIXED, None),
-                                 (StartUp.ECU, ControllerKind.FIXED, shipped)):
+    for startup, kind, sched, label in cases:
         cfg = SimConfig(profile=parse_scenario(STARTUP_SCENARIO), hold_s=0.0, startup=startup,
-                        controller=kind, schedule_kmh=grid if sched else ())
+                        controller=kind, schedule_kmh=sched.speeds_kmh if sched else ())
         r = simulate(cfg, schedule=sched)
         z = r.floor_height_m
         outside = np.flatnonzero(np.abs(z - z[-1]) > SETTLE_BAND_M)
         settled_at = (outside[-1] + 1) * cfg.dt_s if outside.size else 0.0
         takeover = 0.0 if startup is StartUp.STUDY else cfg.warmup_s
         rows.append({"startup": startup.value,
-                     "controller": kind.value + (", scheduled" if sched else ""),
+                     "controller": kind.value + label,
                      "initial_floor_height_mm": float(z[0]) * 1e3,
                      "final_floor_height_mm": float(z[-1]) * 1e3,
                      "peak_accel_g": r.metrics.accel_amplitude_g,

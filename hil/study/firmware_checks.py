@@ -51,14 +51,15 @@ STEADY_WINDOW_S = 2.0
 
 
 def _pair_runs(name: str, *, ctrl: ControllerDesign, cal: Calibration, noise: float,
-               duration: float | None = None, schedule: ScheduledCalibration | None = None
-               ) -> tuple[SimResult, SimResult]:
+               duration: float | None = None, schedule: ScheduledCalibration | None = None,
+               eps1_scales: tuple[float, ...] = ()) -> tuple[SimResult, SimResult]:
     profile = parse_scenario(name)
     grid = schedule.speeds_kmh if schedule else ()
     runs = []
     for kind in (ControllerKind.FLOAT, ControllerKind.FIXED):
         cfg = SimConfig(profile=profile, controller=kind, duration_s=duration,
-                        sensors=SensorSuite(noise_scale=noise), schedule_kmh=grid)
+                        sensors=SensorSuite(noise_scale=noise), schedule_kmh=grid,
+                        schedule_eps1_scale=eps1_scales if schedule else ())
         runs.append(simulate(cfg, controller=ctrl, calibration=cal, schedule=schedule))
     return runs[0], runs[1]
 
@@ -86,14 +87,17 @@ RunPairs = dict[str, tuple[SimResult, SimResult]]
 def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
                    progress: Callable[[str], None] | None = None,
                    runs: RunPairs | None = None,
-                   schedule: ScheduledCalibration | None = None) -> dict[str, Any]:
+                   schedule: ScheduledCalibration | None = None,
+                   eps1_scales: tuple[float, ...] = ()) -> dict[str, Any]:
     """Closed-loop comparison of the firmware with the float reference (module docstring).
 
     ``runs``, when given, collects the (float, fixed) pair of every scenario compared.
     With ``schedule`` both run on it: the firmware on its fixed-point tables, the float
-    controller on the float realisations at the same grid (the same held speed).
+    controller on the float realisations at the same grid (the same held speed), designed
+    with the same per-point ``eps1_scales``.
     """
-    pair = functools.partial(_pair_runs, ctrl=ctrl, cal=cal, schedule=schedule)
+    pair = functools.partial(_pair_runs, ctrl=ctrl, cal=cal, schedule=schedule,
+                             eps1_scales=eps1_scales)
     rows: list[dict[str, Any]] = []
     fixed_runs: list[SimResult] = []
     for name in COMPARISON_SCENARIOS:
