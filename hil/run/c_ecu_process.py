@@ -35,6 +35,14 @@ def c_ecu_executable() -> Path:
     return build(Artefact.ECU_NODE)
 
 
+def _built_with(what: str, path: str, given: int, shipped: int) -> None:
+    """Refuse ``path`` (a ``what`` of hash ``given``) unless it is the shipped one."""
+    if given != shipped:
+        raise CEcuError(f"--impl c runs the {what} it was built with (0x{shipped:08x}, the "
+                        f"shipped one); {path} is 0x{given:08x}: use the model ECU "
+                        f"(--impl model) for another {what}")
+
+
 def check_calibration(calibration: str | None) -> None:
     """Refuse a calibration the C ECU was not built with.
 
@@ -47,11 +55,8 @@ def check_calibration(calibration: str | None) -> None:
         return
     from firmware_model.calibration import load_calibration, shipped_calibration
 
-    given, shipped = load_calibration(Path(calibration)), shipped_calibration()
-    if given.hash32 != shipped.hash32:
-        raise CEcuError(f"--impl c runs the calibration it was built with (0x{shipped.hash32:08x}, "
-                        f"the shipped one); {calibration} is 0x{given.hash32:08x}: use the "
-                        "model ECU (--impl model) for another calibration")
+    _built_with("calibration", calibration, load_calibration(Path(calibration)).hash32,
+                shipped_calibration().hash32)
 
 
 def check_schedule(schedule: str | None) -> None:
@@ -68,11 +73,8 @@ def check_schedule(schedule: str | None) -> None:
         return
     from firmware_model.schedule_artefact import load_schedule, shipped_schedule
 
-    given, shipped = load_schedule(Path(schedule)), shipped_schedule()
-    if given.hash32 != shipped.hash32:
-        raise CEcuError(f"--impl c runs the schedule it was built with (0x{shipped.hash32:08x}, "
-                        f"the shipped one); {schedule} is 0x{given.hash32:08x}: use the "
-                        "model ECU (--impl model) for another schedule")
+    _built_with("schedule", schedule, load_schedule(Path(schedule)).hash32,
+                shipped_schedule().hash32)
 
 
 def run_c_ecu(args: argparse.Namespace) -> dict[str, Any]:
