@@ -18,6 +18,16 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.vcan
 
 
+def _assert_replays_whole(log: Path, *options: str, cycles: int) -> None:
+    """``porpoise replay LOG`` passes: no mismatch, the whole run, every cycle checked."""
+    r = subprocess.run([sys.executable, "-m", "hil", "replay", str(log), *options, "--json"],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    replayed = json.loads(r.stdout)
+    assert replayed["mismatches"] == 0 and replayed["complete"] is True
+    assert replayed["frames_checked"] == cycles
+
+
 def test_lockstep_over_vcan0_is_bit_identical_to_the_cosimulation(vcan_session):
     summary = vcan_session.report("hil")
     # inside the session's place vcan0 is up, and the command found it through the door
@@ -38,12 +48,7 @@ def test_lockstep_over_vcan0_is_bit_identical_to_the_cosimulation(vcan_session):
     first = log.read_text().splitlines()[:3]
     assert all(line.startswith("(") and "vcan0" in line for line in first)
     # the log (can-utils' candump -L inside the VM) replays through the firmware bit for bit
-    r = subprocess.run([sys.executable, "-m", "hil", "replay", str(log), "--json"], cwd=ROOT,
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr[-2000:]
-    replayed = json.loads(r.stdout)
-    assert replayed["mismatches"] == 0 and replayed["complete"] is True
-    assert replayed["frames_checked"] == 17_000
+    _assert_replays_whole(log, cycles=17_000)
 
 
 def test_the_log_plays_with_canplayer_against_a_live_ecu_process(vcan_session):
@@ -141,12 +146,7 @@ def test_a_scheduled_run_over_vcan0_is_bit_identical_and_its_log_replays(vcan_se
     assert len(frames[ECU_SPEED_ID]) == 141  # every 10 ms, and STOP's
     held = [f[0] + 256 * f[1] for f in frames[ECU_SPEED_ID]]
     assert held[0] < 20_000 < held[-1]  # it crossed the grid point
-    r = subprocess.run([sys.executable, "-m", "hil", "replay", summary["log"], "--schedule",
-                        "--json"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr[-2000:]
-    replayed = json.loads(r.stdout)
-    assert replayed["mismatches"] == 0 and replayed["complete"] is True
-    assert replayed["frames_checked"] == 14_000
+    _assert_replays_whole(Path(summary["log"]), "--schedule", cycles=14_000)
 
 
 def test_the_c_ecu_runs_the_schedule_over_vcan0_as_the_model_does(vcan_session):
