@@ -12,7 +12,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from retime_logs import CODEC, DB, by_id, read, us
+from retime_logs import CODEC, DB, by_id, read, synthetic, us
 
 from can_dbc import Frame
 from can_dbc.database import message
@@ -195,3 +195,14 @@ def test_a_run_folder_gets_its_log_in_simulated_time(lockstep, tmp_path):
     assert s["log_sim_time"] == str(tmp_path / "can-sim.log") and any("can-sim" in m for m in said)
     sensors = by_id(read(tmp_path / "can-sim.log"), Frame.SENSOR_DATA)
     assert set(np.diff(us(sensors))) == {100}
+
+
+def test_a_log_that_is_not_lockstep_after_all_is_reported_not_raised(tmp_path):
+    """An answer after the plant moved on (seen in the VM: a first compile outlasted the
+    reply timeout): the run's finish still reports, with why there is no simulated time."""
+    log = synthetic(tmp_path / "can.log", first=0, cycles=50, lag=1)
+    said: list[str] = []
+    got = sim_time_log(tmp_path, {"log": str(log)}, progress=said.append)
+    assert got["log_sim_time"] is None
+    assert "a realtime run's log has no simulated time" in str(got["log_sim_time_error"])
+    assert any(m.startswith("no log in simulated time") for m in said)

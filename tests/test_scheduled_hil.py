@@ -259,3 +259,22 @@ def test_the_c_ecu_refuses_a_schedule_it_was_not_built_with(tmp_path):
     check_schedule("shipped")
     with pytest.raises(CEcuError, match="the schedule it was built with"):
         check_schedule(str(path))
+
+
+def test_a_scheduled_ecu_compiles_its_speed_path_before_its_first_frame():
+    """In the emulated VM a first compile at the run's first VehicleSpeed outlasted the
+    plant's 2 s reply timeout (cycle 0 went missing): the node compiles it when built."""
+    import subprocess
+    import sys
+
+    code = ("from firmware_model.calibration import shipped_calibration as c\n"
+            "from firmware_model.schedule_artefact import shipped_schedule as s\n"
+            "from firmware_model import speed_input as si\n"
+            "from hil.frames.null_bus import NullBus\n"
+            "from hil.nodes.ecu import ecu_node\n"
+            "before = len(si.speed_frame.signatures) + len(si.speed_tick.signatures)\n"
+            "ecu_node(NullBus(), calibration=c(), schedule=s())\n"
+            "print(before, len(si.speed_frame.signatures), len(si.speed_tick.signatures))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["0", "1", "1"]

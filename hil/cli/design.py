@@ -41,11 +41,12 @@ def _run(args: argparse.Namespace) -> int:
 
 def _schedule(args: argparse.Namespace) -> int:
     from firmware_model.schedule import design_schedule, frozen_speed_sweep
+    from firmware_model.schedule_dwell import dwell_check
     from hil.run.run_config import design_inputs
     from hil.study.schedule_report import schedule_report, schedule_text
 
     schedule = design_schedule(args.schedule, inputs=design_inputs(args),
                                eps1_scales=args.schedule_eps1_scale)
-    rep = schedule_report(schedule, frozen_speed_sweep(schedule))
+    rep = schedule_report(schedule, frozen_speed_sweep(schedule), dwell_check(schedule))
     emit(rep, as_json=args.json, text=schedule_text(rep))
     return 0

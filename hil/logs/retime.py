@@ -338,12 +338,16 @@ def sim_time_path(log: Path) -> Path:
 
 
 def sim_time_log(out: Path, summary: Mapping[str, Any], *,
-                 progress: Callable[[str], None]) -> dict[str, str]:
+                 progress: Callable[[str], None]) -> dict[str, str | None]:
     """For :func:`hil.run.finish.finish_run`: the run's log in simulated time beside it.
 
     Returns ``{"log_sim_time": path}`` for the summary, or ``{}`` when the summary names no
     log (the plant process's own). The log is the file the summary names, or the file of
     that name in the run folder ``out`` (where the loop ran in the VM, its paths differ).
+    A log that is not lockstep after all (an answer that came after the plant gave up on
+    it and moved on: the run then also has a missing command) has no simulated time:
+    ``{"log_sim_time": None, "log_sim_time_error": why}``, and the run's other checks are
+    still made and reported.
     """
     if "log" not in summary:
         return {}
@@ -351,4 +355,8 @@ def sim_time_log(out: Path, summary: Mapping[str, Any], *,
     if not log.is_file():
         log = out / log.name
     progress(f"the CAN log in simulated time: {sim_time_path(log).name}")
-    return {"log_sim_time": retime(log, out=sim_time_path(log)).out}
+    try:
+        return {"log_sim_time": retime(log, out=sim_time_path(log)).out}
+    except RetimeError as exc:
+        progress(f"no log in simulated time: {exc}")
+        return {"log_sim_time": None, "log_sim_time_error": str(exc)}

@@ -72,9 +72,11 @@ from hil.frames.acceptance import (
 from hil.frames.codec import (
     ACTUATOR_SIZE,
     SENSOR_SIZE,
+    SPEED_SIZE,
     LoopCodec,
     LoopReceiver,
     Rejection,
+    check_loop_frame,
     loop_codec,
     unpack_speed,
 )
@@ -190,6 +192,10 @@ class EcuNode:
                                "calibration (its formats and limits); got another one")
             self.scheduled = EcuSchedule(self.schedule)
             self._use(self.scheduled.coefficients())
+            # the speed frame's check, compiled now (on a scratch copy of its receiver)
+            rx = self.acceptance.speed_rx
+            check_loop_frame(rx.state.copy(), rx.data_id, rx.max_delta_counter, SPEED_SIZE,
+                             bytearray(SPEED_SIZE))
         # compiled (or loaded) now, not in the first cycle; called without numba's dispatch,
         # for the payload type python-can hands over
         self._task: Callable[..., int] = entry_point(

@@ -25,6 +25,7 @@ from firmware_model.speed_input import (
     speed_state,
     speed_tick,
 )
+from hil.frames.codec import SPEED_SIZE, unpack_speed
 
 COUNTER_WIRE_MODULO = 4096
 """The EcuSpeed frame carries the counters' low 12 bits."""
@@ -43,6 +44,15 @@ class EcuSchedule:
         self.speed = speed_state(self.first_speed)
         self.tables = self.schedule.tables()
         self.base = self.schedule.points[0].coefficients()
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Compile (or load) the speed path now, not at the run's first VehicleSpeed: in the
+        emulated VM a first compile there outlasted the plant's reply timeout."""
+        scratch = speed_state(self.first_speed)
+        speed_frame(scratch, self.first_speed)
+        speed_tick(scratch)
+        unpack_speed(bytearray(SPEED_SIZE))
 
     @property
     def first_speed(self) -> int:

@@ -143,6 +143,8 @@ class PlantNode:
         entry_point(plant_advance, ps, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e-4, pc)
         self._truth_frame = entry_point(truth_frame, np.zeros(TRUTH_SIZE, np.uint8),
                                         self._truth_layout, np.zeros(N_LOG), 0, 0)
+        if self.config.schedule_kmh:  # the VehicleSpeed packer of python-can's path
+            self.codec.encode_speed(counter=0, speed=0)
 
     def _send(self, arbitration_id: int, data: bytes | bytearray) -> None:
         self.port.send(arbitration_id, data)

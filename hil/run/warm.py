@@ -44,16 +44,19 @@ def warm_vm_cache(cache: Path, *, timeout_s: float = 600.0) -> float:
 
 def main() -> int:
     """A short lockstep pair on python-can's virtual bus and one on a socket pair's raw
-    ports: compiles both nodes' tasks and their wire loops."""
+    ports, unscheduled and on the shipped schedule: compiles both nodes' tasks, their wire
+    loops and the speed path."""
     from firmware_model.calibration import shipped_calibration
+    from firmware_model.schedule_artefact import shipped_schedule
     from hil.loop.simulation import ControllerKind, SimConfig
     from hil.nodes.session import run_pair, run_socket_pair
     from plant_sim.scenarios import parse_scenario
 
     cfg = SimConfig(profile=parse_scenario(WARM_SCENARIO), hold_s=WARM_HOLD_S,
                     duration_s=WARM_DURATION_S, controller=ControllerKind.FIXED)
-    run_pair(cfg, calibration=shipped_calibration())  # python-can's path
-    run_socket_pair(cfg, calibration=shipped_calibration())  # the wire loops
+    for schedule in (None, shipped_schedule()):
+        run_pair(cfg, calibration=shipped_calibration(), schedule=schedule)  # python-can's
+        run_socket_pair(cfg, calibration=shipped_calibration(), schedule=schedule)  # wire
     return 0
 
 

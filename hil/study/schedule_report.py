@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from firmware_model.schedule import Schedule, SweepResult
+from firmware_model.schedule_dwell import DwellResult
 from hil.study.design_report import eigen_pairs
 
 
@@ -17,9 +18,11 @@ def _spread(values: list[np.ndarray]) -> float:
     return float(np.max(np.ptp(stack, axis=0)) / scale)
 
 
-def schedule_report(schedule: Schedule, sweep: SweepResult) -> dict[str, Any]:
+def schedule_report(schedule: Schedule, sweep: SweepResult,
+                    dwell: DwellResult) -> dict[str, Any]:
     """Each grid speed's operating point and gains, how much each gain changes across the
-    grid, and the frozen-speed sweep."""
+    grid, the frozen-speed sweep and the two varying-speed bounds (``dwell``: under the
+    ECU's speed updates)."""
     d = schedule.designs
     points = [{"v_kmh": v, "u_star_n": des.op.u_star_n, "x_star": des.op.x_star.tolist(),
                "K_S": des.K_S[0].tolist(), "K_I": float(des.K_I[0, 0]),
@@ -30,6 +33,7 @@ def schedule_report(schedule: Schedule, sweep: SweepResult) -> dict[str, Any]:
     worst, at = sweep.worst
     return {
         "speeds_kmh": list(schedule.speeds_kmh),
+        "eps1_scales": list(schedule.eps1_scales) or [1.0] * len(points),
         "points": points,
         "relative_spread": {"K_S": _spread([x.K_S for x in d]),
                             "K_I": _spread([x.K_I for x in d]),
@@ -47,6 +51,7 @@ def schedule_report(schedule: Schedule, sweep: SweepResult) -> dict[str, Any]:
                                   "the loop at basis_kmh: a bound on their joint spectral "
                                   "radius, for arbitrary speed variation (floating point, not "
                                   "an interval proof)"},
+        "speed_updates": dwell.as_dict(),
     }
 
 
@@ -68,4 +73,10 @@ def schedule_text(rep: dict[str, Any]) -> str:
                  f"the eigenbasis of the {w['basis_kmh']:.1f} km/h loop, condition "
                  f"{w['basis_condition']:.1e}): "
                  + ("stable under any speed variation" if w["stable"] else "NO BOUND BELOW 1"))
+    u = rep["speed_updates"]
+    lines.append(f"speed updates (held {u['dwell_samples']} samples, at most "
+                 f"{u['step_kmh_per_period']:g} km/h per period): largest gain "
+                 f"{u['bound']:.7f}: "
+                 + ("stable under the ECU's speed updates" if u["stable"]
+                    else "NO BOUND BELOW 1"))
     return "\n".join(lines)
