@@ -96,7 +96,7 @@ def test_the_further_work_section_has_a_row_per_run(summary, page):
     assert len(rows) == study_size(quick=True) and rows[-1]["condition"].endswith("kerbs")
     section = page[page.index('<h2 id="environments">'):]
     startup = summary["startup"]
-    assert [r["startup"] for r in startup] == ["study", "ecu", "ecu"]
+    assert [r["startup"] for r in startup] == ["study", "ecu", "ecu", "ecu", "ecu"]
     assert {r["firmware"] for r in rows} == {"fixed", "scheduled"}
     # each table's header and a row per run; the schedule's effect: a row per pair
     assert section.count("<tr>") == len(rows) + 1 + len(rows) // 2 + 1 + len(startup) + 1
