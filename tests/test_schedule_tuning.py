@@ -33,7 +33,9 @@ def test_no_scales_is_one_everywhere_and_a_scale_of_one_changes_nothing():
     plain = build_schedule_calibration(design_schedule((100.0, 200.0, 300.0)))
     ones = build_schedule_calibration(design_schedule((100.0, 200.0, 300.0),
                                                       eps1_scales=(1, 1, 1)))
-    assert plain.content_hash == ones.content_hash == shipped_schedule().content_hash
+    # (not compared with the shipped artefact's hash: the last bits of a design differ with
+    # the machine's linear algebra; tests/test_schedule_artefact.py holds it to a tolerance)
+    assert plain.content_hash == ones.content_hash
 
 
 def test_a_larger_eps1_softens_that_point_only():
