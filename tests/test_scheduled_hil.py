@@ -278,3 +278,24 @@ def test_a_scheduled_ecu_compiles_its_speed_path_before_its_first_frame():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ["0", "1", "1"]
+
+
+def test_a_scheduled_log_plays_against_a_live_scheduled_ecu(scheduled_log, capsys):
+    """``porpoise play LOG --schedule``: its VehicleSpeed frames played too, the live ECU
+    scheduled, every command as logged; without ``--schedule`` the log is refused."""
+    import json
+
+    from hil.cli import main
+
+    lines = scheduled_log.read_text().splitlines()
+    driving = sum(f" {i:03X}#" in ln for ln in lines
+                  for i in (CODEC.sensor_id, CODEC.speed_id, 0x040))
+    code = main(["play", str(scheduled_log), "--interface", "virtual", "--json", "--schedule"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    rep = json.loads(out)
+    assert rep["frames_played"] == driving
+    assert rep["commands_checked"] == 12_500
+    assert rep["mismatches"] == 0 and rep["missing"] == 0 and rep["unexpected"] == 0
+    assert main(["play", str(scheduled_log), "--interface", "virtual"]) == 2
+    assert "replay it with --schedule" in capsys.readouterr().err

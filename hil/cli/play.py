@@ -8,7 +8,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_calibration
+from hil.cli.options import SHIPPED_SCHEDULE, add_calibration, add_schedule
 from hil.cli.output import add_json, emit, metrics_text, progress
 from hil.cli.replay import LOG_HELP
 from hil.run.vcan import VmPolicy
@@ -42,6 +42,7 @@ def add_subparser(subparsers: Subparsers) -> None:
                    "(the log is read there from the host's file system)")
     p.add_argument("--timeout", type=float, default=VM_TIMEOUT_S, help="VM run [s]")
     add_calibration(p)
+    add_schedule(p)  # after LOG on the command line, or with its FILE
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -53,6 +54,9 @@ def _vm_argv(args: argparse.Namespace) -> list[str]:
            "--max-gap", str(args.max_gap)]
     if args.calibration:
         out += ["--calibration", str(Path(args.calibration).resolve())]
+    if args.schedule:
+        out += ["--schedule"] + ([] if args.schedule == SHIPPED_SCHEDULE
+                                 else [str(Path(args.schedule).resolve())])
     return [*out, "--json"] if args.json else out
 
 
@@ -68,7 +72,7 @@ def _run(args: argparse.Namespace) -> int:
 
     rep = play(Path(args.log), interface=args.interface, channel=args.channel,
                player=args.player, speed=args.speed, calibration_file=args.calibration,
-               max_gap_s=args.max_gap)
+               max_gap_s=args.max_gap, schedule_file=args.schedule)
     out = rep.as_dict()
     emit(out, as_json=args.json, text=metrics_text(out))
     return 0 if rep.all_match else 1

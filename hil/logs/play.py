@@ -3,12 +3,13 @@ against a live ECU whose every answer is checked against the log.
 
 1. The log is read and checked as :mod:`hil.logs.replay` does (an unreadable file, another
    calibration or DBC, missing sensor frames: :class:`hil.logs.replay.ReplayInputError`).
-2. The frames that drive the ECU's answers, those with SensorData's or RunControl's
-   identifier whatever their flags (a 29-bit or FD copy is refused by the live ECU as by the
-   replay; no other frame changes an answer), are kept with their timestamps, scaled by
-   ``1 / speed``; timestamps that run backwards are refused (naming the line), and a pause
-   longer than ``max_gap_s`` is shortened to it and reported, so that a play never waits
-   silently.
+2. The frames that drive the ECU's answers, those with SensorData's, RunControl's or
+   VehicleSpeed's identifier whatever their flags (a 29-bit or FD copy is refused by the
+   live ECU as by the replay; no other frame changes an answer; VehicleSpeed only a
+   scheduled ECU's, ``schedule_file``, which the live ECU then runs), are kept with their
+   timestamps, scaled by ``1 / speed``; timestamps that run backwards are refused (naming
+   the line), and a pause longer than ``max_gap_s`` is shortened to it and reported, so
+   that a play never waits silently.
 3. A live ECU listens: ``porpoise ecu`` as its own process on SocketCAN, an
    :class:`hil.nodes.ecu.EcuNode` thread on python-can's ``virtual`` bus (which does not cross
    processes).
@@ -42,7 +43,8 @@ import numpy as np
 
 from can_dbc import Frame, load_database
 from can_dbc.database import message
-from firmware_model.calibration import Calibration, load_calibration, shipped_calibration
+from firmware_model.calibration import Calibration
+from firmware_model.schedule_cal import ScheduledCalibration
 from hil.errors import HilError
 from hil.frames.codec import LoopCodec, loop_codec
 from hil.logs.play_ecu import LiveEcu, ProcessEcu, ThreadEcu
@@ -202,18 +204,22 @@ def _timed(log: LoadedLog, played: list[int], *, speed: float, max_gap_s: float
 
 
 def make_plan(path: Path, *, calibration: Calibration, speed: float,
-              max_gap_s: float = MAX_GAP_S) -> PlayPlan:
-    """Check ``path`` (as a replay does) and split it into frames to play and answers."""
+              max_gap_s: float = MAX_GAP_S,
+              schedule: ScheduledCalibration | None = None) -> PlayPlan:
+    """Check ``path`` (as a replay does, on ``schedule`` when given) and split it into
+    frames to play (SensorData, RunControl and a scheduled run's VehicleSpeed) and
+    answers."""
     if not (math.isfinite(speed) and speed > 0):
         raise PlayError(f"--speed must be a finite number > 0, got {speed}")
     if not (math.isfinite(max_gap_s) and max_gap_s > 0):
         raise PlayError(f"--max-gap must be a finite number of seconds > 0, got {max_gap_s}")
     db = load_database()
-    log = load_log(path, calibration=calibration, db=db)
-    check_log(log, judge_log(log, calibration=calibration), calibration=calibration)
+    log = load_log(path, calibration=calibration, db=db, schedule=schedule)
+    check_log(log, judge_log(log, calibration=calibration, schedule=schedule),
+              calibration=schedule or calibration)
     frames = log.frames
     codec = loop_codec(db)
-    driving = {log.table.sensor_id, log.table.run_control_id}
+    driving = {log.table.sensor_id, log.table.run_control_id, log.table.speed_id}
     played = [i for i in log.fed
               if frames[i].arbitration_id in driving and not frames[i].is_error_frame]
     _in_order(log, played)
@@ -340,14 +346,36 @@ def _quiet(message: str) -> None:
     """Progress sink of the bus check (the play's report says which bus it used)."""
 
 
-def _start_ecu(interface: str, channel: str, cal: Calibration, cal_file: str | None,
-               plan: PlayPlan, folder: Path) -> LiveEcu:
+def _start_ecu(interface: str, channel: str, firmware: Firmware, plan: PlayPlan,
+               folder: Path) -> LiveEcu:
     if interface == "virtual":
-        return ThreadEcu(channel=channel, calibration=cal)
+        return ThreadEcu(channel=channel, calibration=firmware.calibration,
+                         schedule=firmware.schedule)
     t = [m.timestamp for m in plan.frames]
     idle_s = 60.0 + (max(np.diff(t)) if len(t) > 1 else 0.0)  # longer than any gap played
-    return ProcessEcu(channel=channel, calibration_file=cal_file, idle_s=idle_s,
-                      folder=folder)
+    return ProcessEcu(channel=channel, firmware=firmware.argv, idle_s=idle_s, folder=folder)
+
+
+@dataclass(frozen=True)
+class Firmware:
+    """What the live ECU runs: a calibration, or a schedule; and the ``porpoise ecu``
+    options that say so."""
+
+    calibration: Calibration
+    schedule: ScheduledCalibration | None
+    argv: list[str]
+
+
+def firmware_of(calibration_file: str | None, schedule_file: str | None) -> Firmware:
+    """The firmware of ``--calibration FILE`` / ``--schedule [FILE]`` (``"shipped"``)."""
+    from argparse import Namespace
+
+    from hil.cli.options import firmware_argv
+    from hil.run.run_config import calibration_from, schedule_from
+
+    args = Namespace(calibration=calibration_file, schedule=schedule_file)
+    return Firmware(calibration=calibration_from(args), schedule=schedule_from(args),
+                    argv=firmware_argv(args))
 
 
 def _filters(codec: LoopCodec) -> list[dict[str, Any]]:
@@ -357,11 +385,14 @@ def _filters(codec: LoopCodec) -> list[dict[str, Any]]:
 
 def play(path: Path, *, interface: str = "socketcan", channel: str | None = None,
          player: str = "python-can", speed: float = 1.0,
-         calibration_file: str | None = None, max_gap_s: float = MAX_GAP_S) -> PlayReport:
-    """Play ``path`` against a live ECU (see the module docstring)."""
+         calibration_file: str | None = None, max_gap_s: float = MAX_GAP_S,
+         schedule_file: str | None = None) -> PlayReport:
+    """Play ``path`` against a live ECU (see the module docstring); ``schedule_file``: a
+    scheduled log's schedule (``"shipped"`` or an artefact), which the live ECU then runs."""
     _check_options(interface, player)
-    cal = load_calibration(Path(calibration_file)) if calibration_file else shipped_calibration()
-    plan = make_plan(path, calibration=cal, speed=speed, max_gap_s=max_gap_s)
+    firmware = firmware_of(calibration_file, schedule_file)
+    plan = make_plan(path, calibration=firmware.calibration, speed=speed, max_gap_s=max_gap_s,
+                     schedule=firmware.schedule)
     channel = _bus_up(interface, channel)
     codec = loop_codec()
     rec = Recorder(codec)
@@ -370,7 +401,7 @@ def play(path: Path, *, interface: str = "socketcan", channel: str | None = None
         # the recorder reads in Python: at a fast log's timing it falls behind, not short
         buffer_bus(rbus, seconds=RECORDER_BUFFER_S)
         notifier = can.Notifier(rbus, [rec], timeout=0.1)
-        ecu = _start_ecu(interface, channel, cal, calibration_file, plan, Path(tmp))
+        ecu = _start_ecu(interface, channel, firmware, plan, Path(tmp))
         try:
             t0 = time.perf_counter()
             if player == "canplayer":

@@ -18,7 +18,8 @@ from typing import Any, Protocol
 import can
 
 from firmware_model.calibration import Calibration
-from hil.nodes.ecu import EcuNode
+from firmware_model.schedule_cal import ScheduledCalibration
+from hil.nodes.ecu import ecu_node
 from hil.run.hil_run import NodeFailedError, stop_processes, wait_ready
 
 READY_TIMEOUT_S = 300.0
@@ -38,9 +39,10 @@ class LiveEcu(Protocol):
 class ThreadEcu:
     """An :class:`EcuNode` serving a virtual-bus channel in a thread of this process."""
 
-    def __init__(self, *, channel: str, calibration: Calibration) -> None:
+    def __init__(self, *, channel: str, calibration: Calibration,
+                 schedule: ScheduledCalibration | None = None) -> None:
         self._bus = can.Bus(interface="virtual", channel=channel)
-        self._node = EcuNode(bus=self._bus, calibration=calibration)
+        self._node = ecu_node(self._bus, calibration=calibration, schedule=schedule)
         self._stop = threading.Event()
         self._frames = 0
         self._error: BaseException | None = None
@@ -75,13 +77,12 @@ class ThreadEcu:
 class ProcessEcu:
     """``porpoise ecu`` on SocketCAN as a child process, started and waited for."""
 
-    def __init__(self, *, channel: str, calibration_file: str | None, idle_s: float,
+    def __init__(self, *, channel: str, firmware: list[str], idle_s: float,
                  folder: Path) -> None:
         ready = folder / "ecu-ready"
         cmd = [sys.executable, "-m", "hil", "ecu", "--interface", "socketcan", "--channel",
                channel, "--json", "--timeout", f"{idle_s:.0f}", "--ready-file", str(ready)]
-        if calibration_file:
-            cmd += ["--calibration", calibration_file]
+        cmd += firmware  # --calibration FILE, --schedule [FILE]
         self._proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
         try:
             wait_ready(self._proc, ready, timeout_s=READY_TIMEOUT_S)
