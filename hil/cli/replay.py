@@ -38,11 +38,11 @@ def add_subparser(subparsers: Subparsers) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from hil.logs.replay import replay
-    from hil.run.run_config import calibration_from, schedule_from
+    from hil.run.run_config import firmware_from
 
-    rep = replay(Path(args.log), calibration=calibration_from(args),
-                 allow_partial=args.allow_partial, firmware=args.firmware,
-                 schedule=schedule_from(args))
+    cal, schedule = firmware_from(args)
+    rep = replay(Path(args.log), calibration=cal, allow_partial=args.allow_partial,
+                 firmware=args.firmware, schedule=schedule)
     out = rep.as_dict()
     emit(out, as_json=args.json, text=metrics_text(out))
     return 0 if rep.passed(allow_partial=args.allow_partial) else 1

@@ -25,7 +25,7 @@ from hil.frames.acceptance import VERDICTS, ReceiveTable, Verdict
 from hil.frames.codec import ACTUATOR_SIZE, LoopCodec
 from hil.frames.null_bus import NullBus
 from hil.frames.run_control import RunCommand
-from hil.nodes.ecu import EcuNode, Reception
+from hil.nodes.ecu import EcuNode, Reception, ecu_node
 
 VERDICT_CODE = {v: i for i, v in enumerate(VERDICTS)}
 """A verdict's code in :attr:`Judged.verdicts`."""
@@ -131,8 +131,7 @@ def judge_frame_by_frame(frames: list[can.Message], fed: list[int], *,
     finder = GapFinder(table)
     commands: Counter[RunCommand] = Counter()
     try:
-        ecu = (node(bus=bus, calibration=calibration) if schedule is None
-               else node(bus=bus, calibration=schedule.points[0], schedule=schedule))
+        ecu = ecu_node(bus, calibration=calibration, schedule=schedule, node=node)
         actuator_id = ecu.codec.actuator_id
         for k, i in enumerate(fed):
             reception = ecu.receive(frames[i])

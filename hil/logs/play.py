@@ -371,11 +371,11 @@ def firmware_of(calibration_file: str | None, schedule_file: str | None) -> Firm
     from argparse import Namespace
 
     from hil.cli.options import firmware_argv
-    from hil.run.run_config import calibration_from, schedule_from
+    from hil.run.run_config import firmware_from
 
     args = Namespace(calibration=calibration_file, schedule=schedule_file)
-    return Firmware(calibration=calibration_from(args), schedule=schedule_from(args),
-                    argv=firmware_argv(args))
+    cal, schedule = firmware_from(args)
+    return Firmware(calibration=cal, schedule=schedule, argv=firmware_argv(args))
 
 
 def _filters(codec: LoopCodec) -> list[dict[str, Any]]:

@@ -183,7 +183,7 @@ def judge_log(log: LoadedLog, *, calibration: Calibration, fast: bool = True,
         if firmware != "model":
             raise ReplayInputError(f"{log.file.path}: a scheduled log replays through the "
                                    f"firmware model (--firmware model), got {firmware!r}")
-        return judge_frame_by_frame(log.frames, log.fed, calibration=schedule.points[0],
+        return judge_frame_by_frame(log.frames, log.fed, calibration=calibration,
                                     table=log.table, schedule=schedule)
     if firmware != "model":
         from firmware.ecu_node import ecu_node_class  # builds the C firmware on first use

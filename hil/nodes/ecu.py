@@ -418,9 +418,11 @@ class EcuNode:
 
 
 def ecu_node(bus: can.BusABC, *, calibration: Calibration,
-             schedule: ScheduledCalibration | None = None, **kwargs: Any) -> EcuNode:
-    """The ECU node on ``calibration``, or scheduled on ``schedule`` (on its first point:
-    ``calibration`` is then not used)."""
+             schedule: ScheduledCalibration | None = None,
+             node: type[EcuNode] | None = None, **kwargs: Any) -> EcuNode:
+    """The ECU node (``node``: its class, default :class:`EcuNode`) on ``calibration``, or
+    scheduled on ``schedule`` (on its first point: ``calibration`` is then not used)."""
+    cls = node or EcuNode
     if schedule is not None:
-        return EcuNode(bus=bus, calibration=schedule.points[0], schedule=schedule, **kwargs)
-    return EcuNode(bus=bus, calibration=calibration, **kwargs)
+        return cls(bus=bus, calibration=schedule.points[0], schedule=schedule, **kwargs)
+    return cls(bus=bus, calibration=calibration, **kwargs)

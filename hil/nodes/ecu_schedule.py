@@ -86,13 +86,13 @@ class EcuSchedule:
         speed_tick(self.speed)
 
     def status_payload(self, msg: Message) -> bytes:
-        """The EcuSpeed frame ``msg``'s payload: held speed, stale flag, counters."""
-        sp = self.speed
+        """The EcuSpeed frame ``msg``'s payload: held speed, stale flag, counters (their low
+        12 bits)."""
+        r = self.report()
         return msg.encode({
-            "EcuSpeed_Held": int(sp[SpeedSlot.HELD]),
-            "EcuSpeed_Stale": int(sp[SpeedSlot.STALE]),
-            "EcuSpeed_Timeouts": int(sp[SpeedSlot.TIMEOUTS]) % COUNTER_WIRE_MODULO,
-            "EcuSpeed_Implausible": int(sp[SpeedSlot.IMPLAUSIBLE]) % COUNTER_WIRE_MODULO,
+            "EcuSpeed_Held": r["held"], "EcuSpeed_Stale": r["stale"],
+            "EcuSpeed_Timeouts": r["timeouts"] % COUNTER_WIRE_MODULO,
+            "EcuSpeed_Implausible": r["implausible"] % COUNTER_WIRE_MODULO,
         }, scaling=False)
 
     def report(self) -> dict[str, int]:

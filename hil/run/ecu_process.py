@@ -18,7 +18,7 @@ import can
 from hil.frames.port import FramePath
 from hil.nodes.ecu import ecu_node
 from hil.run.logger import buffer_bus
-from hil.run.run_config import calibration_from, schedule_from
+from hil.run.run_config import firmware_from
 
 RX_BUFFER_S = 1.0
 """The ECU socket's receive buffer holds this long of the loop at its design rate: a play at
@@ -31,7 +31,8 @@ def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
     bus = can.Bus(interface=args.interface, channel=args.channel)
     buffer_bus(bus, seconds=RX_BUFFER_S)  # for when the ECU is off the CPU (a play at its timing)
     try:
-        ecu = ecu_node(bus, calibration=calibration_from(args), schedule=schedule_from(args),
+        cal, schedule = firmware_from(args)
+        ecu = ecu_node(bus, calibration=cal, schedule=schedule,
                        frame_path=FramePath(args.frame_path))
         if args.ready_file:  # the runner starts the plant once the ECU listens
             Path(args.ready_file).write_text(f"{time.time()}\n")

@@ -147,12 +147,13 @@ def finish_here(args: argparse.Namespace, run_dir: Path,
                 progress: Callable[[str], None]) -> dict[str, Any]:
     """:func:`finish_run` of a ``porpoise hil`` run folder here, its time added to
     ``after``; ``total`` set (from this process's start)."""
-    from hil.run.run_config import calibration_from, hil_config, schedule_from
+    from hil.run.run_config import firmware_from, hil_config
 
     t0 = time.time()
     loop_after = read_summary(run_dir)["phases_s"]["after"]
-    summary = finish_run(run_dir, config=hil_config(args), calibration=calibration_from(args),
-                         schedule=schedule_from(args), progress=progress)
+    cal, schedule = firmware_from(args)
+    summary = finish_run(run_dir, config=hil_config(args), calibration=cal,
+                         schedule=schedule, progress=progress)
     phases = summary["phases_s"]
     phases["total"] = time.time() - _STARTED_AT
     phases["after"] = loop_after + (time.time() - t0)

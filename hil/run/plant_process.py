@@ -34,7 +34,7 @@ from hil.nodes.plant import PlantNode, PlantRunReport
 from hil.nodes.session import CalibrationMismatchError, open_bus
 from hil.run.finish import finish_run, save_loop
 from hil.run.realtime import judge_report
-from hil.run.run_config import calibration_from, schedule_from
+from hil.run.run_config import firmware_from
 
 
 def _start(ctl: RunController, bus: Any, *, run_id: int, mode: LoopMode,
@@ -75,7 +75,7 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
               progress: Callable[[str], None]) -> dict[str, Any]:
     """Drive one run against the ECU on the bus; write the run folder."""
     mode = LoopMode.REALTIME if args.mode == "realtime" else LoopMode.LOCKSTEP
-    cal, schedule = calibration_from(args), schedule_from(args)
+    cal, schedule = firmware_from(args)
     identity = schedule or cal  # what the ECU must announce
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -31,10 +31,18 @@ class FirmwareOptionError(HilError):
 def calibration_from(args: argparse.Namespace) -> Calibration:
     """The ``--calibration FILE`` given, or the shipped one; with ``--schedule``, the
     schedule's first point (the formats and limits every point shares)."""
+    return firmware_from(args)[0]
+
+
+def firmware_from(args: argparse.Namespace
+                  ) -> tuple[Calibration, ScheduledCalibration | None]:
+    """What the ECU runs, each file read once: the calibration (:func:`calibration_from`)
+    and the schedule (:func:`schedule_from`, ``None`` when unscheduled)."""
     schedule = schedule_from(args)
     if schedule is not None:
-        return schedule.points[0]
-    return load_calibration(Path(args.calibration)) if args.calibration else shipped_calibration()
+        return schedule.points[0], schedule
+    cal = load_calibration(Path(args.calibration)) if args.calibration else shipped_calibration()
+    return cal, None
 
 
 def schedule_from(args: argparse.Namespace) -> ScheduledCalibration | None:
