@@ -93,6 +93,7 @@ class Frame(StrEnum):
     SENSOR_DATA = "SensorData"
     VEHICLE_SPEED = "VehicleSpeed"
     RUN_CONTROL = "RunControl"
+    LASER_HEIGHT = "LaserHeight"
     ECU_STATUS = "EcuStatus"
     ECU_SPEED = "EcuSpeed"
     PLANT_TRUTH = "PlantTruth"
@@ -115,7 +116,7 @@ class Frame(StrEnum):
 
 
 CONTROL_FRAMES: tuple[Frame, ...] = (Frame.ACTUATOR_CMD, Frame.SENSOR_DATA, Frame.VEHICLE_SPEED,
-                                     Frame.RUN_CONTROL)
+                                     Frame.RUN_CONTROL, Frame.LASER_HEIGHT)
 """Frames protected by an alive counter and a CRC."""
 
 LOOP_FRAMES: tuple[Frame, ...] = (Frame.SENSOR_DATA, Frame.ACTUATOR_CMD)

@@ -55,6 +55,9 @@ POT_MAX_COUNTS = 7500  # 75 mm stroke
 FORCE_N_PER_COUNT = 1  # 1 N per count
 FORCE_LIMIT_COUNTS = 20_000  # ECU saturation, +/-20000 N
 LOOP_CYCLE_US = 100  # 10 kHz
+LASER_M_PER_COUNT = 1e-05  # 0.01 mm per count, as PotPosition
+LASER_CYCLE_US = 1000  # 1 kHz, the laser's default rate (issue 24)
+CONTROL_ID_BASE = 0x1000  # a control frame's E2E data ID is 0x1000 + its CAN ID
 
 TESTS = Path(__file__).parent
 GOLDEN = TESTS / "files" / "porpoise.dbc.dump.txt"
@@ -331,7 +334,11 @@ def test_all_signals_at_one_end_at_once(end: int) -> None:
      ("SensorData_PotPosition", POT_MAX_COUNTS, POT_MAX_COUNTS * POT_M_PER_COUNT),
      ("ActuatorCmd_Force", FORCE_LIMIT_COUNTS, 20000),
      ("ActuatorCmd_Force", -FORCE_LIMIT_COUNTS, -20000),
-     ("ActuatorCmd_Force", -1, -1)],
+     ("ActuatorCmd_Force", -1, -1),
+     ("LaserHeight_Height", 0, 0.0),
+     ("LaserHeight_Height", 1, LASER_M_PER_COUNT),
+     ("LaserHeight_Height", 65534, 65534 * LASER_M_PER_COUNT),
+     ("LaserHeight_Height", 65535, 65535 * LASER_M_PER_COUNT)],
 )
 def test_firmware_contract_values(signal_name: str, raw: int, physical: float) -> None:
     frame = signal_name.split("_")[0]
@@ -381,8 +388,8 @@ def test_any_in_range_raw_value_round_trips_bit_exactly(
 def test_ids_are_ordered_by_priority_as_designed() -> None:
     by_id = [msg.name for msg in sorted(DB.messages, key=lambda m: m.frame_id)]
     assert by_id == [Frame.ACTUATOR_CMD, Frame.SENSOR_DATA, Frame.VEHICLE_SPEED,
-                     Frame.RUN_CONTROL, Frame.ECU_STATUS, Frame.ECU_SPEED, Frame.PLANT_TRUTH,
-                     Frame.CALIBRATION_ID]
+                     Frame.RUN_CONTROL, Frame.LASER_HEIGHT, Frame.ECU_STATUS, Frame.ECU_SPEED,
+                     Frame.PLANT_TRUTH, Frame.CALIBRATION_ID]
     assert all(0 <= m.frame_id <= 0x7FF and not m.is_extended_frame for m in DB.messages)
     assert all(m.length <= 8 and not m.is_fd for m in DB.messages)
 
@@ -404,6 +411,30 @@ def test_control_frames_carry_profile_1_counter_and_crc(frame: Frame) -> None:
 def test_e2e_data_ids_are_unique() -> None:
     ids = [e2e_data_id(message(DB, frame)) for frame in CONTROL_FRAMES]
     assert len(set(ids)) == len(ids)
+
+
+def test_control_frame_data_ids_follow_the_id_plan() -> None:
+    """0x1000 + the CAN ID: unique because the IDs are, and readable from a trace."""
+    for frame in CONTROL_FRAMES:
+        msg = message(DB, frame)
+        assert e2e_data_id(msg) == CONTROL_ID_BASE + msg.frame_id, frame
+
+
+def test_the_laser_frame_is_a_protected_1_khz_plant_frame_below_the_ecus_reports() -> None:
+    msg = message(DB, Frame.LASER_HEIGHT)
+    assert (msg.frame_id, msg.length, msg.senders, msg.receivers) == \
+        (0x050, 5, [Node.PLANT.value], {Node.ECU.value, Node.HIL.value})
+    assert e2e_data_id(msg) == 0x1050
+    assert (cycle_time_us(msg), msg.cycle_time, msg.send_type) == \
+        (LASER_CYCLE_US, LASER_CYCLE_US // 1000, SEND_TYPE_CYCLIC)
+    reports = [message(DB, f).frame_id for f in (Frame.ECU_STATUS, Frame.ECU_SPEED)]
+    assert message(DB, Frame.RUN_CONTROL).frame_id < msg.frame_id < min(reports)
+    height = msg.get_signal_by_name("LaserHeight_Height")
+    assert (height.start, height.length, height.is_signed, height.scale, height.offset,
+            height.unit, raw_range(height)) == (16, 16, False, LASER_M_PER_COUNT, 0, "m",
+                                                (0, 0xFFFF))
+    # the DLC is as small as fits: every signal ends in the last byte, CRC and counter first
+    assert max(s.start + s.length for s in msg.signals) > 8 * (msg.length - 1)
 
 
 def test_other_frames_have_no_e2e_fields() -> None:
@@ -444,7 +475,8 @@ def test_lockstep_cycle_index_and_echo_are_16_bit() -> None:
      ("RunControl_Mode", {"LOCKSTEP", "REALTIME"}),
      ("EcuStatus_State", {"INIT", "RUN", "DEGRADED", "SAFE"}),
      ("EcuStatus_Saturated", {"NOT_SATURATED", "SATURATED"}),
-     ("PlantTruth_Hysteresis", {"ATTACHED", "STALLED"})],
+     ("PlantTruth_Hysteresis", {"ATTACHED", "STALLED"}),
+     ("LaserHeight_Status", {"VALID", "DROPOUT", "OUT_OF_RANGE"})],
 )
 def test_enumerated_signals_have_value_tables(signal_name: str, names: set[str]) -> None:
     sig = DB.get_message_by_name(signal_name.split("_")[0]).get_signal_by_name(signal_name)

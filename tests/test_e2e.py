@@ -147,10 +147,10 @@ def _theirs(frame: Frame, counter: int, payload: bytes) -> bytearray:
     return data
 
 
-def test_the_dbc_protects_four_frame_kinds_with_distinct_ids():
+def test_the_dbc_protects_five_frame_kinds_with_distinct_ids():
     assert set(KINDS) == {Frame.ACTUATOR_CMD, Frame.SENSOR_DATA, Frame.VEHICLE_SPEED,
-                          Frame.RUN_CONTROL}
-    assert len({data_id for _, data_id in KINDS.values()}) == 4
+                          Frame.RUN_CONTROL, Frame.LASER_HEIGHT}
+    assert len({data_id for _, data_id in KINDS.values()}) == 5
 
 
 @pytest.mark.parametrize("frame", CONTROL_FRAMES)
