@@ -1,11 +1,24 @@
+import cantools
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from can_dbc import Frame, load_database
-from can_dbc.database import message
+from can_dbc.database import e2e_data_id, message
 from firmware_model.e2e import E2eStatus
-from hil.frames.codec import FrameLayoutError, LoopReceiver, Rejection, _check_layout, loop_codec
+from hil.frames.codec import (
+    LASER_SIZE,
+    FrameLayoutError,
+    FrameLengthError,
+    LaserStatus,
+    LoopReceiver,
+    Rejection,
+    _check_layout,
+    loop_codec,
+    pack_laser,
+    unpack_laser,
+)
 
 DB = load_database()
 CODEC = loop_codec(DB)
@@ -35,8 +48,6 @@ def test_actuator_frame_matches_cantools(counter, echo, force):
 def test_a_changed_dbc_layout_is_refused():
     text = DB.as_dbc_string().replace("SensorData_AccelZ : 32|16@1-",
                                       "SensorData_AccelZ : 32|14@1-")
-    import cantools
-
     changed = cantools.database.load_string(text, strict=False)
     with pytest.raises(FrameLayoutError, match="SensorData"):
         _check_layout(changed, Frame.SENSOR_DATA)
@@ -107,10 +118,110 @@ def test_the_cycle_index_is_taken_modulo_its_16_bits(cycle):
 
 @pytest.mark.parametrize("size", [0, 5, 7, 9])
 def test_a_payload_of_another_length_is_refused_with_both_lengths(size):
-    from hil.frames.codec import FrameLengthError
-
     with pytest.raises(FrameLengthError, match=f"expected a 8-byte payload, got {size} bytes"):
         CODEC.decode_sensor(bytes(size))
     if size != 6:
         with pytest.raises(FrameLengthError, match=f"expected a 6-byte payload, got {size}"):
             CODEC.decode_actuator(bytearray(size))
+
+
+# -- LaserHeight -------------------------------------------------------------------------------
+LASER = message(DB, Frame.LASER_HEIGHT)
+HEIGHT_EDGES = [0, 1, 65534, 65535]
+
+
+def _laser_fields(data) -> dict[str, int]:
+    """cantools' raw decode of a LaserHeight payload, every signal, no value-table names."""
+    return LASER.decode(bytes(data), scaling=False, decode_choices=False)
+
+
+@pytest.mark.parametrize("status", list(LaserStatus))
+@pytest.mark.parametrize("height", HEIGHT_EDGES)
+@pytest.mark.parametrize("counter", [0, 1, 13, 14])
+def test_laser_frame_at_its_limits_matches_cantools(counter, height, status):
+    data = CODEC.encode_laser(counter=counter, height=height, status=status)
+    assert len(data) == LASER.length == LASER_SIZE
+    got = _laser_fields(data)
+    assert got == {"LaserHeight_CRC": data[0], "LaserHeight_Counter": counter,
+                   "LaserHeight_Height": height, "LaserHeight_Status": int(status)}
+    physical = LASER.decode(bytes(data))
+    assert physical["LaserHeight_Height"] == height * 1e-05
+    assert str(physical["LaserHeight_Status"]) == status.name
+    assert LASER.encode(got, scaling=False, strict=True) == bytes(data)  # every bit cantools'
+    assert LASER.encode(physical, strict=True) == bytes(data)
+    assert CODEC.decode_laser(data) == (counter, height, status)
+    assert data[1] >> 4 == 0 and data[4] >> 4 == 0  # reserved high nibbles sent as 0
+
+
+@pytest.mark.parametrize("status", list(LaserStatus))
+@pytest.mark.parametrize("height", HEIGHT_EDGES)
+def test_laser_frame_is_profile_1_as_autosar_e2e_computes_it(height, status):
+    """autosar-e2e protects the same payload to the same bytes and accepts ours."""
+    import e2e
+
+    for counter in range(15):
+        ours = CODEC.encode_laser(counter=counter, height=height, status=status)
+        assert e2e.p01.e2e_p01_check(ours, CODEC.laser_data_id,
+                                     data_id_mode=e2e.p01.E2E_P01_DATAID_BOTH)
+        theirs = bytearray(ours)
+        theirs[0] = 0
+        e2e.p01.e2e_p01_protect(theirs, CODEC.laser_data_id,
+                                data_id_mode=e2e.p01.E2E_P01_DATAID_BOTH,
+                                increment_counter=False)
+        assert theirs == ours, (counter, height, status)
+        assert not e2e.p01.e2e_p01_check(ours, CODEC.sensor_data_id)  # its own data ID
+
+
+@given(counter=st.integers(0, 14), height=st.integers(0, 65535),
+       status=st.sampled_from(list(LaserStatus)))
+def test_any_laser_reading_round_trips_through_cantools(counter, height, status):
+    data = CODEC.encode_laser(counter=counter, height=height, status=status)
+    raw = _laser_fields(data)
+    assert (raw["LaserHeight_Counter"], raw["LaserHeight_Height"],
+            raw["LaserHeight_Status"]) == (counter, height, status)
+    back = bytearray(LASER.encode(raw, scaling=False, strict=True))
+    assert CODEC.decode_laser(back) == (counter, height, status)
+
+
+def test_pack_laser_fills_a_raw_uint8_buffer_as_a_bytearray():
+    """The compiled wire loops pack into a ``uint8`` view of a frame buffer."""
+    buf = np.zeros(LASER_SIZE, dtype=np.uint8)
+    pack_laser(buf, CODEC.laser_data_id, 7, 12_345, int(LaserStatus.DROPOUT))
+    assert bytes(buf) == bytes(CODEC.encode_laser(counter=7, height=12_345,
+                                                  status=LaserStatus.DROPOUT))
+    assert unpack_laser(buf) == (7, 12_345, LaserStatus.DROPOUT)
+
+
+@pytest.mark.parametrize(("height", "status"), [(-1, 0), (65536, 0), (0, -1), (0, 3), (0, 15)])
+def test_a_laser_reading_outside_its_signals_is_refused_not_wrapped(height, status):
+    with pytest.raises(ValueError, match="Height must fit uint16 and Status be a LaserStatus"):
+        CODEC.encode_laser(counter=0, height=height, status=status)
+    with pytest.raises(cantools.database.EncodeError):
+        LASER.encode({"LaserHeight_CRC": 0, "LaserHeight_Counter": 0,
+                      "LaserHeight_Height": height, "LaserHeight_Status": status},
+                     scaling=False, strict=True)
+
+
+@pytest.mark.parametrize("size", [0, 4, 6, 8])
+def test_a_laser_payload_of_another_length_is_refused_with_both_lengths(size):
+    with pytest.raises(FrameLengthError, match=f"expected a 5-byte payload, got {size} bytes"):
+        CODEC.decode_laser(bytes(size))
+
+
+def test_the_codec_takes_the_laser_frame_from_the_dbc():
+    assert (CODEC.laser_id, CODEC.laser_data_id) == (LASER.frame_id, e2e_data_id(LASER))
+
+
+def test_a_changed_laser_value_table_is_refused():
+    text = DB.as_dbc_string().replace('2 "OUT_OF_RANGE"', '2 "OUT_OF_REACH"')
+    changed = cantools.database.load_string(text, strict=False)
+    with pytest.raises(FrameLayoutError, match="LaserHeight_Status"):
+        loop_codec(changed)
+
+
+def test_a_changed_laser_layout_is_refused():
+    text = DB.as_dbc_string().replace("LaserHeight_Status : 32|4@1+",
+                                      "LaserHeight_Status : 32|2@1+")
+    changed = cantools.database.load_string(text, strict=False)
+    with pytest.raises(FrameLayoutError, match="LaserHeight"):
+        _check_layout(changed, Frame.LASER_HEIGHT)

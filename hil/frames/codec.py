@@ -1,5 +1,5 @@
-"""Encoding and decoding of the loop frames and VehicleSpeed, as the ECU and the plant do
-it on the wire.
+"""Encoding and decoding of the loop frames, VehicleSpeed and LaserHeight, as the ECU and
+the plant do it on the wire.
 
 The layouts come from ``can_dbc/porpoise.dbc``; :func:`loop_codec` checks at start-up that
 the DBC still has the byte layout these packers assume (and fails with what it expected and
@@ -52,6 +52,19 @@ class Rejection(Enum):
 SENSOR_SIZE = 8
 ACTUATOR_SIZE = 6
 SPEED_SIZE = 4
+LASER_SIZE = 5
+
+
+class LaserStatus(IntEnum):
+    """``LaserHeight_Status``: the laser's own verdict on its reading (the DBC's value table,
+    which :func:`loop_codec` checks)."""
+
+    VALID = 0
+    DROPOUT = 1
+    OUT_OF_RANGE = 2
+
+
+_LASER_STATUS_MAX = int(max(LaserStatus))
 # frame: (payload bytes, expected (signal, start, length, signed)), as the packers below
 _LAYOUTS = {
     Frame.SENSOR_DATA: (SENSOR_SIZE, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
@@ -61,6 +74,8 @@ _LAYOUTS = {
                                          ("CycleEcho", 16, 16, False), ("Force", 32, 16, True)]),
     Frame.VEHICLE_SPEED: (SPEED_SIZE, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
                                        ("Speed", 16, 16, False)]),
+    Frame.LASER_HEIGHT: (LASER_SIZE, [("CRC", 0, 8, False), ("Counter", 8, 4, False),
+                                      ("Height", 16, 16, False), ("Status", 32, 4, False)]),
 }
 
 
@@ -139,6 +154,36 @@ def pack_speed(out: MutablePayload, data_id: int, counter: int, speed: int) -> N
     protect(data_id, out, counter)
 
 
+@jit_inline
+def unpack_laser(data: Payload) -> tuple[int, int, int]:
+    """Counter, height counts and status of a 5-byte LaserHeight payload (no E2E check).
+
+    Scaling and overflow: the counter and the status are the low nibbles of bytes 1 and 4
+    (0..15, so a status above ``OUT_OF_RANGE`` is returned as it came, for the receiver to
+    refuse); the height is the little-endian uint16 of bytes 2..3 (0..65535 counts of
+    0.01 mm), no rounding, no saturation.
+    """
+    return data[1] & 0x0F, _u16(data, 2), data[4] & 0x0F
+
+
+@jit_inline
+def pack_laser(out: MutablePayload, data_id: int, counter: int, height: int,
+               status: int) -> None:
+    """Fill the 5-byte ``out``: height, status, counter (mod 15) and CRC; the reserved high
+    nibbles of bytes 1 and 4 are sent as 0.
+
+    Scaling and overflow: the height is uint16 counts of 0.01 mm and the status a
+    :class:`LaserStatus` value; neither is wrapped or saturated: a height outside 0..65535 or
+    a status outside the value table raises ``ValueError``.
+    """
+    if not (0 <= height <= 0xFFFF and 0 <= status <= _LASER_STATUS_MAX):
+        raise ValueError("LaserHeight: Height must fit uint16 and Status be a LaserStatus")
+    out[1] = 0
+    _put16(out, 2, height)
+    out[4] = status
+    protect(data_id, out, counter)
+
+
 class RxCode(IntEnum):
     """:func:`check_loop_frame`'s result: accepted (two kinds), or why the frame is not."""
 
@@ -187,6 +232,14 @@ class SensorSample(NamedTuple):
     pot_counts: int
 
 
+class LaserReading(NamedTuple):
+    """A decoded LaserHeight frame (a NamedTuple, as the loop frames' samples)."""
+
+    counter: int
+    height_counts: int
+    status: int
+
+
 class ActuatorCommand(NamedTuple):
     """A decoded actuator frame (a NamedTuple: built once per frame on the loop's path)."""
 
@@ -197,7 +250,7 @@ class ActuatorCommand(NamedTuple):
 
 @dataclass(frozen=True)
 class LoopCodec:
-    """IDs, DLCs, data IDs and packers of the two loop frames and of VehicleSpeed."""
+    """IDs, DLCs, data IDs and packers of the two loop frames, VehicleSpeed and LaserHeight."""
 
     sensor_id: int
     sensor_dlc: int
@@ -207,6 +260,20 @@ class LoopCodec:
     actuator_data_id: int
     speed_id: int
     speed_data_id: int
+    laser_id: int
+    laser_data_id: int
+
+    def encode_laser(self, *, counter: int, height: int, status: int) -> bytearray:
+        """LaserHeight payload with counter and CRC (see :func:`pack_laser`)."""
+        data = bytearray(LASER_SIZE)
+        pack_laser(data, self.laser_data_id, counter, height, status)
+        return data
+
+    @staticmethod
+    def decode_laser(data: Payload) -> LaserReading:
+        """Fields of a LaserHeight payload (no E2E check); raises :class:`FrameLengthError`
+        for a payload that is not 5 bytes."""
+        return LaserReading(*unpack_laser(_length(data, LASER_SIZE, Frame.LASER_HEIGHT)))
 
     def encode_speed(self, *, counter: int, speed: int) -> bytearray:
         """VehicleSpeed payload with counter and CRC (see :func:`pack_speed`)."""
@@ -254,20 +321,32 @@ def _check_layout(db: Database, frame: Frame) -> None:
         raise FrameLayoutError(f"{frame.value}: expected little-endian signals only")
 
 
+def _check_laser_status(db: Database) -> None:
+    sig = message(db, Frame.LASER_HEIGHT).get_signal_by_name("LaserHeight_Status")
+    found = {int(k): str(v) for k, v in (sig.choices or {}).items()}
+    expected = {s.value: s.name for s in LaserStatus}
+    if found != expected:
+        raise FrameLayoutError(f"LaserHeight_Status: the packers implement {expected}; "
+                               f"the DBC's value table is {found}")
+
+
 def loop_codec(db: Database | None = None) -> LoopCodec:
     """The loop frames' codec, after checking the DBC's layout."""
     db = db or load_database()
     for frame in _LAYOUTS:
         _check_layout(db, frame)
+    _check_laser_status(db)
     sensor, actuator = message(db, Frame.SENSOR_DATA), message(db, Frame.ACTUATOR_CMD)
-    speed = message(db, Frame.VEHICLE_SPEED)
+    speed, laser = message(db, Frame.VEHICLE_SPEED), message(db, Frame.LASER_HEIGHT)
     sid, aid, vid = e2e_data_id(sensor), e2e_data_id(actuator), e2e_data_id(speed)
-    if not sid or not aid or not vid:
-        raise FrameLayoutError("the loop frames and VehicleSpeed must carry an E2EDataId "
-                               "attribute")
+    lid = e2e_data_id(laser)
+    if not sid or not aid or not vid or not lid:
+        raise FrameLayoutError("the loop frames, VehicleSpeed and LaserHeight must carry an "
+                               "E2EDataId attribute")
     return LoopCodec(sensor_id=sensor.frame_id, sensor_dlc=sensor.length, sensor_data_id=sid,
                      actuator_id=actuator.frame_id, actuator_dlc=actuator.length,
-                     actuator_data_id=aid, speed_id=speed.frame_id, speed_data_id=vid)
+                     actuator_data_id=aid, speed_id=speed.frame_id, speed_data_id=vid,
+                     laser_id=laser.frame_id, laser_data_id=lid)
 
 
 @dataclass
