@@ -173,7 +173,26 @@ def test_fd_numbers_of_this_database() -> None:
     assert fd5["loop_time_us"] == pytest.approx(56.6 + 52.6)
     assert fd5["overloaded"]
     assert fd8["loop_time_us"] == pytest.approx(48.125 + 45.625)
-    assert not fd8["overloaded"] and fd8["exceeds_design_limit"]
+    # 1M/8M: the loop pair 93.75 % of every 100 us; PlantTruth 4.8125, EcuStatus 0.48125,
+    # VehicleSpeed 0.43125, EcuSpeed 0.45625 and LaserHeight (5 bytes: 34 nominal bits +
+    # 83 data bits, 34 + 83/8 = 44.375 us every 1 ms) 4.4375 %: 104.36875 %, overloaded;
+    # without the laser frame it would be 99.93 %
+    laser = fd8["frames"]["LaserHeight"]
+    assert (laser["bits"], laser["time_us"], laser["load_pct"]) == \
+        (34 + 83, pytest.approx(44.375), pytest.approx(4.4375))
+    assert fd8["total_load_pct"] == pytest.approx(
+        93.75 + 4.8125 + 0.48125 + 0.43125 + 0.45625 + 4.4375)
+    assert fd8["overloaded"] and fd8["exceeds_design_limit"]
+    assert fd8["total_load_pct"] - laser["load_pct"] < 100.0
+
+
+def test_the_laser_frame_by_hand() -> None:
+    """5 bytes every 1 ms: 55 + 10 * 5 = 105 bits classical, 10.5 % of 1 Mbit/s."""
+    for name, time_us in (("CAN 500k", 210.0), ("CAN 1M", 105.0), ("CAN FD 1M/5M", 50.6)):
+        laser = REPORT["buses"][name]["frames"]["LaserHeight"]
+        assert (laser["dlc"], laser["cycle_time_us"], laser["frames_per_s"]) == (5, 1000, 1000)
+        assert laser["time_us"] == pytest.approx(time_us)
+        assert laser["load_pct"] == pytest.approx(time_us / 10)
 
 
 def test_min_cycle_at_design_limit_leaves_room_for_the_other_frames() -> None:
@@ -249,15 +268,27 @@ def test_the_report_states_the_dbcs_loop_rate() -> None:
     assert busload_report(DB, loop_rate_hz=10_000.0)["buses"] == REPORT["buses"]
 
 
-def test_a_2_khz_loop_fits_1_mbit_within_the_design_limit() -> None:
-    bus = busload_report(DB, configs=[CLASSICAL_1M], loop_rate_hz=2000)["buses"]["c1M"]
-    # loop pair 250 us every 500 us = 50 %, PlantTruth 13.5 %, EcuStatus 1.35 %, the speed
-    # schedule's VehicleSpeed 0.95 % and EcuSpeed 1.15 % (counted though sent only when
-    # the ECU is scheduled: the worst case)
-    assert bus["total_load_pct"] == pytest.approx(50.0 + 13.5 + 1.35 + 0.95 + 1.15)
+# The frames besides the loop on 1 Mbit/s: PlantTruth 13.5 %, EcuStatus 1.35 %, the speed
+# schedule's VehicleSpeed 0.95 % and EcuSpeed 1.15 % (counted though sent only when the ECU
+# is scheduled: the worst case), LaserHeight 10.5 %: 27.45 %. Within 70 % that leaves
+# 42.55 % for the loop pair's 250 us: a cycle of 250 / 0.4255 = 587.5 us, 1702 Hz.
+OTHERS_1M_PCT = 13.5 + 1.35 + 0.95 + 1.15 + 10.5
+FASTEST_1M_HZ = 1e6 * (DESIGN_LIMIT_PCT - OTHERS_1M_PCT) / 100.0 / 250.0
+
+
+def test_a_1_5_khz_loop_fits_1_mbit_within_the_design_limit_and_2_khz_does_not() -> None:
+    bus = busload_report(DB, configs=[CLASSICAL_1M], loop_rate_hz=1500)["buses"]["c1M"]
+    # loop pair 250 us every 666.7 us = 37.5 %
+    assert bus["total_load_pct"] == pytest.approx(37.5 + OTHERS_1M_PCT)
     assert not bus["exceeds_design_limit"]
-    assert bus["frames"]["SensorData"]["cycle_time_us"] == pytest.approx(500.0)
+    assert bus["frames"]["SensorData"]["cycle_time_us"] == pytest.approx(1e6 / 1500)
     assert bus["frames"]["PlantTruth"]["cycle_time_us"] == 1000  # its own rate
+    assert bus["frames"]["LaserHeight"]["cycle_time_us"] == 1000  # its own rate
+    two = busload_report(DB, configs=[CLASSICAL_1M], loop_rate_hz=2000)["buses"]["c1M"]
+    assert two["total_load_pct"] == pytest.approx(50.0 + OTHERS_1M_PCT)  # 77.45 %
+    assert two["exceeds_design_limit"]
+    assert REPORT["buses"]["CAN 1M"]["max_loop_rate_hz_at_design_limit"] == \
+        pytest.approx(FASTEST_1M_HZ)
 
 
 @pytest.mark.parametrize("config", DEFAULT_CONFIGS, ids=lambda c: c.name)
@@ -318,13 +349,14 @@ def test_the_10_khz_loop_fails_the_check_on_every_bitrate(
 
 
 @pytest.mark.parametrize(("argv", "code"), [
-    (["--bitrate", "1M", "--loop-rate", "2000"], 0),
-    (["--bitrate", "1M", "--loop-rate", "2122"], 0),  # the fastest within 70 %: 2122.0 Hz
-    (["--bitrate", "1M", "--loop-rate", "2123"], 1),
-    (["--bitrate", "1M", "--loop-rate", "2000", "--limit", "66"], 1),  # 66.95 % > 66 %
-    (["--bitrate", "1M", "--loop-rate", "2000", "--limit", "67"], 0),
-    (["--bitrate", "500k", "--bitrate", "1M", "--loop-rate", "2000"], 1),  # 500k does not
-    (["--loop-rate", "2000"], 0),  # the DBC's own bus, CAN 1M
+    (["--bitrate", "1M", "--loop-rate", "1500"], 0),
+    (["--bitrate", "1M", "--loop-rate", "1702"], 0),  # the fastest within 70 %: 1702.0 Hz
+    (["--bitrate", "1M", "--loop-rate", "1703"], 1),
+    (["--bitrate", "1M", "--loop-rate", "2000"], 1),  # 77.45 % with the laser frame
+    (["--bitrate", "1M", "--loop-rate", "1500", "--limit", "64"], 1),  # 64.95 % > 64 %
+    (["--bitrate", "1M", "--loop-rate", "1500", "--limit", "65"], 0),
+    (["--bitrate", "500k", "--bitrate", "1M", "--loop-rate", "1500"], 1),  # 500k does not
+    (["--loop-rate", "1500"], 0),  # the DBC's own bus, CAN 1M
     ([], 1),
 ])
 def test_the_check_exits_1_exactly_when_the_loop_does_not_fit(
