@@ -34,3 +34,24 @@ def test_every_check_is_in_the_readme_with_its_measured_value(study_checks):
                 f"{name}: README says {measured}, the code measures {check.measured}")
         else:
             assert measured.startswith(str(check.measured)), name
+
+
+def test_the_readme_bus_load_figures_are_the_busload_reports():
+    """The figures of "The CAN bus, plainly" are `porpoise busload`'s, rounded."""
+    import re
+
+    from can_dbc import busload_report, load_database
+
+    report = busload_report(load_database())
+    buses = report["buses"]
+    text = " ".join(README.read_text().split())
+    for name, where in (("CAN 500k", "of a 500 kbit/s"), ("CAN 1M", "of a 1 Mbit/s"),
+                        ("CAN FD 1M/5M", "of CAN FD 1M/5M"), ("CAN FD 1M/8M", "of CAN FD 1M/8M")):
+        assert f"{buses[name]['total_load_pct']:.0f} % {where}" in text, name
+    # the loop pair's share: its time once per loop cycle, in %
+    pair = 100 * buses["CAN FD 1M/8M"]["loop_time_us"] * report["loop_rate_hz"] / 1e6
+    assert f"alone on the bus ({pair:.0f} %)" in text
+    fastest = re.search(r"about ([\d.]+) kHz fits 1 Mbit/s", text)
+    assert fastest is not None
+    assert float(fastest[1]) == round(buses["CAN 1M"]["max_loop_rate_hz_at_design_limit"] / 1e3,
+                                      1)
