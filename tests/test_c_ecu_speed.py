@@ -30,8 +30,8 @@ from hypothesis import strategies as st
 from schedules import varied_schedule
 from test_c_ecu_node import _c_ecu, _Control, _python_ecu
 
-from can_dbc import Frame, load_database
-from can_dbc.database import e2e_data_id, message
+from can_dbc import DBC_VERSION, Frame, load_database
+from can_dbc.database import e2e_data_id, message, version_numbers
 from firmware.binding import ECU_LAYOUT, CalibrationRefusedError, struct_fields
 from firmware.build import Artefact, build
 from firmware.schedule_binding import CSchedule
@@ -509,7 +509,8 @@ def _check_against(got: list[bytes], want: list[tuple[str, int, object]]) -> Non
     for f, (kind, k, value) in zip(got, want, strict=True):
         data = f[8:8 + f[4]]
         if kind == "calid":
-            assert int.from_bytes(data[:4], "little") == value and list(data[4:]) == [2, 2, 0]
+            assert int.from_bytes(data[:4], "little") == value
+            assert tuple(data[4:]) == version_numbers(DBC_VERSION)
         elif kind == "act":
             assert data == value, k
         elif kind == "status":
