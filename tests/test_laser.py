@@ -295,3 +295,40 @@ def test_golden_readings():
     assert delivered() == golden["delivered"]
     ks = [k for k, _, _ in golden["delivered"]]
     assert ks == list(range(35, 4000, 10))  # measured every 10 samples, delivered 35 later
+
+
+def test_reads_a_simulated_run_with_wind_altitude_and_a_kerb():
+    """The plan built from a run's own inputs (road and ground speed at ``t_k``, the even
+    half steps) lines up with the run: off the kerb the laser reads the floor height plus
+    the standoff, on the kerb's top 25 mm less, and it drops out only on the kerb's ramps."""
+    from dataclasses import replace
+
+    from hil.loop.simulation import SimConfig, prepare_plant, simulate, speed_samples
+    from plant_sim.atmosphere import Atmosphere
+    from plant_sim.environment import Environment
+    from plant_sim.kerbs import parse_kerb
+    from plant_sim.scenarios import parse_scenario
+    from plant_sim.wind import Gust, Wind
+
+    env = Environment(wind=Wind(headwind_mps=5.0, gust=Gust(amplitude_mps=6.0, length_m=40.0,
+                                                            start_s=0.1)),
+                      atmosphere=Atmosphere(altitude_m=2285.0), kerbs=(parse_kerb("flat25@0.3"),))
+    cfg = replace(SimConfig(profile=parse_scenario("const:250:0.6"), closed_loop=False,
+                            hold_s=0.2, run_up_from_kmh=300.0), environment=env)
+    run = simulate(cfg)
+    n = run.t_s.size
+    road = prepare_plant(cfg).r_half[:2 * n:2]
+    plan = laser_plan(QUIET, n_samples=n, dt_s=cfg.dt_s, seed=cfg.seed, road_m=road,
+                      ground_mps=speed_samples(cfg)[:2 * n:2])
+    z = run.floor_height_m
+    on_kerb = road > 0.0
+    for k in np.flatnonzero(plan.measure):
+        count, status = laser_reading(z[k], road[k], 0.0, 0.0, plan.dropped[k], QC)
+        if plan.dropped[k]:
+            assert on_kerb[k] and status == LaserStatus.DROPOUT
+            continue
+        assert status == LaserStatus.VALID
+        assert abs(count * LSB - (z[k] + QUIET.standoff_m - road[k])) <= 0.5 * LSB * (1 + 1e-9)
+    top = plan.measure & (road == 0.025)
+    assert top.any() and not plan.dropped[top].any()
+    assert plan.dropped[on_kerb & plan.measure].any()
