@@ -22,7 +22,7 @@ LC = SPEC.constants(dt_s=DT)
 QUIET = LaserSpec(noise_rms_m=0.0, texture_rms_m=0.0, dropout_rate_hz=0.0)
 QC = QUIET.constants(dt_s=DT)
 LSB = SPEC.lsb_m
-PURE_READING = laser_reading.py_func
+PURE_READING = getattr(laser_reading, "py_func", laser_reading)  # the plain-Python source
 GOLDEN = Path(__file__).resolve().parent / "files" / "laser_readings.json"
 
 
