@@ -69,6 +69,25 @@ def float_step(state: FloatState, acc_counts: int, pot_counts: int, k: DiscreteC
 def _step(xh: np.ndarray, eta: np.ndarray, u_hist: np.ndarray, ticks: np.ndarray,
           new: np.ndarray, acc_counts: int, pot_counts: int, k: DiscreteController) -> float:
     """:func:`float_step` on the fields of its :class:`FloatState`."""
+    running, u, sat_dir = command_and_observe(xh, eta, ticks, acc_counts, pot_counts, new,
+                                              u_hist, k)
+    e = k.eta_bias
+    for i in range(4):
+        e += k.ts_ce[i] * xh[i]
+    for i in range(4):
+        xh[i] = new[i]
+    if running:
+        integrate(eta, e, sat_dir, k.k_i)
+    advance_history(u_hist, ticks, u)
+    return u
+
+
+@jit_inline
+def command_and_observe(xh: np.ndarray, eta: np.ndarray, ticks: np.ndarray, acc_counts: int,
+                        pot_counts: int, new: np.ndarray, u_hist: np.ndarray,
+                        k: DiscreteController) -> tuple[bool, float, float]:
+    """Steps 1-3 of the module docstring: whether the controller runs, the command [N] and
+    its saturation direction; the next estimate in ``new`` (``xh`` untouched)."""
     acc = min(max(float(acc_counts), -k.acc_max), k.acc_max)
     pot = min(max(float(pot_counts), 0.0), k.pot_max)
     running = ticks[0] >= k.warmup
@@ -89,20 +108,25 @@ def _step(xh: np.ndarray, eta: np.ndarray, u_hist: np.ndarray, ticks: np.ndarray
         u_act, u_meas = u, u_hist[0]
     else:
         u_act, u_meas = u_hist[0], u_hist[1]
-    e = k.eta_bias
-    for i in range(4):
-        e += k.ts_ce[i] * xh[i]
     for i in range(4):
         acc_i = (k.bias[i] + k.g_in[i, 0] * u_act + k.g_in[i, 1] * u_meas
                  + k.g_in[i, 2] * acc + k.g_in[i, 3] * pot)
         for j in range(4):
             acc_i += k.phi[i, j] * xh[j]
         new[i] = acc_i
-    for i in range(4):
-        xh[i] = new[i]
-    if running and (sat_dir == 0.0 or k.k_i * e * sat_dir < 0.0):
+    return running, u, sat_dir
+
+
+@jit_inline
+def integrate(eta: np.ndarray, e: float, sat_dir: float, k_i: float) -> None:
+    """Step 4: ``eta += e``, unless the command saturates and ``e`` would push it further."""
+    if sat_dir == 0.0 or k_i * e * sat_dir < 0.0:
         eta[0] += e
+
+
+@jit_inline
+def advance_history(u_hist: np.ndarray, ticks: np.ndarray, u: float) -> None:
+    """The command history and the sample count, at the end of a step."""
     u_hist[1] = u_hist[0]
     u_hist[0] = u
     ticks[0] += 1
-    return u

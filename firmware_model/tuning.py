@@ -8,6 +8,7 @@ Plain dataclasses, no numpy: the command line reads their defaults at start-up
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 from firmware_model.errors import DesignError
 
@@ -52,3 +53,74 @@ class ObserverTuning:
                 )
         if not self.alpha_d >= 0:
             raise DesignError(f"ObserverTuning.alpha_d must be >= 0, got {self.alpha_d!r}")
+
+
+class SensorSet(StrEnum):
+    """Which measurements the observer takes (``porpoise design --sensors``)."""
+
+    ACC_POT = "acc,pot"
+    """The study's two sensors: accelerometer and potentiometer, every sample."""
+    ACC_POT_LASER = "acc,pot,laser"
+    """The two sensors every sample and a ride-height laser at its own rate."""
+
+
+class IntegralSource(StrEnum):
+    """What the integral action drives to the reference in the laser design."""
+
+    ESTIMATE = "estimate"
+    """The fused estimate ``C_e x^`` every sample (the study's structure, the laser only
+    corrects the observer)."""
+    LASER = "laser"
+    """The laser's measured floor height, at each valid reading (LQI on the measured
+    output): a spring or tyre error cannot bias it."""
+
+
+@dataclass(frozen=True)
+class LaserTuning:
+    """Tuning of the laser design (:mod:`firmware_model.laser_design`).
+
+    Parameters
+    ----------
+    q_force_n2_hz : float
+        Spectral density [N^2/Hz] of the unmodelled force between the masses that the
+        laser correction is designed to observe (the spring and tyre errors of a car that
+        is not the model). Larger trusts the laser more: faster correction of the
+        estimate, more of the laser's noise in the command.
+    sigma_m : float or None
+        Standard deviation of one laser reading [m] assumed by the design; ``None``: the
+        sensor's own noise and surface texture (:class:`plant_sim.laser.LaserSpec`).
+    ref_raise_m : float
+        Raise of the ride-height reference above ``z_max`` [m] while the laser is valid.
+    degraded_raise_m : float
+        Further raise while the laser is lost (the study's +4 mm remedy): the integral then
+        drives the two-sensor estimate, which a spring or tyre error biases.
+    integral : IntegralSource
+        What the integral action integrates while the laser is valid.
+    timeout_readings : int
+        Laser periods without a valid reading after which the controller degrades.
+    recover_readings : int
+        Consecutive valid readings after which a degraded controller uses the laser again.
+    """
+
+    q_force_n2_hz: float = 1.0
+    sigma_m: float | None = None
+    ref_raise_m: float = 2e-3
+    degraded_raise_m: float = 4e-3
+    integral: IntegralSource = IntegralSource.LASER
+    timeout_readings: int = 3
+    recover_readings: int = 10
+
+    def __post_init__(self) -> None:
+        if not self.q_force_n2_hz > 0:
+            raise DesignError(f"LaserTuning.q_force_n2_hz must be > 0, got "
+                              f"{self.q_force_n2_hz!r}")
+        if self.sigma_m is not None and not self.sigma_m > 0:
+            raise DesignError(f"LaserTuning.sigma_m must be > 0 or None, got {self.sigma_m!r}")
+        for name in ("ref_raise_m", "degraded_raise_m"):
+            if not 0 <= getattr(self, name) <= 0.02:
+                raise DesignError(f"LaserTuning.{name} must be within 0..0.02 m, got "
+                                  f"{getattr(self, name)!r}")
+        for name in ("timeout_readings", "recover_readings"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise DesignError(f"LaserTuning.{name} must be an integer >= 1, got "
+                                  f"{getattr(self, name)!r}")

@@ -1,0 +1,193 @@
+"""The float reference of the laser design: the study's controller with a ride-height laser.
+
+:func:`float_step_laser` is :func:`firmware_model.float_controller.float_step` with a third
+measurement at its own rate (:mod:`firmware_model.laser_design`), per 100 us sample:
+
+1. the floor-height estimate ``C_e x^[k]`` is remembered (a ring of
+   :data:`RING` samples), for the reading that will describe this sample;
+2. command and two-sensor observer update, exactly as :func:`float_step`;
+3. a reading delivered now and valid, while the laser is trusted: its innovation against
+   the remembered estimate of the sample it describes corrects the next estimate (``L``) and
+   the remembered estimates since then (``c_phi``);
+4. the integral action: with :attr:`~firmware_model.tuning.IntegralSource.LASER`, at each
+   such reading, ``T_laser (z_laser - z_max - raise)`` (LQI on the measured height); with
+   ``ESTIMATE``, or while the laser is not trusted, every sample on the estimate as the
+   study does, the reference raised by ``degraded_raise`` while degraded.
+
+Trust (the float reference's rule; the firmware's supervisor follows it): the laser is
+*degraded* once no valid reading arrived for ``timeout`` samples, and trusted again after
+``recover`` consecutive valid readings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import numpy as np
+
+from firmware_model.design import ControllerDesign
+from firmware_model.discretise import DiscreteController
+from firmware_model.float_controller import (
+    FloatState,
+    advance_history,
+    command_and_observe,
+    integrate,
+)
+from firmware_model.laser_design import LaserGain, design_laser
+from firmware_model.tuning import IntegralSource, LaserTuning
+from plant_sim.jit import jit_inline
+from plant_sim.laser import LaserSpec
+
+RING = 64
+"""Slots of the ring of remembered estimates (latencies up to 63 samples)."""
+
+
+class LaserController(NamedTuple):
+    """Constants of the laser path (see the module docstring); ``on`` false: unused."""
+
+    on: bool
+    l_gain: np.ndarray  # (4,) L: next estimate per metre of innovation
+    c_phi: np.ndarray  # (D,) correction of the remembered estimates, per metre
+    ce: np.ndarray  # (4,) C_e: the floor height's deviation from z_max
+    lsb_m: float  # metres per laser count
+    z0_m: float  # the reading [m] of a floor at z_max: standoff + z_max
+    latency: int  # samples from measurement to delivery
+    ts_laser: float  # period x sample time [s]
+    raise_m: float  # reference raise while the laser is trusted [m]
+    eta_bias_degraded: float  # added to the estimate's increment while degraded
+    from_laser: bool  # the integral on the laser (IntegralSource.LASER)
+    timeout: int  # samples without a valid reading before degrading
+    recover: int  # consecutive valid readings before trusting again
+
+
+class LaserState(NamedTuple):
+    """Mutable state of the laser path: ``pred`` (RING,) remembered estimates [m],
+    ``since_valid``, ``good_run``, ``degraded`` (1,) int64 each."""
+
+    pred: np.ndarray
+    since_valid: np.ndarray
+    good_run: np.ndarray
+    degraded: np.ndarray
+
+
+def laser_controller(gain: LaserGain, *, ce: np.ndarray, lsb_m: float, standoff_m: float,
+                     z_max_m: float, ts: float, tuning: LaserTuning) -> LaserController:
+    """The float laser path of a design (``gain``) for a laser of ``lsb_m`` and
+    ``standoff_m`` (the reading of a floor at height 0 is ``standoff_m``)."""
+    return LaserController(
+        on=True, l_gain=np.ascontiguousarray(gain.L, dtype=float),
+        c_phi=np.ascontiguousarray(gain.c_phi, dtype=float),
+        ce=np.ascontiguousarray(ce, dtype=float), lsb_m=lsb_m, z0_m=standoff_m + z_max_m,
+        latency=gain.latency_samples, ts_laser=gain.period_samples * ts,
+        raise_m=tuning.ref_raise_m, eta_bias_degraded=-ts * tuning.degraded_raise_m,
+        from_laser=tuning.integral is IntegralSource.LASER,
+        timeout=tuning.timeout_readings * gain.period_samples,
+        recover=tuning.recover_readings,
+    )
+
+
+def no_laser() -> LaserController:
+    """Constants of a loop without the laser (the compiled loop takes them all the same)."""
+    return LaserController(on=False, l_gain=np.zeros(4), c_phi=np.zeros(1), ce=np.zeros(4),
+                           lsb_m=1.0, z0_m=0.0, latency=0, ts_laser=0.0, raise_m=0.0,
+                           eta_bias_degraded=0.0, from_laser=False, timeout=1, recover=1)
+
+
+def laser_init() -> LaserState:
+    """The laser path at reset: nothing remembered, not degraded (the first readings
+    arrive within the warm-up)."""
+    return LaserState(np.zeros(RING), np.zeros(1, np.int64), np.zeros(1, np.int64),
+                      np.zeros(1, np.int64))
+
+
+@jit_inline
+def _health(ls: LaserState, fresh: bool, valid: bool, lc: LaserController) -> bool:
+    """Update the trust counters for this sample; whether the laser is trusted now."""
+    if fresh and valid:
+        ls.since_valid[0] = 0
+        ls.good_run[0] += 1
+    else:
+        ls.since_valid[0] += 1
+        if fresh:
+            ls.good_run[0] = 0
+    if ls.degraded[0] == 0 and ls.since_valid[0] > lc.timeout:
+        ls.degraded[0] = 1
+        ls.good_run[0] = 0
+    elif ls.degraded[0] != 0 and ls.good_run[0] >= lc.recover:
+        ls.degraded[0] = 0
+    return ls.degraded[0] == 0
+
+
+@jit_inline
+def _correct(ls: LaserState, new: np.ndarray, tick: int, z_m: float, lc: LaserController
+             ) -> None:
+    """Step 3: correct the next estimate and the remembered ones by a reading of ``z_m``."""
+    innov = z_m - lc.z0_m - ls.pred[(tick - lc.latency) % RING]
+    for i in range(4):
+        new[i] += lc.l_gain[i] * innov
+    for m in range(1, lc.latency + 1):
+        ls.pred[(tick - lc.latency + m) % RING] += lc.c_phi[m - 1] * innov
+
+
+@jit_inline
+def float_step_laser(state: FloatState, ls: LaserState, acc_counts: int, pot_counts: int,
+                     laser_counts: int, fresh: bool, valid: bool, k: DiscreteController,
+                     lc: LaserController) -> float:
+    """One sample of the laser design (module docstring): counts in, force [N] out.
+
+    Parameters
+    ----------
+    state, ls : FloatState, LaserState
+        Updated in place.
+    acc_counts, pot_counts : int
+        The two sensors' raw counts.
+    laser_counts : int
+        The laser reading delivered at this sample (any value when ``fresh`` is false).
+    fresh, valid : bool
+        A reading was delivered at this sample; it is flagged valid by the sensor.
+    k, lc : DiscreteController, LaserController
+        The study's realisation and the laser path.
+    """
+    xh, eta, ticks, new = state.xhat, state.eta, state.ticks, state.work
+    tick = ticks[0]
+    est = 0.0
+    for i in range(4):
+        est += lc.ce[i] * xh[i]
+    ls.pred[tick % RING] = est
+    running, u, sat_dir = command_and_observe(xh, eta, ticks, acc_counts, pot_counts, new,
+                                              state.u_hist, k)
+    e = k.eta_bias
+    for i in range(4):
+        e += k.ts_ce[i] * xh[i]
+    trusted = _health(ls, fresh, valid, lc)
+    z_m = laser_counts * lc.lsb_m
+    use = fresh and valid and trusted
+    if use:
+        _correct(ls, new, tick, z_m, lc)
+    for i in range(4):
+        xh[i] = new[i]
+    if running:
+        if lc.from_laser and trusted:
+            if use:
+                integrate(eta, lc.ts_laser * (z_m - lc.z0_m - lc.raise_m), sat_dir, k.k_i)
+        else:
+            integrate(eta, e if trusted else e + lc.eta_bias_degraded, sat_dir, k.k_i)
+    advance_history(state.u_hist, ticks, u)
+    return u
+
+
+def realise_laser(design: ControllerDesign, *, phi: np.ndarray, laser: LaserSpec, ts: float,
+                  tuning: LaserTuning, ref_raise_m: float = 0.0) -> LaserController:
+    """The float laser path of ``design`` for ``laser`` (its rate, latency, resolution,
+    standoff and noise), the observer matrix ``phi`` the loop runs, and ``tuning``; the
+    reference ``ref_raise_m`` above the tuning's own raise."""
+    gain = design_laser(design, phi=phi, ts=ts, period_samples=laser.period_samples(ts),
+                        latency_samples=int(laser.latency_samples),
+                        sigma_m=float(np.hypot(laser.noise_rms_m * laser.noise_scale,
+                                               laser.texture_rms_m)),
+                        tuning=tuning)
+    raised = dataclasses.replace(tuning, ref_raise_m=tuning.ref_raise_m + ref_raise_m)
+    return laser_controller(gain, ce=design.model.Ce[0], lsb_m=laser.lsb_m,
+                            standoff_m=laser.standoff_m, z_max_m=design.params.aero.z_max_m,
+                            ts=ts, tuning=raised)
