@@ -20,11 +20,14 @@ from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import FirmwareState, fw_step
 from firmware_model.discretise import DiscreteController
 from firmware_model.float_controller import FloatState, float_step
+from firmware_model.laser_float import float_step_laser
 from firmware_model.schedule_cal import coefficients_at
 from firmware_model.schedule_float import controller_at
+from hil.loop.laser_loop import LaserLoop, laser_sense
 from hil.loop.plant_step import N_LOG, PlantState, plant_advance, plant_sense
 from hil.loop.speed_feed import SpeedSchedule
 from plant_sim.jit import jit
+from plant_sim.laser import LaserStatus
 from plant_sim.params import PlantConstants
 from plant_sim.sensors import SensorConstants
 
@@ -32,6 +35,8 @@ __all__ = ["FIXED", "FLOAT", "N_LOG", "run_loop"]
 
 FLOAT, FIXED = 0, 1
 """Values of ``kind``: the float reference controller or the fixed-point firmware."""
+VALID = int(LaserStatus.VALID)
+"""A laser reading the sensor flags valid."""
 
 
 @jit
@@ -41,6 +46,7 @@ def run_loop(
     c: PlantConstants, s: SensorConstants, k: DiscreteController, ctrl: FloatState,
     kind: int, fk: FixedCoefficients, fw: FirmwareState, force_lsb: float,
     log: np.ndarray, counts: np.ndarray, commands: np.ndarray, sched: SpeedSchedule,
+    laser: LaserLoop,
 ) -> None:
     """Run ``log.shape[0]`` samples.
 
@@ -79,12 +85,16 @@ def run_loop(
         With ``sched.on``: the firmware's tables (``FIXED``) or the float realisation
         (``FLOAT``) follow the held speed (``fk`` or ``k`` is replaced by the one at
         ``sched.speed[0]`` before the first sample).
+    laser : LaserLoop
+        With ``laser.on``: the ride-height laser is read every sample (its log filled) and,
+        with ``FLOAT``, the laser design (:func:`firmware_model.laser_float.float_step_laser`)
+        drives the actuator.
     """
     pending = np.zeros(1)  # force commanded, acting from the next sample (delay 1)
     n = log.shape[0]
     if not (sched.on and closed_loop):
         _segment(ps, v_half, r_half, noise, dt, closed_loop, c, s, k, ctrl, kind, fk, fw,
-                 force_lsb, log, counts, commands, 0, n, pending)
+                 force_lsb, log, counts, commands, 0, n, pending, laser)
         return
     begin = 0
     while begin < n:  # one segment per held speed, its tables taken once
@@ -94,11 +104,11 @@ def run_loop(
         if kind == FIXED:
             fk_here = coefficients_at(sched.tables, sched.speed[begin], sched.base)
             _segment(ps, v_half, r_half, noise, dt, closed_loop, c, s, k, ctrl, kind, fk_here,
-                     fw, force_lsb, log, counts, commands, begin, end, pending)
+                     fw, force_lsb, log, counts, commands, begin, end, pending, laser)
         else:
             k_here = controller_at(sched.ftables, sched.speed[begin], sched.fbase)
             _segment(ps, v_half, r_half, noise, dt, closed_loop, c, s, k_here, ctrl, kind, fk,
-                     fw, force_lsb, log, counts, commands, begin, end, pending)
+                     fw, force_lsb, log, counts, commands, begin, end, pending, laser)
         begin = end
 
 
@@ -109,7 +119,7 @@ def _segment(
     c: PlantConstants, s: SensorConstants, k: DiscreteController, ctrl: FloatState,
     kind: int, fk: FixedCoefficients, fw: FirmwareState, force_lsb: float,
     log: np.ndarray, counts: np.ndarray, commands: np.ndarray, begin: int, end: int,
-    pending_force: np.ndarray,
+    pending_force: np.ndarray, laser: LaserLoop,
 ) -> None:
     """Samples ``begin`` to ``end - 1`` of :func:`run_loop` on one set of tables (loop
     invariants: a table rebound inside the loop made the compiled loop a third slower);
@@ -119,11 +129,18 @@ def _segment(
     for i in range(begin, end):
         a_cnt, p_cnt = plant_sense(ps, v_half[2 * i], r_half[2 * i], noise[i, 0], noise[i, 1],
                                    c, s, log, i)
+        l_fresh, l_cnt, l_status = 0, 0, 0
+        if laser.on:
+            l_fresh, l_cnt, l_status = laser_sense(laser, log[i, 0], i)
         command = 0.0
         if closed_loop:
             if kind == FIXED:
                 command = float(fw_step(fw, a_cnt, p_cnt, fk))
                 force = command * force_lsb
+            elif laser.on:
+                command = float_step_laser(ctrl, laser.state, a_cnt, p_cnt, l_cnt,
+                                           l_fresh != 0, l_status == VALID, k, laser.ctrl)
+                force = command
             else:
                 command = float_step(ctrl, a_cnt, p_cnt, k)
                 force = command

@@ -41,9 +41,12 @@ from firmware_model.discretise import (
     realise,
 )
 from firmware_model.float_controller import float_init
+from firmware_model.laser_float import LaserController, realise_laser
 from firmware_model.schedule_cal import ScheduledCalibration
+from firmware_model.tuning import LaserTuning, SensorSet
 from hil.errors import SimulationError
 from hil.loop.cosim_kernel import FIXED, FLOAT, N_LOG, run_loop
+from hil.loop.laser_loop import LaserLoop, laser_loop, no_laser_loop
 from hil.loop.metrics import SimMetrics, compute_metrics
 from hil.loop.plant_step import plant_init
 from hil.loop.speed_feed import (
@@ -55,6 +58,7 @@ from hil.loop.speed_feed import (
 )
 from plant_sim.dynamics import starting_equilibrium
 from plant_sim.environment import Environment
+from plant_sim.laser import LaserSpec
 from plant_sim.params import PlantConstants, PlantParams
 from plant_sim.scenarios import SpeedProfile, sample_with_hold
 from plant_sim.sensors import SensorConstants, SensorSuite
@@ -122,6 +126,12 @@ class SimConfig:
     schedule_eps1_scale : tuple of float
         A designed schedule's per-point factor on ``eps1_max`` (one per grid speed, or
         empty: 1); not used when the run is given its schedule's tables.
+    sensor_set : SensorSet
+        ``ACC_POT`` (the study's) or ``ACC_POT_LASER``: the ride-height ``laser`` is read and
+        the float controller is the laser design (:mod:`firmware_model.laser_float`),
+        ``ref_raise_m`` then above the laser tuning's own raise.
+    laser, laser_tuning : LaserSpec, LaserTuning
+        The laser sensor (its errors included) and the laser design's tuning.
     """
 
     profile: SpeedProfile
@@ -145,8 +155,17 @@ class SimConfig:
     environment: Environment = field(default_factory=Environment)
     schedule_kmh: tuple[float, ...] = ()
     schedule_eps1_scale: tuple[float, ...] = ()
+    sensor_set: SensorSet = SensorSet.ACC_POT
+    laser: LaserSpec = field(default_factory=LaserSpec)
+    laser_tuning: LaserTuning = field(default_factory=LaserTuning)
 
     def __post_init__(self) -> None:
+        if self.sensor_set is SensorSet.ACC_POT_LASER and (
+                self.controller.is_firmware or self.schedule_kmh):
+            raise SimulationError("the laser design runs as the float reference, unscheduled "
+                                  "(the firmware has no laser input yet), got controller "
+                                  f"{self.controller.value}"
+                                  + (" with a schedule" if self.schedule_kmh else ""))
         if self.schedule_kmh and self.startup is StartUp.STUDY:
             raise SimulationError("a speed schedule runs with the ECU's start-up (warm-up, "
                                   "bumpless transfer), got startup study")
@@ -240,6 +259,9 @@ class SimResult:
     firmware_diagnostics: dict[str, int] | None = None
     """The firmware's diagnostic counters at the end of the run, by
     :class:`firmware_model.controller.Diag` name in lower case (firmware runs only)."""
+    laser_log: np.ndarray | None = None
+    """With the laser: ``(n, 2)`` the count and status it delivered at each sample
+    (:data:`hil.loop.laser_loop.NOT_DELIVERED` between readings)."""
 
 
 @dataclass(frozen=True)
@@ -326,6 +348,14 @@ def held_speed(config: SimConfig) -> np.ndarray:
     return held_speed_counts(ground, period_samples=speed_period_samples(config))
 
 
+def _laser(config: SimConfig, run: PlantRun, ctrl: LaserController) -> LaserLoop:
+    """The laser of a run: the road under the wheel and the ground speed per sample."""
+    n = config.n_steps
+    return laser_loop(config.laser, n_samples=n, dt_s=config.dt_s, seed=config.seed,
+                      road_m=run.r_half[0:2 * n:2], ground_mps=speed_samples(config)[0:2 * n:2],
+                      ctrl=ctrl)
+
+
 def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
              calibration: Calibration | None = None,
              schedule: ScheduledCalibration | None = None) -> SimResult:
@@ -351,17 +381,24 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
         calibration = schedule.points[0]  # the formats and limits every point shares
     run = prepare_plant(config)
     state = float_init()
+    laser = no_laser_loop()
+    with_laser = config.sensor_set is SensorSet.ACC_POT_LASER
     if config.controller.is_firmware and calibration is not None:
         coeffs = idle_controller()  # the firmware runs on its calibration alone
     else:
         ctrl_design = controller or design(config.design_inputs)
         study = config.startup is StartUp.STUDY
+        raise_m = config.ref_raise_m + (config.laser_tuning.ref_raise_m if with_laser else 0.0)
         coeffs = realise(
             ctrl_design, sensors=config.sensors, actuator=config.actuator, ts=config.dt_s,
-            method=config.discretisation, ref_raise_m=config.ref_raise_m,
+            method=config.discretisation, ref_raise_m=raise_m,
             delay=config.delay_samples, warmup_s=0.0 if study else config.warmup_s,
             bumpless=not study,
         )
+        if with_laser:
+            laser = _laser(config, run, realise_laser(
+                ctrl_design, phi=coeffs.phi, laser=config.laser, ts=config.dt_s,
+                tuning=config.laser_tuning, ref_raise_m=config.ref_raise_m))
         if study:
             state.xhat[:] = run.x0 - ctrl_design.op.x_star
         if config.controller.is_firmware:
@@ -392,10 +429,12 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
         run_loop(
             ps, run.v_half, run.r_half, run.noise, config.dt_s, config.closed_loop, run.plant,
             run.sensors, coeffs, state, kind, fk, fw, config.actuator.lsb_n, log, counts,
-            commands, sched_in,
+            commands, sched_in, laser,
         )
     result = result_from_log(config, log=log, counts=counts, commands=commands,
                              impacts=int(ps.impacts[0]), v_used_mps=run.v_used_mps)
+    if laser.on:
+        result = dataclasses.replace(result, laser_log=laser.log)
     if not config.controller.is_firmware:
         return result
     return dataclasses.replace(result, firmware_diagnostics={
