@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from firmware_model.tuning import IntegralSource, SensorSet
 from hil.campaign.executors import ExecutorSpec, execute, open_executor
 from hil.campaign.store import (
     RESULTS_FILE,
@@ -62,6 +63,12 @@ SCHEMA = "porpoise-campaign/1"
 DEFAULT_VARY = {"m_s": 5.0, "unsprung_mass_kg": 10.0, "k_s": 10.0, "c_s": 20.0, "k_t": 10.0,
                 "cl_max": 5.0, "cl_stall": 10.0, "sw_clw_m2": 10.0}
 """Percent of each parameter by default: masses, suspension, tyre, floor and wing."""
+LASER_ERRORS = ("offset_m", "scale_error", "noise_factor")
+"""The laser's own errors a campaign with the laser can vary, each uniform within
+``+/-`` its half-width: the mounting offset [m] and the gain error (added to the
+nominal 0), the factor on the sensor's noise and texture (around 1)."""
+DEFAULT_LASER_VARY = {"offset_m": 1e-3, "scale_error": 0.01, "noise_factor": 0.5}
+"""The laser's errors by default: +/-1 mm offset, +/-1 % gain, noise and texture x0.5-1.5."""
 
 Worker = Callable[[SampleSpec], SampleResult]
 Progress = Callable[[int, int, int], None]
@@ -88,6 +95,15 @@ class CampaignSpec:
         Sensor noise multiplier.
     calibration_hash : str
         The firmware calibration every sample runs (the shipped one).
+    sensors : str
+        A :class:`~firmware_model.tuning.SensorSet` value: ``acc,pot`` runs the shipped
+        firmware, ``acc,pot,laser`` the laser design's float reference (the firmware has no
+        laser input yet).
+    laser_vary : dict of str to float
+        With the laser: each of :data:`LASER_ERRORS` to its half-width.
+    laser_integral : str
+        With the laser: what its integral action drives, an
+        :class:`~firmware_model.tuning.IntegralSource` value.
     """
 
     vary: dict[str, float]
@@ -97,8 +113,30 @@ class CampaignSpec:
     hold_s: float = DEFAULT_HOLD_S
     noise_scale: float = 1.0
     calibration_hash: str = field(default_factory=calibration_hash)
+    sensors: str = SensorSet.ACC_POT.value
+    laser_vary: dict[str, float] = field(default_factory=dict)
+    laser_integral: str = IntegralSource.LASER.value
 
     def __post_init__(self) -> None:
+        if self.laser_integral not in [i.value for i in IntegralSource]:
+            raise CampaignError(f"laser integral must be one of "
+                                f"{[i.value for i in IntegralSource]}, got {self.laser_integral!r}")
+        try:
+            laser = SensorSet(self.sensors) is SensorSet.ACC_POT_LASER
+        except ValueError:
+            raise CampaignError(f"sensors must be one of {[s.value for s in SensorSet]}, "
+                                f"got {self.sensors!r}") from None
+        if self.laser_vary and not laser:
+            raise CampaignError(f"laser errors need the laser among the sensors, got "
+                                f"sensors {self.sensors!r}")
+        for name, width in self.laser_vary.items():
+            if name not in LASER_ERRORS:
+                raise CampaignError(f"unknown laser error {name!r}; expected one of "
+                                    f"{list(LASER_ERRORS)}")
+            if not (math.isfinite(width) and 0.0 <= width < (1.0 if name != "offset_m"
+                                                                else 0.01)):
+                raise CampaignError(f"laser error {name}: half-width must be within 0 <= w < "
+                                    f"{'0.01 m' if name == 'offset_m' else '1'}, got {width!r}")
         for name, pct in self.vary.items():
             if canonical_name(name) != name:
                 raise CampaignError(f"parameter {name!r} must be given canonically as "
@@ -121,6 +159,9 @@ class CampaignSpec:
         """The spec as written to ``campaign.json`` (with its schema)."""
         d = asdict(self)
         d["scenarios"] = list(self.scenarios)
+        if self.sensors == SensorSet.ACC_POT.value:  # as written before the laser: old
+            del d["sensors"], d["laser_vary"], d["laser_integral"]  # old campaign folders
+            # resume unchanged
         return {"schema": SCHEMA, **d}
 
 
@@ -167,11 +208,15 @@ def sample_spec(spec: CampaignSpec, index: int) -> SampleSpec:
         raise CampaignError(f"sample index must be >= 0, got {index}")
     factors = sample_factors(spec.seed, index, spec.vary)
     noise = int(_uniform(spec.seed, index, "noise seed") * 2**31)
+    laser = {name: (1.0 if name == "noise_factor" else 0.0)
+             + width * (2.0 * _uniform(spec.seed, index, f"laser {name}") - 1.0)
+             for name, width in spec.laser_vary.items()}
     return SampleSpec(
         index=index, factors=tuple(factors.items()),
         scenario=spec.scenarios[index % len(spec.scenarios)], noise_seed=noise,
         duration_s=spec.duration_s, hold_s=spec.hold_s, noise_scale=spec.noise_scale,
-        calibration_hash=spec.calibration_hash,
+        calibration_hash=spec.calibration_hash, sensors=spec.sensors,
+        laser=tuple(laser.items()), laser_integral=spec.laser_integral,
     )
 
 
@@ -300,11 +345,34 @@ def _run(store: ResultStore, spec: CampaignSpec, samples: int, *,
 
 def spec_from_options(*, vary: Sequence[str] | None, scenarios: Sequence[str] | None,
                       seed: int, duration_s: float | None, hold_s: float,
-                      noise_scale: float) -> CampaignSpec:
-    """A :class:`CampaignSpec` from command-line style options (defaults where ``None``)."""
+                      noise_scale: float, sensors: str = SensorSet.ACC_POT.value,
+                      laser_vary: Sequence[str] | None = None,
+                      laser_integral: str = IntegralSource.LASER.value) -> CampaignSpec:
+    """A :class:`CampaignSpec` from command-line style options (defaults where ``None``;
+    with the laser, its errors default to :data:`DEFAULT_LASER_VARY`)."""
+    laser = sensors == SensorSet.ACC_POT_LASER.value
+    errors = (parse_laser_vary(laser_vary) if laser_vary
+              else dict(DEFAULT_LASER_VARY) if laser else {})
     return CampaignSpec(vary=parse_vary(vary) if vary else dict(DEFAULT_VARY),
                         scenarios=tuple(scenarios or (DEFAULT_SCENARIO,)), seed=seed,
-                        duration_s=duration_s, hold_s=hold_s, noise_scale=noise_scale)
+                        duration_s=duration_s, hold_s=hold_s, noise_scale=noise_scale,
+                        sensors=sensors, laser_vary=errors, laser_integral=laser_integral)
+
+
+def parse_laser_vary(items: Iterable[str]) -> dict[str, float]:
+    """Parse ``["offset_m=0.001,scale_error=0.01"]`` into laser error -> half-width."""
+    out: dict[str, float] = {}
+    for item in items:
+        for part in item.split(","):
+            name, eq, value = part.strip().partition("=")
+            try:
+                out[name] = float(value)
+            except ValueError:
+                raise CampaignError(f"--vary-laser expects NAME=HALF_WIDTH, e.g. "
+                                    f"offset_m=0.001, got {part!r}") from None
+            if not eq:
+                raise CampaignError(f"--vary-laser expects NAME=HALF_WIDTH, got {part!r}")
+    return out
 
 
 def write_outputs(run: CampaignRun, *, plots: bool = True) -> dict[str, Any]:

@@ -35,8 +35,9 @@ class CampaignSpecError(CampaignError):
 
 def record(sample: SampleSpec, result: SampleResult) -> dict[str, Any]:
     """One line of ``results.jsonl``: the sample's inputs and its figures."""
+    laser = {"laser": dict(sample.laser)} if sample.laser else {}
     return {"index": sample.index, "scenario": sample.scenario,
-            "noise_seed": sample.noise_seed, "factors": dict(sample.factors),
+            "noise_seed": sample.noise_seed, "factors": dict(sample.factors), **laser,
             **{k: v for k, v in result.as_dict().items() if k != "index"}}
 
 

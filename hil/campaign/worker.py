@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 from hil.errors import HilError
 from hil.run.defaults import DEFAULT_HOLD_S
+from plant_sim.laser import LaserSpec
 from plant_sim.params import AeroParams, PlantParams, QuarterCarParams
 
 if TYPE_CHECKING:
@@ -119,6 +120,13 @@ class SampleSpec:
     calibration_hash : str or None
         Content hash of the calibration the campaign was planned with; a worker holding
         another one reports every sample as failed. ``None`` skips the check.
+    sensors : str
+        ``acc,pot``: the shipped firmware; ``acc,pot,laser``: the laser design's float
+        reference (:class:`~firmware_model.tuning.SensorSet`).
+    laser : tuple of (str, float)
+        The laser's errors of this sample (``offset_m``, ``scale_error``, ``noise_factor``).
+    laser_integral : str
+        What the laser design's integral drives (``IntegralSource``).
     """
 
     index: int
@@ -129,6 +137,9 @@ class SampleSpec:
     hold_s: float = DEFAULT_HOLD_S
     noise_scale: float = 1.0
     calibration_hash: str | None = None
+    sensors: str = "acc,pot"
+    laser: tuple[tuple[str, float], ...] = ()
+    laser_integral: str = "laser"
 
 
 @dataclass(frozen=True)
@@ -211,6 +222,7 @@ def calibration_hash() -> str:
 
 
 def _simulate(spec: SampleSpec) -> SimMetrics:
+    from firmware_model.tuning import IntegralSource, LaserTuning, SensorSet
     from hil.loop.simulation import ControllerKind, SimConfig, simulate
     from plant_sim.sensors import SensorSuite
 
@@ -218,13 +230,29 @@ def _simulate(spec: SampleSpec) -> SimMetrics:
     if spec.calibration_hash is not None and spec.calibration_hash != cal.content_hash:
         raise SampleSetupError(f"the campaign expects calibration {spec.calibration_hash}, "
                                f"this worker holds {cal.content_hash} (another code version)")
+    sensors = SensorSet(spec.sensors)
+    laser = sensors is SensorSet.ACC_POT_LASER
     config = SimConfig(
-        profile=_profile(spec.scenario), closed_loop=True, controller=ControllerKind.FIXED,
+        profile=_profile(spec.scenario), closed_loop=True,
+        controller=ControllerKind.FLOAT if laser else ControllerKind.FIXED,
         duration_s=spec.duration_s, hold_s=spec.hold_s, seed=spec.noise_seed,
         sensors=SensorSuite(noise_scale=spec.noise_scale),
-        plant=perturbed_plant(dict(spec.factors)),
+        plant=perturbed_plant(dict(spec.factors)), sensor_set=sensors,
+        laser=perturbed_laser(dict(spec.laser), noise_scale=spec.noise_scale),
+        laser_tuning=LaserTuning(integral=IntegralSource(spec.laser_integral)),
     )
-    return simulate(config, controller=ctrl, calibration=cal).metrics
+    return simulate(config, controller=ctrl, calibration=None if laser else cal).metrics
+
+
+def perturbed_laser(errors: dict[str, float], *, noise_scale: float = 1.0) -> LaserSpec:
+    """The default laser with a sample's errors: ``offset_m``, ``scale_error`` (added to
+    the nominal 0) and ``noise_factor`` (on its noise and surface texture, after the
+    campaign's ``noise_scale``)."""
+    base = LaserSpec()
+    factor = errors.get("noise_factor", 1.0)
+    return dataclasses.replace(
+        base, offset_m=errors.get("offset_m", 0.0), scale_error=errors.get("scale_error", 0.0),
+        noise_scale=noise_scale * factor, texture_rms_m=base.texture_rms_m * factor)
 
 
 def _figures(index: int, m: SimMetrics, wall_s: float) -> SampleResult:

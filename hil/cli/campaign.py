@@ -8,6 +8,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from firmware_model.tuning import IntegralSource, SensorSet
 from hil.cli.output import add_json, emit, progress
 from hil.run.defaults import DEFAULT_HOLD_S, DEFAULT_SCENARIO
 
@@ -32,6 +33,17 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--hold", type=float, default=DEFAULT_HOLD_S,
                    help=f"hold at start speed [s] (default {DEFAULT_HOLD_S})")
     p.add_argument("--noise-scale", type=float, default=1.0, help="sensor noise multiplier")
+    p.add_argument("--sensors", choices=[s.value for s in SensorSet],
+                   default=SensorSet.ACC_POT.value,
+                   help="acc,pot: the shipped firmware (default); acc,pot,laser: the laser "
+                   "design (its float reference)")
+    p.add_argument("--vary-laser", action="append", metavar="NAME=HALF_WIDTH[,...]",
+                   help="with the laser: its errors, e.g. offset_m=0.001,scale_error=0.01,"
+                   "noise_factor=0.5 (the default)")
+    p.add_argument("--laser-integral", choices=[i.value for i in IntegralSource],
+                   default=IntegralSource.LASER.value,
+                   help="with the laser: the integral on the laser's measured height (the "
+                   "default) or on the fused estimate")
     p.add_argument("--seed", type=int, default=0, help="campaign seed")
     p.add_argument("--workers", type=int, help="processes (default: all cores; 1: in-process)")
     p.add_argument("--out", default="out/campaign", help="output folder")
@@ -54,7 +66,8 @@ def _run(args: argparse.Namespace) -> int:
 
     spec = spec_from_options(vary=args.vary, scenarios=args.scenario or [DEFAULT_SCENARIO],
                              seed=args.seed, duration_s=args.duration, hold_s=args.hold,
-                             noise_scale=args.noise_scale)
+                             noise_scale=args.noise_scale, sensors=args.sensors,
+                             laser_vary=args.vary_laser, laser_integral=args.laser_integral)
     executor = parse_executor(args.executor)
     bar = ProgressBar("campaign", args.samples)
     try:
