@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_schedule_grid, add_tuning
+from firmware_model.tuning import SensorSet
+from hil.cli.options import add_schedule_grid, add_sensors, add_tuning
 from hil.cli.output import add_json, emit
 
 if TYPE_CHECKING:
@@ -19,6 +20,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     """Add ``design`` and its options."""
     p = subparsers.add_parser("design", help="linearisation, LQI and observer design")
     add_tuning(p)
+    add_sensors(p)
     add_schedule_grid(p, help_text=(
         "design at each of these speeds instead (each at its own equilibrium, the "
         "same reference height) and check the interpolated loop at frozen speeds "
@@ -34,8 +36,15 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.schedule:
         return _schedule(args)
-    rep = design_report(design(design_inputs(args)))
-    emit(rep, as_json=args.json, text="\n".join(f"{k}: {rep[k]}" for k in _TEXT_KEYS))
+    ctrl = design(design_inputs(args))
+    rep = design_report(ctrl)
+    keys = list(_TEXT_KEYS)
+    if args.sensors == SensorSet.ACC_POT_LASER.value:
+        from hil.study.design_report import laser_report
+
+        rep["laser"] = laser_report(ctrl)
+        keys.append("laser")
+    emit(rep, as_json=args.json, text="\n".join(f"{k}: {rep[k]}" for k in keys))
     return 0
 
 

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeAlias
 
-from firmware_model.tuning import V_STAR_MPS, LqiTuning, ObserverTuning
+from firmware_model.tuning import V_STAR_MPS, LqiTuning, ObserverTuning, SensorSet
 from hil.errors import HilError
 from hil.run.defaults import DEFAULT_DURATION_S, DEFAULT_HOLD_S, DEFAULT_SCENARIO
 
@@ -241,7 +241,16 @@ def _declare_run_options(g: argparse._ArgumentGroup, d: RunDefaults) -> None:
                    help="float reference or the fixed-point firmware")
     g.add_argument("--startup", choices=("ecu", "study"), default="ecu",
                    help="ecu: warm-up + bumpless; study: observer at the true state")
+    add_sensors(g)
     _declare_environment(g)
+
+
+def add_sensors(g: argparse._ActionsContainer) -> None:
+    """``--sensors``: the study's two sensors, or with the ride-height laser."""
+    g.add_argument("--sensors", choices=[s.value for s in SensorSet],
+                   default=SensorSet.ACC_POT.value,
+                   help="acc,pot: the study's design (default); acc,pot,laser: the laser "
+                   "design with the ride-height laser (docs/laser.md; float controller only)")
 
 
 def _declare_environment(g: argparse._ArgumentGroup) -> None:

@@ -131,6 +131,7 @@ def sim_config(args: argparse.Namespace, *, closed_loop: bool,
     SimulationError
         ``--duration`` is not a positive number of seconds.
     """
+    from firmware_model.tuning import SensorSet
     from hil.loop.simulation import ControllerKind, SimConfig, StartUp
     from plant_sim.scenarios import parse_scenario
     from plant_sim.sensors import AccelerometerSpec, SensorSuite
@@ -147,5 +148,6 @@ def sim_config(args: argparse.Namespace, *, closed_loop: bool,
         closed_loop=closed_loop, duration_s=args.duration, seed=args.seed,
         delay_samples=args.delay, ref_raise_m=args.ref_raise, sensors=sensors,
         design_inputs=design or design_inputs(args), controller=ControllerKind(args.controller),
-        startup=StartUp(args.startup), schedule_kmh=schedule_kmh, **optional,
+        startup=StartUp(args.startup), schedule_kmh=schedule_kmh,
+        sensor_set=SensorSet(getattr(args, "sensors", SensorSet.ACC_POT.value)), **optional,
     )

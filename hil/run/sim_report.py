@@ -26,7 +26,7 @@ def run_report(r: SimResult, *, wall_s: float) -> dict[str, Any]:
         "description": c.profile.description,
         "closed_loop": c.closed_loop,
         "controller": c.controller.value,
-        "schedule_kmh": list(c.schedule_kmh),
+        "schedule_kmh": list(c.schedule_kmh), "sensors": c.sensor_set.value,
         "startup": c.startup.value,
         "duration_s": c.trace_duration_s,
         "hold_s": c.hold_s,

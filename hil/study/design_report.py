@@ -12,7 +12,10 @@ from typing import Any
 import numpy as np
 
 from firmware_model.design import ControllerDesign
+from firmware_model.linearise import observability_rank
+from firmware_model.tuning import LaserTuning
 from plant_sim.dynamics import derivative
+from plant_sim.laser import LaserSpec
 
 STUDY_EIG_A_PRINTED = (complex(-93.77, 111.9), complex(-93.77, -111.9),
                        complex(-3.45, 24.575), complex(-3.45, -24.575))
@@ -87,4 +90,31 @@ def design_report(d: ControllerDesign) -> dict[str, Any]:
         "tuning": {
             "lqi": vars(d.lqi).copy(), "observer": vars(d.observer).copy(),
         },
+    }
+
+
+def laser_report(d: ControllerDesign, *, laser: LaserSpec | None = None,
+                 tuning: LaserTuning | None = None) -> dict[str, Any]:
+    """The laser design's part of ``porpoise design --sensors acc,pot,laser``: the sensor's
+    pattern, the multi-rate gain and what it achieves (docs/laser.md)."""
+    from firmware_model.discretise import ActuatorSpec, realise
+    from firmware_model.laser_design import design_laser, lifted_error_radius
+    from plant_sim.sensors import SensorSuite
+
+    laser, tuning = laser or LaserSpec(), tuning or LaserTuning()
+    ts = 1e-4
+    phi = realise(d, sensors=SensorSuite(), actuator=ActuatorSpec(), ts=ts).phi
+    sigma = float(np.hypot(laser.noise_rms_m * laser.noise_scale, laser.texture_rms_m))
+    gain = design_laser(d, phi=phi, ts=ts, period_samples=laser.period_samples(ts),
+                        latency_samples=int(laser.latency_samples), sigma_m=sigma,
+                        tuning=tuning)
+    return {
+        "rate_hz": laser.rate_hz, "period_samples": gain.period_samples,
+        "latency_samples": gain.latency_samples, "sigma_m": sigma,
+        "q_force_n2_hz": tuning.q_force_n2_hz, "integral": tuning.integral.value,
+        "ref_raise_m": tuning.ref_raise_m, "degraded_raise_m": tuning.degraded_raise_m,
+        "M": gain.M.tolist(), "L": gain.L.tolist(),
+        "height_std_before_reading_m": gain.height_std_m,
+        "lifted_error_spectral_radius": lifted_error_radius(gain, phi=phi, c_e=d.model.Ce[0]),
+        "observable_laser_only": observability_rank(d.model.A, d.model.Ce),
     }
