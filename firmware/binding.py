@@ -1,7 +1,9 @@
 """The C firmware from Python (ctypes): the controller, the whole ECU, the task adapter.
 
 :func:`library` builds (or loads from the cache) ``libporpoise_sil.so``
-(:mod:`firmware.build`) and declares its functions. The C state structs stay opaque here:
+(:mod:`firmware.build`; or loads the build :data:`firmware.build.LIBRARY_ENV` names, the
+instrumented one of ``porpoise sil --coverage``) and declares its functions. The C state
+structs stay opaque here:
 :class:`CController` and :class:`CEcu` hold them in buffers of the size the library reports,
 and read and write them only through ``porpoise_sil_*_export`` / ``_import``, which use the
 Python model's own layout (:data:`ECU_LAYOUT`), so that C and model states compare as int64
@@ -17,14 +19,16 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import os
 from dataclasses import fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numba.core import types as nb_types
 
 from firmware import CFirmwareError
-from firmware.build import Artefact, build
+from firmware.build import LIBRARY_ENV, Artefact, build
 from firmware_model.cal_layout import CAL_FIELDS, CField, CType
 from firmware_model.calibration import Calibration
 from firmware_model.controller import FirmwareState
@@ -148,6 +152,24 @@ def _declare(lib: ctypes.CDLL) -> None:
         fn.restype, fn.argtypes = restype, argtypes
 
 
+def _library_path() -> Path:
+    """The library to load: the one :data:`firmware.build.LIBRARY_ENV` names (an
+    instrumented or mutated build), else the cached :attr:`Artefact.LIBRARY`.
+
+    Raises
+    ------
+    CFirmwareError
+        If the variable names no file.
+    """
+    named = os.environ.get(LIBRARY_ENV)
+    if not named:
+        return build(Artefact.LIBRARY)
+    if not Path(named).is_file():
+        raise CFirmwareError(f"{LIBRARY_ENV} names a library file, got {named!r} (no such "
+                             "file)")
+    return Path(named)
+
+
 @functools.cache
 def library() -> ctypes.CDLL:
     """The built SIL library, its functions declared and its layout checked.
@@ -157,7 +179,7 @@ def library() -> ctypes.CDLL:
     CFirmwareError
         If the library's state layout or ``porpoise_cal_t`` differ from the model's.
     """
-    lib = ctypes.CDLL(str(build(Artefact.LIBRARY)))
+    lib = ctypes.CDLL(str(_library_path()))
     _declare(lib)
     seg = (ctypes.c_uint32 * 6)()
     total = lib.porpoise_sil_layout(seg)

@@ -34,6 +34,13 @@ C99 = ("-std=c99", *WARNINGS)
 C11_FILES = ("porpoise_cal_data.c",)
 """Compiled as C11 (``-std=c11``): the one file where ``_Static_assert`` runs."""
 SANITIZE = ("-fsanitize=undefined,address", "-fno-omit-frame-pointer", "-g")
+COVERAGE = ("-O0", "-fPIC", "--coverage")
+"""The instrumented SIL library of ``porpoise sil --coverage`` (gcov's line and branch
+counts; unoptimised, so that every branch of the source is a branch of the object)."""
+LIBRARY_ENV = "PORPOISE_C_LIBRARY"
+"""An environment variable naming a prebuilt SIL library that :func:`firmware.binding.library`
+loads instead of the cached :attr:`Artefact.LIBRARY`: the instrumented or mutated builds of
+:func:`build_library_at`, run in a child process (:mod:`firmware.sil_child`)."""
 COMPILER_PACKAGES = ("gcc", "libc6-dev")
 CPPCHECK_PACKAGES = ("cppcheck",)
 
@@ -221,4 +228,36 @@ def build(artefact: Artefact, *, progress: Callable[[str], None] | None = None) 
         shared = ["-shared"] if artefact is Artefact.LIBRARY else []
         _run_compiler([gcc, *shared, *artefact.flags, *objs, "-o", str(linked)])
         os.replace(linked, target)
+    return target
+
+
+def build_library_at(out_dir: Path, *, flags: Sequence[str] = COVERAGE,
+                     src_dir: Path | None = None, include_dir: Path | None = None) -> Path:
+    """The SIL library (the firmware and ``host/porpoise_sil.c``) built with ``flags`` in
+    ``out_dir``, uncached, its objects kept there (gcov's notes files lie beside them and
+    the instrumented code writes its counts there).
+
+    ``src_dir`` and ``include_dir`` replace the package's ``src/`` and ``include/`` (a
+    mutated copy of them, tests/test_sil_mutations.py); the host files and the calibration
+    header stay the package's.
+
+    Raises
+    ------
+    ToolMissingError
+        No compiler, and none could be installed.
+    BuildError
+        The compiler refused a file.
+    """
+    gcc = ensure_compiler()
+    src = src_dir or package_dir("src")
+    incs = [f"-I{d}" for d in (include_dir or package_dir("include"), package_dir("host"),
+                                calibration_header_dir())]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    objs = []
+    for path in [*sorted(src.glob("*.c")), package_dir("host") / "porpoise_sil.c"]:
+        obj = out_dir / (path.stem + ".o")
+        _run_compiler([gcc, *_std(path), *flags, *incs, "-c", str(path), "-o", str(obj)])
+        objs.append(str(obj))
+    target = out_dir / Artefact.LIBRARY.file_name
+    _run_compiler([gcc, "-shared", *flags, *objs, "-o", str(target)])
     return target

@@ -1,10 +1,16 @@
 """``porpoise sil``: the C firmware against the model, bit for bit, and under the sanitizers.
 
-Seven kinds of comparison, each counting the samples it compared and the mismatches:
+Nine kinds of comparison, each counting the samples it compared and the mismatches:
 
 * ``sequence``: :func:`firmware.sil_model.named_sequences` through the C receive path
   (:class:`firmware.binding.CEcu`) and the model's (:class:`firmware.sil_model.ModelEcu`):
   every receive code, answer byte and the whole state after every event;
+* ``boundary``: the same for :mod:`firmware.sil_boundaries`' sequences, every transition
+  of the state machine and every E2E status with each limit at ``limit - 1``, ``limit``
+  and ``limit + 1`` (in the ECU's configuration and in one with a sync counter);
+* ``speed`` (:mod:`firmware.sil_speed`): the speed input's plausibility and timeout limits
+  the same way, through the library's speed functions and the scheduled ECU's VehicleSpeed
+  entry point (ctypes: the driver has no speed records);
 * ``controller``: int32 readings (random, saturated, bang-bang, stuck, out of range) through
   the C step and ``fw_step``: every command and the whole state after every sample;
 * ``log``: every CAN log given (by default the checkout's ``tests/files/golden_*.log.gz``)
@@ -96,15 +102,42 @@ def ecu_kwargs(cal: Calibration) -> dict[str, Any]:
             "max_delta_counter": MAX_LOST_IN_A_ROW}
 
 
-def compare_sequence(name: str, events: Events, cal: Calibration) -> Comparison:
-    """C receive path against the model's on ``events`` (fresh ECUs)."""
-    kw = ecu_kwargs(cal)
+def compare_sequence(name: str, events: Events, cal: Calibration, *,
+                     config: dict[str, Any] | None = None, kind: str = "sequence"
+                     ) -> Comparison:
+    """C receive path against the model's on ``events`` (fresh ECUs of the ECU node's
+    configuration, :func:`ecu_kwargs`, or ``config``)."""
+    kw = config or ecu_kwargs(cal)
     mc, mo, ms = ModelEcu(cal, **kw).run(events)
     cc, co, cs = CEcu(cal, **kw).run(events.kinds, events.dlcs, events.frames)
     bad = np.flatnonzero((mc != cc) | (mo != co).any(axis=1) | (ms != cs).any(axis=1))
-    return Comparison("sequence", name, len(events), int(bad.size), _first(bad),
+    return Comparison(kind, name, len(events), int(bad.size), _first(bad),
                       {"frames": events.frame_count,
                        "accepted": int((cc <= RxCode.OK_SOME_LOST).sum())})
+
+
+def boundary_comparisons(cal: Calibration, progress: Progress | None = None
+                         ) -> tuple[list[Comparison], list[Events]]:
+    """:mod:`firmware.sil_boundaries`' sequences, each configuration's, through
+    :func:`compare_sequence` (kind ``boundary``), and the speed input's limits
+    (:mod:`firmware.sil_speed`); also the sequences of the ECU's own configuration, for the
+    sanitizer-built driver."""
+    from firmware.sil_boundaries import boundary_sequences, boundary_sets
+    from firmware.sil_speed import speed_comparisons
+
+    say = progress or (lambda _msg: None)
+    out: list[Comparison] = []
+    own: list[Events] = []
+    for i, bs in enumerate(boundary_sets(cal, ecu_kwargs(cal))):
+        for name, events in boundary_sequences(bs).items():
+            say(f"boundary {name}: {len(events)} events")
+            out.append(compare_sequence(name, events, cal, config=bs.ecu_kwargs(),
+                                        kind="boundary"))
+            if i == 0:
+                own.append(events)
+    say("the speed input's limits")
+    out += speed_comparisons()
+    return out, own
 
 
 def controller_sequences(warmup: int, *, seed: int = 1, n: int = 3000
@@ -314,13 +347,15 @@ def run_sil(*, logs: list[Path] | None = None, scenario: str = "baku-lap",
         say(f"log {path.name}")
         out.append(compare_log(Path(path), cal))
         out.append(compare_replay(Path(path), cal))
+    limits, own = boundary_comparisons(cal, say)
+    out += limits
     say(f"lap {scenario} with the C firmware in the loop")
     out.append(compare_lap(scenario, cal))
     from firmware.sil_schedule import SCHEDULE_KMH, schedule_comparisons, scheduled_driver_input
 
     say(f"the speed schedule at {', '.join(f'{v:g}' for v in SCHEDULE_KMH)} km/h")
     out += schedule_comparisons(schedule_scenario)
-    parts = [DriverInput.of_events(e) for e in seqs.values()]
+    parts = [DriverInput.of_events(e) for e in [*seqs.values(), *own]]
     parts += [DriverInput.of_steps(a, p) for a, p in ctrl.values()]
     if logs:
         parts.append(DriverInput.of_events(log_events(Path(logs[0]))[0]))

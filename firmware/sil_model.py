@@ -149,12 +149,15 @@ class EventBuilder:
             self.frame(a, p)
         return self
 
-    def build(self) -> Events:
-        """The events written so far."""
-        n = len(self._kinds)
-        frames = np.frombuffer(b"".join(self._frames), np.uint8).reshape(n, FRAME_SLOT)
-        return Events(np.array(self._kinds, np.uint8), np.array(self._dlcs, np.uint8),
-                      frames.copy())
+    def __len__(self) -> int:
+        return len(self._kinds)
+
+    def build(self, start: int = 0) -> Events:
+        """The events written so far (from event ``start`` on)."""
+        n = len(self._kinds) - start
+        frames = np.frombuffer(b"".join(self._frames[start:]), np.uint8).reshape(n, FRAME_SLOT)
+        return Events(np.array(self._kinds[start:], np.uint8),
+                      np.array(self._dlcs[start:], np.uint8), frames.copy())
 
 
 def clip_readings(acc: np.ndarray, pot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
