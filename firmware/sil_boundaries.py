@@ -341,7 +341,9 @@ def ramp_sequences(bs: BoundarySet, *, amplitude: int = 6000, period: int = 400
     """``safe_ramp_n``: from RUN, a command of either sign whose magnitude is ``safe_ramp_n``
     times a whole number plus -1, 0 or +1 counts when SAFE begins (a timeout gap), so that
     the ramp's last steps pass ``safe_ramp_n - 1``, ``safe_ramp_n`` and ``safe_ramp_n + 1``
-    counts. The readings swing ``amplitude`` counts about rest until the command fits."""
+    counts. The accelerometer readings swing up to ``amplitude`` counts from rest, to the
+    side that moves the command the way wanted (more acceleration, a lower command), until
+    the command fits."""
     lim = bs.limits
     step = lim.safe_ramp_n
     s = bs.steered()
@@ -352,8 +354,8 @@ def ramp_sequences(bs: BoundarySet, *, amplitude: int = 6000, period: int = 400
                 u = s.sup(Sup.LAST_COMMAND)
                 if u * sign > step and (abs(u) - residue) % step == 0:
                     break
-                swing = amplitude * np.sin(2 * np.pi * s.i / period)
-                s.reading(int(REST[0] + swing), rest_reading(s.i)[1])
+                swing = amplitude * (1 - np.cos(2 * np.pi * s.i / period)) / 2
+                s.reading(int(REST[0] - sign * swing), rest_reading(s.i)[1])
             else:
                 raise SteeringError(f"no command of sign {sign} at {residue:+d} from a "
                                     f"multiple of {step} counts")

@@ -23,6 +23,10 @@ def add_subparser(subparsers: Subparsers) -> None:
                    "default: the checkout's tests/files/golden_*.log.gz)")
     p.add_argument("--scenario", default="baku-lap",
                    help="the closed-loop run with the C firmware in the loop")
+    p.add_argument("--coverage", action="store_true",
+                   help="build the firmware with gcov and report line and branch coverage "
+                   "of firmware/src/; exit 1 also for a branch not taken that the reviewed "
+                   "table (firmware/sil_unreachable.py) does not explain")
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -34,6 +38,8 @@ def _run(args: argparse.Namespace) -> int:
     for path in logs or []:
         if not path.is_file():
             raise FileNotFoundError(2, "no such log file", str(path))
+    if args.coverage:
+        return _coverage(args, logs)
     report = run_sil(logs=logs, scenario=args.scenario, progress=progress)
     out = report.as_dict()
     if args.json:
@@ -42,5 +48,25 @@ def _run(args: argparse.Namespace) -> int:
         summary = {k: v for k, v in out.items() if k != "comparisons"}
         lines = [f"{c['kind']:<10} {c['name']:<40} {c['samples']:>9} samples  "
                  f"{c['mismatches']} mismatches" for c in out["comparisons"]]
+        emit(summary, as_json=False, text="\n".join(lines) + "\n" + metrics_text(summary))
+    return 0 if report.passed else 1
+
+
+def _coverage(args: argparse.Namespace, logs: list[Path] | None) -> int:
+    """``porpoise sil --coverage``: the SIL on the instrumented build, and its coverage."""
+    from firmware.sil_coverage import run_coverage
+
+    report = run_coverage(logs=logs, scenario=args.scenario, progress=progress)
+    out = report.as_dict()
+    if args.json:
+        emit(out, as_json=True, text="")
+    else:
+        lines = [f"{f['file']:<20} lines {f['lines_hit']:>4}/{f['lines']:<4} branches "
+                 f"{f['branches_hit']:>4}/{f['branches']:<4} ({f['branch_pct']:.1f} %)"
+                 for f in out["files"]]
+        lines += [f"not taken: {u['where']} ({u['function']}, branch {u['branch']}): "
+                  f"{u['why'] or 'NOT EXPLAINED'}" for u in out["uncovered"]]
+        summary = {k: out[k] for k in ("sil_passed", "sil_mismatches", "lines", "lines_hit",
+                                       "branches", "branches_hit", "unexplained", "passed")}
         emit(summary, as_json=False, text="\n".join(lines) + "\n" + metrics_text(summary))
     return 0 if report.passed else 1

@@ -1,0 +1,82 @@
+"""The reviewed table of the firmware's branches ``porpoise sil --coverage`` cannot take.
+
+Each entry names one branch as gcov counts it: the file, the function, the line's source
+(stripped, so that an edit elsewhere in the file does not move the entry) and the branch's
+index among that line's branches (gcov's order), and says why no SIL run can take it.
+:func:`firmware.sil_coverage.judge` fails on a branch not taken that is not here, and on an
+entry here that is no longer a branch not taken.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Unreachable:
+    """One branch the SIL cannot take, and why."""
+
+    file: str
+    function: str
+    code: str
+    branch: int
+    why: str
+
+
+UNREACHABLE: tuple[Unreachable, ...] = (
+    Unreachable(
+        'porpoise_ctrl.c', 'store',
+        'if ((int64_t)y != x) {',
+        0,
+        'a state store saturates only outside the offline range proof '
+        '(firmware_model/ranges.py, `porpoise check`): never for a calibration that '
+        'passed it'),
+    Unreachable(
+        'porpoise_ctrl.c', 'step',
+        'if (clamped != total) {',
+        0,
+        'the integrator reaches eta_max only outside the offline range proof (`porpoise '
+        'check`): never for a calibration that passed it'),
+    Unreachable(
+        'porpoise_e2e.c', 'porpoise_e2e_check',
+        'if (len >= PORPOISE_E2E_HEADER_BYTES) {',
+        1,
+        'the ECU checks the DLC before the E2E check (porpoise_check_loop_frame): a frame'
+        ' shorter than the header never reaches it'),
+    Unreachable(
+        'porpoise_e2e.c', 'porpoise_e2e_no_new_data',
+        'if (rx->no_new_or_repeated_data_counter < PORPOISE_E2E_MAX_COUNTER) {',
+        0,
+        'the ECU never calls porpoise_e2e_no_new_data (its timer tick is the state '
+        "machine's silence, not an E2E check)"),
+    Unreachable(
+        'porpoise_e2e.c', 'porpoise_e2e_no_new_data',
+        'if (rx->no_new_or_repeated_data_counter < PORPOISE_E2E_MAX_COUNTER) {',
+        1,
+        'the ECU never calls porpoise_e2e_no_new_data (its timer tick is the state '
+        "machine's silence, not an E2E check)"),
+    Unreachable(
+        'porpoise_e2e.c', 'porpoise_e2e_map_status',
+        ': PORPOISE_E2E_VERDICT_OK;',
+        0,
+        'profile_behavior is nonzero only in a direct call: the ECU maps with '
+        'PROFILE_BEHAVIOR 0 (porpoise_e2e_usable)'),
+    Unreachable(
+        'porpoise_e2e.c', 'porpoise_e2e_map_status',
+        ': PORPOISE_E2E_VERDICT_WRONG_SEQUENCE;',
+        0,
+        'profile_behavior is nonzero only in a direct call: the ECU maps with '
+        'PROFILE_BEHAVIOR 0 (porpoise_e2e_usable)'),
+    Unreachable(
+        'porpoise_sup.c', 'porpoise_sup_missed',
+        '} else if (cycles > 0u) {',
+        1,
+        "every caller reports at least one cycle: a frame's loss only when lost > 0 "
+        '(porpoise_ecu.c answer), an implausible sample as 1'),
+    Unreachable(
+        'porpoise_sup.c', 'porpoise_sup_stepped',
+        'if (internal_saturations > 0u) {',
+        0,
+        'internal_saturations counts the store and integrator saturations above, which '
+        'the range proof excludes (fault INTERNAL)'),
+)
