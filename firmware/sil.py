@@ -39,7 +39,7 @@ from __future__ import annotations
 import contextlib
 import gzip
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -116,12 +116,14 @@ def compare_sequence(name: str, events: Events, cal: Calibration, *,
                        "accepted": int((cc <= RxCode.OK_SOME_LOST).sum())})
 
 
-def boundary_comparisons(cal: Calibration, progress: Progress | None = None
+def boundary_comparisons(cal: Calibration, progress: Progress | None = None, *,
+                         makers: Collection[str] | None = None
                          ) -> tuple[list[Comparison], list[Events]]:
     """:mod:`firmware.sil_boundaries`' sequences, each configuration's, through
     :func:`compare_sequence` (kind ``boundary``), and the speed input's limits
     (:mod:`firmware.sil_speed`); also the sequences of the ECU's own configuration, for the
-    sanitizer-built driver."""
+    sanitizer-built driver. ``makers`` (names of the sequence functions, and ``"speed"``)
+    picks some of them only (tests/test_sil_mutations.py)."""
     from firmware.sil_boundaries import boundary_sequences, boundary_sets
     from firmware.sil_speed import speed_comparisons
 
@@ -129,14 +131,15 @@ def boundary_comparisons(cal: Calibration, progress: Progress | None = None
     out: list[Comparison] = []
     own: list[Events] = []
     for i, bs in enumerate(boundary_sets(cal, ecu_kwargs(cal))):
-        for name, events in boundary_sequences(bs).items():
+        for name, events in boundary_sequences(bs, makers).items():
             say(f"boundary {name}: {len(events)} events")
             out.append(compare_sequence(name, events, cal, config=bs.ecu_kwargs(),
                                         kind="boundary"))
             if i == 0:
                 own.append(events)
-    say("the speed input's limits")
-    out += speed_comparisons()
+    if makers is None or "speed" in makers:
+        say("the speed input's limits")
+        out += speed_comparisons()
     return out, own
 
 

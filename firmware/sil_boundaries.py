@@ -22,7 +22,7 @@ does not hide the next one's limit; the trials that need RUN warm the firmware u
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -411,15 +411,18 @@ def sync_sequences(bs: BoundarySet) -> dict[str, Events]:
             "e2e_sync_after_repeats": _trials(bs, bs.sync_counter_init, after_repeats)}
 
 
-def boundary_sequences(bs: BoundarySet) -> dict[str, Events]:
+def boundary_sequences(bs: BoundarySet, makers: Collection[str] | None = None
+                       ) -> dict[str, Events]:
     """Every sequence of this module for the configuration ``bs`` (the SYNC ones only when
-    its ``SyncCounterInit`` is above 0, the only configuration that has SYNC countdowns)."""
-    if bs.sync_counter_init > 0:
-        return sync_sequences(bs)
+    its ``SyncCounterInit`` is above 0, the only configuration that has SYNC countdowns);
+    with ``makers``, only those of the functions so named (``"recovery_sequences"``...)."""
+    chosen = [sync_sequences] if bs.sync_counter_init > 0 else [
+        timeout_sequences, sensor_window_sequences, recovery_sequences, force_sequences,
+        ramp_sequences, e2e_sequences]
     out: dict[str, Events] = {}
-    for make in (timeout_sequences, sensor_window_sequences, recovery_sequences,
-                 force_sequences, ramp_sequences, e2e_sequences):
-        out.update(make(bs))
+    for make in chosen:
+        if makers is None or make.__name__ in makers:
+            out.update(make(bs))
     return out
 
 

@@ -3,7 +3,8 @@
 The instrumented library of ``porpoise sil --coverage`` writes its counts when the process
 that loaded it exits, and a mutated library (tests/test_sil_mutations.py) must not be the
 one the parent has loaded: both run the SIL's comparisons here, in a process of their own.
-``python -m firmware.sil_child OUT.json [--only boundary] [--scenario S] [--log LOG]...``
+``python -m firmware.sil_child OUT.json [--only boundary [--maker NAME]...] [--scenario S]
+[--log LOG]...``
 writes the :class:`firmware.sil.SilReport` (or, with ``--only boundary``, the boundary and
 speed comparisons alone) to ``OUT.json``.
 """
@@ -34,12 +35,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", choices=["boundary"], default=None)
     p.add_argument("--scenario", default="baku-lap")
     p.add_argument("--log", action="append", default=None)
+    p.add_argument("--maker", action="append", default=None,
+                   help="with --only boundary: one sequence function (or 'speed') only")
     args = p.parse_args(argv)
     from firmware.sil import boundary_comparisons, run_sil
     from firmware_model.calibration import shipped_calibration
 
     if args.only:
-        comparisons, _ = boundary_comparisons(shipped_calibration())
+        comparisons, _ = boundary_comparisons(shipped_calibration(), makers=args.maker)
         out: dict[str, Any] = {"comparisons": [asdict(c) for c in comparisons]}
     else:
         logs = [Path(x) for x in args.log] if args.log else None
@@ -50,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def run_child(library: Path, out: Path, *, only: str | None = None,
               scenario: str = "baku-lap", logs: list[Path] | None = None,
-              timeout_s: float = 3600.0) -> dict[str, Any]:
+              makers: list[str] | None = None, timeout_s: float = 3600.0) -> dict[str, Any]:
     """Run :func:`main` in a child process on ``library``; its report.
 
     Raises
@@ -62,6 +65,8 @@ def run_child(library: Path, out: Path, *, only: str | None = None,
     cmd += ["--only", only] if only else []
     for log in logs or []:
         cmd += ["--log", str(log)]
+    for maker in makers or []:
+        cmd += ["--maker", maker]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, check=False,
                           env=dict(os.environ, **{LIBRARY_ENV: str(library)}))
     if done.returncode != 0 or not out.is_file():

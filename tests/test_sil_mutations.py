@@ -1,0 +1,65 @@
+"""Mutation tests of ``porpoise sil``: a firmware whose boundary moved by one sample (or one
+count) fails the SIL's comparison. Each mutation is applied to a temporary copy of the
+firmware's sources (never to the tree), the SIL library built from it, and the boundary
+comparisons of :func:`firmware.sil.boundary_comparisons` run on it in a child process
+(:mod:`firmware.sil_child`): they must report mismatches, while the unmutated build reports
+none."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from firmware import package_dir
+from firmware.build import build_library_at
+from firmware.sil_child import run_child
+
+# (file, the exact text, its mutation, the sequence function that drives that boundary)
+MUTATIONS = [
+    ("src/porpoise_sup.c", "(S->good >= S->lim->recover_cycles)",
+     "(S->good > S->lim->recover_cycles)", "recovery_sequences"),  # issue 25, point 3
+    ("src/porpoise_sup.c", "if (S->good < S->lim->safe_recover_cycles) {",
+     "if (S->good <= S->lim->safe_recover_cycles) {", "recovery_sequences"),
+    ("src/porpoise_sup.c", "if (cycles == S->lim->timeout_cycles) {",
+     "if (cycles == (S->lim->timeout_cycles + 1u)) {", "timeout_sequences"),
+    ("src/porpoise_sup.c", "if (S->missing >= S->lim->timeout_cycles) {",
+     "if (S->missing > S->lim->timeout_cycles) {", "timeout_sequences"),
+    ("src/porpoise_sup.c", "if (stuck >= (uint64_t)lim->stuck_cycles) {",
+     "if (stuck > (uint64_t)lim->stuck_cycles) {", "sensor_window_sequences"),
+    ("src/porpoise_sup.c", "if (S->force_saturated >= S->lim->force_saturated_cycles) {",
+     "if (S->force_saturated > S->lim->force_saturated_cycles) {", "force_sequences"),
+    ("src/porpoise_e2e.c", "} else if (delta > rx->max_delta_counter) {",
+     "} else if (delta >= rx->max_delta_counter) {", "e2e_sequences"),
+    ("include/porpoise_speed.h", "#define PORPOISE_SPEED_TIMEOUT_TICKS 3u",
+     "#define PORPOISE_SPEED_TIMEOUT_TICKS 4u", "speed"),
+    ("src/porpoise_speed.c", "if ((counts > PORPOISE_SPEED_MAX_COUNTS)",
+     "if ((counts >= PORPOISE_SPEED_MAX_COUNTS)", "speed"),
+]
+
+
+def _mismatches(tmp_path, maker, mutation=None):
+    for sub in ("src", "include"):
+        shutil.copytree(package_dir(sub), tmp_path / sub)
+    if mutation is not None:
+        path, old, new = mutation
+        text = (tmp_path / path).read_text()
+        assert text.count(old) == 1, f"{path}: the text to mutate is not there once: {old}"
+        (tmp_path / path).write_text(text.replace(old, new))
+    lib = build_library_at(tmp_path / "obj", flags=("-O0", "-fPIC"), src_dir=tmp_path / "src",
+                           include_dir=tmp_path / "include")
+    report = run_child(lib, tmp_path / "out.json", only="boundary", makers=[maker])
+    assert report["comparisons"], "no comparison ran"
+    return {c["name"]: c["mismatches"] for c in report["comparisons"]}
+
+
+def test_the_unmutated_sources_copied_and_rebuilt_match(tmp_path):
+    found = _mismatches(tmp_path, "recovery_sequences")
+    assert found and set(found.values()) == {0}
+
+
+@pytest.mark.parametrize(("path", "old", "new", "maker"), MUTATIONS,
+                         ids=[f"{m[0].split('/')[-1]}:{m[2]}" for m in MUTATIONS])
+def test_a_boundary_moved_by_one_fails_the_sil(tmp_path, path, old, new, maker):
+    found = _mismatches(tmp_path, maker, (path, old, new))
+    assert sum(found.values()) > 0, f"the mutation {new!r} passed the SIL: {found}"
