@@ -34,18 +34,41 @@ def test_check_json_has_the_documented_figures(report):
     f = report["fixed_vs_float"]
     assert f["steady_state_deviation_m"] <= 1e-5 and f["limit_cycle_amplitude_m"] <= 1e-5
     assert f["max_deviation_m"] > 0
-    assert set(f["checks"]) == {"steady_state", "limit_cycle", "force", "store_saturations"}
-    assert 0 < f["max_force_deviation_n"] <= f["force_tolerance_n"]
+    assert set(f["checks"]) == {"steady_state", "limit_cycle", "height", "force", "linear",
+                                "store_saturations"}
+    for r in f["scenarios"]:
+        assert r["covered"] is True
+        assert 0 < r["max_deviation_m"] <= r["height_bound_m"]
+        assert 0 < r["max_force_deviation_n"] <= r["force_bound_n"]
     assert f["fixed_diagnostics"] == {"store_saturations": 0, "input_clamps": 0,
                                       "output_saturations": 0}
     m = report["margins"]
     assert m["passed"] is True and m["extra_delay_samples"] >= 1
 
 
-def test_the_force_gate_is_one_pot_lsb_of_static_spring_deflection(report):
-    # the suspension's spring alone sets the static deflection per newton: 10 um x k_s
-    k_s = design().params.car.k_s
-    assert report["fixed_vs_float"]["force_tolerance_n"] == pytest.approx(1e-5 * k_s, rel=1e-9)
+def test_the_gates_are_the_sum_of_their_terms_and_the_rounding_is_in_them(report):
+    """Each run's bound is its terms' sum: every rounding's half LSB (the command's half
+    newton among them), the sensors' LSB and the coefficients, through the error system."""
+    from firmware_model.error_bound import CHANNELS, rounding_magnitudes, worst_gains
+
+    cal = shipped_calibration()
+    gains = worst_gains([design()], [cal])
+    mags = rounding_magnitudes(cal)
+    for r in report["fixed_vs_float"]["scenarios"]:
+        terms = r["bound_terms"]
+        assert sum(terms["force"].values()) == pytest.approx(r["force_bound_n"], rel=1e-12)
+        assert sum(terms["height"].values()) == pytest.approx(r["height_bound_m"], rel=1e-12)
+        ch = CHANNELS.index("command")
+        assert terms["force"]["command"] >= gains.l1[1, ch] * mags[ch]
+        assert r["force_bound_n"] > terms["force"]["pot_adc"] > 0
+
+
+def test_the_report_rows_show_each_gate_beside_its_measurement(report):
+    from hil.study.offline_rows import offline_rows
+
+    rows = [r for r in offline_rows(report) if r["check"] == "fixed vs float"]
+    gated = [r for r in rows if "computed from the quantisation" in r["tolerance"]]
+    assert len(gated) == 2 and all(r["passed"] for r in gated)
 
 
 def test_porpoise_check_text_shows_margins_and_force(report):
@@ -55,6 +78,7 @@ def test_porpoise_check_text_shows_margins_and_force(report):
     assert "margins: pass, extra actuator delay tolerated" in text
     assert "python-control: delay margin" in text
     assert "max force deviation" in text and "store saturations 0" in text
+    assert "const:250, no noise" in text and "NOT COVERED" not in text
 
 
 def test_tustin_is_selectable_and_also_passes():

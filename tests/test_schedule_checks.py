@@ -83,19 +83,23 @@ def test_the_command_checks_a_schedule(capsys):
 
 
 def test_the_command_compares_the_scheduled_firmware_with_its_float_reference(capsys):
-    """Both loops on the schedule: the floor within the 10 um goals; the verdict is every
-    gate's (the force gate, the unscheduled check's 1.65 N, is reported as measured)."""
+    """Both loops on the schedule: the floor within the 10 um goals, every run's deviations
+    within the bounds computed from its quantisation (interpolation included); the shipped
+    schedule passes."""
     code = main(["check", "--schedule", "100,200,300", "--json"])
     rep = json.loads(capsys.readouterr().out)
     f = rep["fixed_vs_float"]
     assert [r["scenario"] for r in f["scenarios"]] == ["max-accel", "barcelona-straight",
-                                                       "baku-straight"]
+                                                       "baku-straight", "const:250, no noise"]
     assert f["checks"]["steady_state"] and f["checks"]["limit_cycle"]
     assert f["checks"]["store_saturations"]
     assert all(r["max_deviation_m"] < 1e-5 for r in f["scenarios"])
+    assert all(r["max_deviation_m"] <= r["height_bound_m"] and r["covered"]
+               and r["max_force_deviation_n"] <= r["force_bound_n"] for r in f["scenarios"])
     assert f["passed"] == all(f["checks"].values())
     assert rep["passed"] == (f["passed"] and rep["overflow"]["proved"])
     assert code == (0 if rep["passed"] else 1)
+    assert code == 0
 
 
 def test_the_command_refuses_a_bad_grid(capsys):

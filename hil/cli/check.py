@@ -56,13 +56,20 @@ def _overflow_lines(o: dict[str, Any]) -> list[str]:
 
 def _fixed_vs_float_lines(f: dict[str, Any]) -> list[str]:
     diag = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in f["fixed_diagnostics"].items())
-    return [f"fixed vs float: {_pass(f['passed'])}, max deviation "
-            f"{f['max_deviation_m'] * UM_PER_M:.2f} um, steady state "
-            f"{f['steady_state_deviation_m'] * UM_PER_M:.2f} um, limit cycle "
-            f"{f['limit_cycle_amplitude_m'] * UM_PER_M:.2f} um (float alone "
-            f"{f['limit_cycle_amplitude_float_m'] * UM_PER_M:.2f} um), goal 10 um",
-            f"  max force deviation {f['max_force_deviation_n']:.2f} N (tol "
-            f"{f['force_tolerance_n']:.2f} N); firmware counters: {diag}"]
+    lines = [f"fixed vs float: {_pass(f['passed'])}, steady state "
+             f"{f['steady_state_deviation_m'] * UM_PER_M:.2f} um, limit cycle "
+             f"{f['limit_cycle_amplitude_m'] * UM_PER_M:.2f} um (float alone "
+             f"{f['limit_cycle_amplitude_float_m'] * UM_PER_M:.2f} um), goal 10 um; "
+             f"firmware counters: {diag}",
+             f"  max height deviation {f['max_deviation_m'] * UM_PER_M:.2f} um, max force "
+             f"deviation {f['max_force_deviation_n']:.2f} N; per run, measured <= computed "
+             "bound:"]
+    lines += [f"  {r['scenario']:<24} height {r['max_deviation_m'] * UM_PER_M:6.2f} <= "
+              f"{r['height_bound_m'] * UM_PER_M:6.2f} um  force "
+              f"{r['max_force_deviation_n']:5.2f} <= {r['force_bound_n']:5.2f} N"
+              + ("" if r["covered"] else "  NOT COVERED (saturated or clamped)")
+              for r in f["scenarios"]]
+    return lines
 
 
 def _db_text(db: float | None) -> str:

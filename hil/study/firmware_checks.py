@@ -11,11 +11,14 @@ the floor height.
 * ``limit_cycle_amplitude_m``: half the peak-to-peak floor height of the fixed-point run over
   those 2 s (goal: below one LSB). The float run's own figure is reported beside it: the
   10 um potentiometer quantisation alone sustains a small limit cycle in any digital loop;
-* ``max_force_deviation_n``: largest ``|F_fixed - F_float|`` over every run above, gated at
-  :func:`force_tolerance_n`, the force that deflects the suspension statically by the same
-  one potentiometer LSB (``10 um / |dz_pot/dF|``, from the linear model: 1.65 N with the
-  study's 165 kN/m spring). The fixed command is rounded to the 1 N force LSB, so half of it
-  is already spent on the output's own rounding;
+* ``max_force_deviation_n``: largest ``|F_fixed - F_float|`` over every run above;
+* the gates, computed: each run's ``height_bound_m`` and ``force_bound_n``
+  (:mod:`hil.study.fixed_float_bound`): every rounding's half LSB, the two loops' sensor
+  quantisation (one LSB) and the coefficient quantisation, through the l1 gains of the
+  quantised loop's error system. Each run passes when its measured deviations are within
+  its bounds and neither controller saturated or clamped (``covered``: the bound is that
+  of the linear loop); the report's top-level bounds are those of the run closest to its
+  bound;
 * ``fixed_diagnostics``: the firmware's diagnostic counters summed over the fixed runs. A
   store saturation contradicts the overflow proof and fails the check.
 """
@@ -41,6 +44,7 @@ from firmware_model.discretise import ActuatorSpec, Discretisation, realise
 from firmware_model.margins import margins_check
 from firmware_model.schedule_cal import ScheduledCalibration
 from hil.loop.simulation import ControllerKind, SimConfig, SimResult, simulate
+from hil.study.fixed_float_bound import Reference, pair_bound, reference
 from plant_sim.scenarios import parse_scenario
 from plant_sim.sensors import SensorSuite
 
@@ -48,6 +52,7 @@ LSB_GOAL_M = 1e-5
 COMPARISON_SCENARIOS = ("max-accel", "barcelona-straight", "baku-straight")
 STEADY_SCENARIO = "const:250"
 STEADY_WINDOW_S = 2.0
+STEADY_DURATION_S = 10.0
 
 
 def _pair_runs(name: str, *, ctrl: ControllerDesign, cal: Calibration, noise: float,
@@ -62,14 +67,6 @@ def _pair_runs(name: str, *, ctrl: ControllerDesign, cal: Calibration, noise: fl
                         schedule_eps1_scale=eps1_scales if schedule else ())
         runs.append(simulate(cfg, controller=ctrl, calibration=cal, schedule=schedule))
     return runs[0], runs[1]
-
-
-def force_tolerance_n(ctrl: ControllerDesign) -> float:
-    """The force deviation gate: the force whose static deflection of the potentiometer is
-    :data:`LSB_GOAL_M` (module docstring)."""
-    m = ctrl.model
-    compliance = float(abs((m.C[1] @ np.linalg.solve(m.A, m.B1))[0]))
-    return LSB_GOAL_M / compliance
 
 
 def _diagnostics_total(runs: list[SimResult]) -> dict[str, int]:
@@ -98,48 +95,55 @@ def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
     """
     pair = functools.partial(_pair_runs, ctrl=ctrl, cal=cal, schedule=schedule,
                              eps1_scales=eps1_scales)
+    ref = reference(ctrl, cal, schedule=schedule, eps1_scales=eps1_scales)
     rows: list[dict[str, Any]] = []
     fixed_runs: list[SimResult] = []
-    for name in COMPARISON_SCENARIOS:
+    cases: list[tuple[str, float, float | None]] = [(name, 1.0, None)
+                                                    for name in COMPARISON_SCENARIOS]
+    cases.append((STEADY_SCENARIO, 0.0, STEADY_DURATION_S))
+    for name, noise, duration in cases:
+        label = name if noise else f"{name}, no noise"
         if progress:
-            progress(f"fixed vs float: {name}")
-        f, x = pair(name, noise=1.0)
+            progress(f"fixed vs float: {label}")
+        f, x = pair(name, noise=noise, duration=duration)
         if runs is not None:
-            runs[name] = (f, x)
+            runs[label] = (f, x)
         fixed_runs.append(x)
-        rows.append({"scenario": name,
-                     "max_deviation_m": float(np.abs(x.floor_height_m - f.floor_height_m).max()),
-                     "max_force_deviation_n": float(np.abs(x.force_n - f.force_n).max()),
-                     "fixed_min_floor_height_m": x.metrics.min_floor_height_m,
-                     "float_min_floor_height_m": f.metrics.min_floor_height_m,
-                     "fixed_diagnostics": x.firmware_diagnostics})
-    if progress:
-        progress(f"fixed vs float: {STEADY_SCENARIO}, no noise")
-    f, x = pair(STEADY_SCENARIO, noise=0.0, duration=10.0)
-    if runs is not None:
-        runs[f"{STEADY_SCENARIO}, no noise"] = (f, x)
-    fixed_runs.append(x)
+        rows.append(_row(label, f, x, ref=ref, ctrl=ctrl))
     last = f.t_s >= f.t_s[-1] - STEADY_WINDOW_S
     steady = float(abs(np.mean(x.floor_height_m[last] - f.floor_height_m[last])))
     lc_fixed = float(np.ptp(x.floor_height_m[last]) / 2)
     lc_float = float(np.ptp(f.floor_height_m[last]) / 2)
-    worst = max([float(r["max_deviation_m"]) for r in rows]
-                + [float(np.abs(x.floor_height_m - f.floor_height_m).max())])
-    force = max([float(r["max_force_deviation_n"]) for r in rows]
-                + [float(np.abs(x.force_n - f.force_n).max())])
-    force_tol = force_tolerance_n(ctrl)
     diagnostics = _diagnostics_total(fixed_runs)
+    worst_h = max(rows, key=lambda r: r["max_deviation_m"] / r["height_bound_m"])
+    worst_f = max(rows, key=lambda r: r["max_force_deviation_n"] / r["force_bound_n"])
     checks = {"steady_state": steady <= LSB_GOAL_M, "limit_cycle": lc_fixed <= LSB_GOAL_M,
-              "force": force <= force_tol,
+              "height": all(r["max_deviation_m"] <= r["height_bound_m"] for r in rows),
+              "force": all(r["max_force_deviation_n"] <= r["force_bound_n"] for r in rows),
+              "linear": all(r["covered"] for r in rows),
               "store_saturations": diagnostics.get("store_saturations", 0) == 0}
     return {
-        "scenarios": rows, "max_deviation_m": worst,
+        "scenarios": rows, "max_deviation_m": max(r["max_deviation_m"] for r in rows),
+        "height_bound_m": worst_h["height_bound_m"], "height_bound_scenario": worst_h["scenario"],
         "steady_state_scenario": f"{STEADY_SCENARIO}, 10 s, noise off, last {STEADY_WINDOW_S} s",
         "steady_state_deviation_m": steady, "limit_cycle_amplitude_m": lc_fixed,
         "limit_cycle_amplitude_float_m": lc_float, "goal_m": LSB_GOAL_M,
-        "max_force_deviation_n": force, "force_tolerance_n": force_tol,
+        "max_force_deviation_n": max(r["max_force_deviation_n"] for r in rows),
+        "force_bound_n": worst_f["force_bound_n"], "force_bound_scenario": worst_f["scenario"],
         "fixed_diagnostics": diagnostics, "checks": checks, "passed": all(checks.values()),
     }
+
+
+def _row(label: str, f: SimResult, x: SimResult, *, ref: Reference,
+         ctrl: ControllerDesign) -> dict[str, Any]:
+    """One run pair's measured deviations beside their computed bounds."""
+    return {"scenario": label,
+            "max_deviation_m": float(np.abs(x.floor_height_m - f.floor_height_m).max()),
+            "max_force_deviation_n": float(np.abs(x.force_n - f.force_n).max()),
+            **pair_bound(ref, ctrl, f, x),
+            "fixed_min_floor_height_m": x.metrics.min_floor_height_m,
+            "float_min_floor_height_m": f.metrics.min_floor_height_m,
+            "fixed_diagnostics": x.firmware_diagnostics}
 
 
 def run_check(*, method: Discretisation = Discretisation.ZOH, with_simulation: bool = True,

@@ -130,8 +130,12 @@ def pair_bound(ref: Reference, ctrl: ControllerDesign, float_run: SimResult,
     height, force = deviation_bound(ref.gains, inj, eta_round=eta_round)
     terms = ref.gains.l1 * (inj.run * ref.gains.units)
     diag = fixed_run.firmware_diagnostics or {}
+    cal = ref.cal
+    float_clamps = bool(np.any(np.abs(float_run.acc_counts) > cal.acc_max)
+                        or np.any(float_run.pot_counts < 0)
+                        or np.any(float_run.pot_counts > cal.pot_max))
     clamped = bool(diag.get("output_saturations", 0) or diag.get("input_clamps", 0)
-                   or rep.saturated.any())
+                   or rep.saturated.any() or float_clamps)
     return {"height_bound_m": float(height), "force_bound_n": float(force),
             "covered": not clamped,
             "coefficient_injection": [float(v) for v in run_d],

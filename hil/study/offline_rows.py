@@ -61,9 +61,14 @@ def offline_rows(rep: dict[str, Any]) -> list[dict[str, Any]]:
                      f"{f['limit_cycle_amplitude_float_m'] * 1e6:.1f} um); largest deviation "
                      f"{f['max_deviation_m'] * 1e6:.1f} um",
                      ok_f["steady_state"] and ok_f["limit_cycle"]))
+        rows.append(("fixed vs float", "largest height deviation, every run",
+                     f"<= {f['height_bound_m'] * 1e6:.1f} um (computed from the quantisation, "
+                     f"{f['height_bound_scenario']})", f"{f['max_deviation_m'] * 1e6:.1f} um",
+                     ok_f["height"] and ok_f["linear"]))
         rows.append(("fixed vs float", "largest force deviation, every run",
-                     f"<= {f['force_tolerance_n']:.2f} N (one pot LSB of static deflection)",
-                     f"{f['max_force_deviation_n']:.2f} N", ok_f["force"]))
+                     f"<= {f['force_bound_n']:.2f} N (computed from the quantisation, "
+                     f"{f['force_bound_scenario']})", f"{f['max_force_deviation_n']:.2f} N",
+                     ok_f["force"] and ok_f["linear"]))
         diag = f["fixed_diagnostics"]
         rows.append(("fixed vs float", "store saturations counted by the fixed runs", "0",
                      ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in diag.items()),
