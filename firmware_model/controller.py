@@ -92,7 +92,12 @@ def fw_mode(state: FirmwareState, k: FixedCoefficients) -> int:
 
 
 @jit_inline
-def _store(diag: np.ndarray, x: int) -> int:
+def store_counted(diag: np.ndarray, x: int) -> int:
+    """A state store: ``x`` saturated to int32, counted in ``diag[0]`` when it had to be.
+
+    Scaling and overflow: keeps ``x``'s format; no rounding; the range analysis proves the
+    stores never saturate (``Diag.STORE_SATURATIONS`` stays 0).
+    """
     y = sat32(x)
     if y != x:
         diag[0] = count_up(diag[0])
@@ -154,21 +159,31 @@ def fw_step(state: FirmwareState, acc_counts: int, pot_counts: int, k: FixedCoef
 
     Notes
     -----
-    The state's arrays are handed to :func:`_step` one by one. Compiled, reading them
+    The state's arrays are handed to :func:`step_fields` one by one. Compiled, reading them
     from the NamedTuple inside the step's loops made the step twice as slow (0.24 against
     0.13 us in a compiled loop, ``firmware_step_us`` in ``BENCHMARKS.md``): numba's IR then
     holds hundreds of reference-count calls. Binding them to locals did not help; passing
     them as arguments of an inlined function did. The arithmetic is the same.
     """
-    return _step(state.s, state.eta, state.u_hist, state.ticks, state.diag, state.work,
-                 acc_counts, pot_counts, k)
+    return step_fields(state.s, state.eta, state.u_hist, state.ticks, state.diag, state.work,
+                       acc_counts, pot_counts, k, True, 0, 0)
 
 
 @jit_inline
-def _step(s: np.ndarray, eta: np.ndarray, u_hist: np.ndarray, ticks: np.ndarray,
-          diag: np.ndarray, new: np.ndarray, acc_counts: int, pot_counts: int,
-          k: FixedCoefficients) -> int:
-    """:func:`fw_step` on the fields of its :class:`FirmwareState`."""
+def step_fields(s: np.ndarray, eta: np.ndarray, u_hist: np.ndarray, ticks: np.ndarray,
+                diag: np.ndarray, new: np.ndarray, acc_counts: int, pot_counts: int,
+                k: FixedCoefficients, on_estimate: bool, e_offset: int, other_inc: int
+                ) -> int:
+    """:func:`fw_step` on the fields of its :class:`FirmwareState`, with the integrator's
+    source: ``on_estimate`` integrates the estimate's error ``E0 + e_offset + CE s``
+    (:func:`fw_step`: ``e_offset`` 0), otherwise the increment ``other_inc`` given in the
+    integrator's int64 format (the laser's, :mod:`firmware_model.laser_fixed`; 0: none).
+
+    Scaling and overflow: ``e_offset`` has the format of ``E0`` (``f_eta + eta_extra +
+    sh_e`` fractional bits) and ``other_inc`` that of the integrator (``f_eta + eta_extra``);
+    their ranges are in the laser calibration's proof. Both go through the same anti-windup
+    and saturation as the estimate's increment.
+    """
     acc_in = sat(acc_counts, -k.acc_max, k.acc_max)
     pot_in = sat(pot_counts, 0, k.pot_max)
     if acc_in != acc_counts or pot_in != pot_counts:
@@ -181,7 +196,7 @@ def _step(s: np.ndarray, eta: np.ndarray, u_hist: np.ndarray, ticks: np.ndarray,
         u_act, u_meas = u, u_hist[0]
     else:
         u_act, u_meas = u_hist[0], u_hist[1]
-    e = k.e0
+    e = k.e0 + e_offset
     for i in range(4):
         e = mac(e, k.ce[i], s[i])
     for i in range(4):
@@ -192,10 +207,10 @@ def _step(s: np.ndarray, eta: np.ndarray, u_hist: np.ndarray, ticks: np.ndarray,
         acc = mac(acc, k.b[i, 1], u_meas)
         acc = mac(acc, k.b[i, 2], acc_in)
         acc = mac(acc, k.b[i, 3], pot_in)
-        new[i] = _store(diag, rshift_round(acc, k.sh_x[i]))
+        new[i] = store_counted(diag, rshift_round(acc, k.sh_x[i]))
     for i in range(4):
         s[i] = new[i]
-    inc = rshift_round(e, k.sh_e)
+    inc = rshift_round(e, k.sh_e) if on_estimate else other_inc
     # anti-windup: while clamped, integrate only what moves the command back inside
     unwinds = (k.ki > 0) == (inc > 0) if sat_dir < 0 else (k.ki > 0) == (inc < 0)
     if running and inc != 0 and (sat_dir == 0 or unwinds):

@@ -6,9 +6,9 @@ measurement at its own rate (:mod:`firmware_model.laser_design`), per 100 us sam
 1. the floor-height estimate ``C_e x^[k]`` is remembered (a ring of
    :data:`RING` samples), for the reading that will describe this sample;
 2. command and two-sensor observer update, exactly as :func:`float_step`;
-3. a reading delivered now and valid, while the laser is trusted: its innovation against
-   the remembered estimate of the sample it describes corrects the next estimate (``L``) and
-   the remembered estimates since then (``c_phi``);
+3. a reading delivered now and valid, while the laser is trusted, and within
+   ``disagree`` of the remembered estimate of the sample it describes: its innovation
+   corrects the next estimate (``L``) and the remembered estimates since then (``c_phi``);
 4. the integral action: with :attr:`~firmware_model.tuning.IntegralSource.LASER`, at each
    such reading, ``T_laser (z_laser - z_max - raise)`` (LQI on the measured height); with
    ``ESTIMATE``, or while the laser is not trusted, every sample on the estimate as the
@@ -22,12 +22,13 @@ Trust (the float reference's rule; the firmware's supervisor follows it): the la
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from firmware_model.design import ControllerDesign
 from firmware_model.discretise import DiscreteController
+from firmware_model.fixed import count_up
 from firmware_model.float_controller import (
     FloatState,
     advance_history,
@@ -59,6 +60,7 @@ class LaserController(NamedTuple):
     from_laser: bool  # the integral on the laser (IntegralSource.LASER)
     timeout: int  # samples without a valid reading before degrading
     recover: int  # consecutive valid readings before trusting again
+    disagree_m: float  # a larger innovation refuses the reading [m]
 
 
 class LaserState(NamedTuple):
@@ -83,7 +85,7 @@ def laser_controller(gain: LaserGain, *, ce: np.ndarray, lsb_m: float, standoff_
         raise_m=tuning.ref_raise_m, eta_bias_degraded=-ts * tuning.degraded_raise_m,
         from_laser=tuning.integral is IntegralSource.LASER,
         timeout=tuning.timeout_readings * gain.period_samples,
-        recover=tuning.recover_readings,
+        recover=tuning.recover_readings, disagree_m=tuning.disagree_m,
     )
 
 
@@ -91,7 +93,8 @@ def no_laser() -> LaserController:
     """Constants of a loop without the laser (the compiled loop takes them all the same)."""
     return LaserController(on=False, l_gain=np.zeros(4), c_phi=np.zeros(1), ce=np.zeros(4),
                            lsb_m=1.0, z0_m=0.0, latency=0, ts_laser=0.0, raise_m=0.0,
-                           eta_bias_degraded=0.0, from_laser=False, timeout=1, recover=1)
+                           eta_bias_degraded=0.0, from_laser=False, timeout=1, recover=1,
+                           disagree_m=0.0)
 
 
 def laser_init() -> LaserState:
@@ -101,29 +104,44 @@ def laser_init() -> LaserState:
                       np.zeros(1, np.int64))
 
 
+class TrustCounters(Protocol):
+    """The trust counters of a laser state (the float's and the firmware's)."""
+
+    @property
+    def since_valid(self) -> np.ndarray: ...
+
+    @property
+    def good_run(self) -> np.ndarray: ...
+
+    @property
+    def degraded(self) -> np.ndarray: ...
+
+
 @jit_inline
-def _health(ls: LaserState, fresh: bool, valid: bool, lc: LaserController) -> bool:
-    """Update the trust counters for this sample; whether the laser is trusted now."""
+def laser_health(ls: TrustCounters, fresh: bool, valid: bool, timeout: int, recover: int
+                 ) -> bool:
+    """Update the trust counters for this sample; whether the laser is trusted now
+    (the float reference's and the firmware's rule alike; the counters saturate at
+    :data:`~firmware_model.fixed.COUNTER_MAX`)."""
     if fresh and valid:
         ls.since_valid[0] = 0
-        ls.good_run[0] += 1
+        ls.good_run[0] = count_up(ls.good_run[0])
     else:
-        ls.since_valid[0] += 1
+        ls.since_valid[0] = count_up(ls.since_valid[0])
         if fresh:
             ls.good_run[0] = 0
-    if ls.degraded[0] == 0 and ls.since_valid[0] > lc.timeout:
+    if ls.degraded[0] == 0 and ls.since_valid[0] > timeout:
         ls.degraded[0] = 1
         ls.good_run[0] = 0
-    elif ls.degraded[0] != 0 and ls.good_run[0] >= lc.recover:
+    elif ls.degraded[0] != 0 and ls.good_run[0] >= recover:
         ls.degraded[0] = 0
     return ls.degraded[0] == 0
 
 
 @jit_inline
-def _correct(ls: LaserState, new: np.ndarray, tick: int, z_m: float, lc: LaserController
+def _correct(ls: LaserState, new: np.ndarray, tick: int, innov: float, lc: LaserController
              ) -> None:
-    """Step 3: correct the next estimate and the remembered ones by a reading of ``z_m``."""
-    innov = z_m - lc.z0_m - ls.pred[(tick - lc.latency) % RING]
+    """Step 3: correct the next estimate and the remembered ones by an innovation [m]."""
     for i in range(4):
         new[i] += lc.l_gain[i] * innov
     for m in range(1, lc.latency + 1):
@@ -160,11 +178,12 @@ def float_step_laser(state: FloatState, ls: LaserState, acc_counts: int, pot_cou
     e = k.eta_bias
     for i in range(4):
         e += k.ts_ce[i] * xh[i]
-    trusted = _health(ls, fresh, valid, lc)
+    trusted = laser_health(ls, fresh, valid, lc.timeout, lc.recover)
     z_m = laser_counts * lc.lsb_m
-    use = fresh and valid and trusted
+    innov = z_m - lc.z0_m - ls.pred[(tick - lc.latency) % RING]
+    use = fresh and valid and trusted and abs(innov) <= lc.disagree_m
     if use:
-        _correct(ls, new, tick, z_m, lc)
+        _correct(ls, new, tick, innov, lc)
     for i in range(4):
         xh[i] = new[i]
     if running:

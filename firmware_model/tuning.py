@@ -100,6 +100,11 @@ class LaserTuning:
         Laser periods without a valid reading after which the controller degrades.
     recover_readings : int
         Consecutive valid readings after which a degraded controller uses the laser again.
+    disagree_m : float
+        A reading further than this from the estimate of the floor it describes is refused
+        (a kerb under the spot, a reflection): larger than the bias a spring or tyre error
+        gives the two-sensor estimate (up to about 8 mm over the campaign's default box, so
+        that a recovering laser is not refused), smaller than a kerb's height (25 mm).
     """
 
     q_force_n2_hz: float = 1.0
@@ -109,6 +114,7 @@ class LaserTuning:
     integral: IntegralSource = IntegralSource.LASER
     timeout_readings: int = 3
     recover_readings: int = 10
+    disagree_m: float = 0.015
 
     def __post_init__(self) -> None:
         if not self.q_force_n2_hz > 0:
@@ -120,6 +126,9 @@ class LaserTuning:
             if not 0 <= getattr(self, name) <= 0.02:
                 raise DesignError(f"LaserTuning.{name} must be within 0..0.02 m, got "
                                   f"{getattr(self, name)!r}")
+        if not 0 < self.disagree_m <= 0.1:
+            raise DesignError(f"LaserTuning.disagree_m must be within 0..0.1 m, got "
+                              f"{self.disagree_m!r}")
         for name in ("timeout_readings", "recover_readings"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise DesignError(f"LaserTuning.{name} must be an integer >= 1, got "

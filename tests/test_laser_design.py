@@ -72,7 +72,7 @@ def test_the_delayed_update_ends_where_the_undelayed_filter_is(latency):
         new = phi @ b + inputs[k]
         j = k - latency
         if 0 <= j < n and j % period == 0:
-            _correct(ls, new, k, y[j], lc)
+            _correct(ls, new, k, y[j] - ls.pred[j % RING], lc)
         b = new
     np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-12)
 

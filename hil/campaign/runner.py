@@ -97,8 +97,8 @@ class CampaignSpec:
         The firmware calibration every sample runs (the shipped one).
     sensors : str
         A :class:`~firmware_model.tuning.SensorSet` value: ``acc,pot`` runs the shipped
-        firmware, ``acc,pot,laser`` the laser design's float reference (the firmware has no
-        laser input yet).
+        firmware, ``acc,pot,laser`` the laser design's firmware (its fixed-point model, on
+        the calibration built from the laser design; the C port is to come).
     laser_vary : dict of str to float
         With the laser: each of :data:`LASER_ERRORS` to its half-width.
     laser_integral : str

@@ -121,8 +121,9 @@ class SampleSpec:
         Content hash of the calibration the campaign was planned with; a worker holding
         another one reports every sample as failed. ``None`` skips the check.
     sensors : str
-        ``acc,pot``: the shipped firmware; ``acc,pot,laser``: the laser design's float
-        reference (:class:`~firmware_model.tuning.SensorSet`).
+        ``acc,pot``: the shipped firmware; ``acc,pot,laser``: the laser design's firmware
+        (the model: the fixed-point step on the calibration built from the laser design,
+        :class:`~firmware_model.tuning.SensorSet`).
     laser : tuple of (str, float)
         The laser's errors of this sample (``offset_m``, ``scale_error``, ``noise_factor``).
     laser_integral : str
@@ -233,8 +234,7 @@ def _simulate(spec: SampleSpec) -> SimMetrics:
     sensors = SensorSet(spec.sensors)
     laser = sensors is SensorSet.ACC_POT_LASER
     config = SimConfig(
-        profile=_profile(spec.scenario), closed_loop=True,
-        controller=ControllerKind.FLOAT if laser else ControllerKind.FIXED,
+        profile=_profile(spec.scenario), closed_loop=True, controller=ControllerKind.FIXED,
         duration_s=spec.duration_s, hold_s=spec.hold_s, seed=spec.noise_seed,
         sensors=SensorSuite(noise_scale=spec.noise_scale),
         plant=perturbed_plant(dict(spec.factors)), sensor_set=sensors,

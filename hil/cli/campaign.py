@@ -36,7 +36,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--sensors", choices=[s.value for s in SensorSet],
                    default=SensorSet.ACC_POT.value,
                    help="acc,pot: the shipped firmware (default); acc,pot,laser: the laser "
-                   "design (its float reference)")
+                   "design's firmware (its fixed-point model)")
     p.add_argument("--vary-laser", action="append", metavar="NAME=HALF_WIDTH[,...]",
                    help="with the laser: its errors, e.g. offset_m=0.001,scale_error=0.01,"
                    "noise_factor=0.5 (the default)")

@@ -250,7 +250,7 @@ def add_sensors(g: argparse._ActionsContainer) -> None:
     g.add_argument("--sensors", choices=[s.value for s in SensorSet],
                    default=SensorSet.ACC_POT.value,
                    help="acc,pot: the study's design (default); acc,pot,laser: the laser "
-                   "design with the ride-height laser (docs/laser.md; float controller only)")
+                   "design with the ride-height laser (docs/laser.md; float or fixed, not C yet)")
 
 
 def _declare_environment(g: argparse._ArgumentGroup) -> None:

@@ -20,6 +20,7 @@ from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import FirmwareState, fw_step
 from firmware_model.discretise import DiscreteController
 from firmware_model.float_controller import FloatState, float_step
+from firmware_model.laser_fixed import fw_step_laser
 from firmware_model.laser_float import float_step_laser
 from firmware_model.schedule_cal import coefficients_at
 from firmware_model.schedule_float import controller_at
@@ -86,9 +87,10 @@ def run_loop(
         (``FLOAT``) follow the held speed (``fk`` or ``k`` is replaced by the one at
         ``sched.speed[0]`` before the first sample).
     laser : LaserLoop
-        With ``laser.on``: the ride-height laser is read every sample (its log filled) and,
-        with ``FLOAT``, the laser design (:func:`firmware_model.laser_float.float_step_laser`)
-        drives the actuator.
+        With ``laser.on``: the ride-height laser is read every sample (its log filled) and
+        the laser design drives the actuator: its float reference
+        (:func:`firmware_model.laser_float.float_step_laser`) with ``FLOAT``, its firmware
+        (:func:`firmware_model.laser_fixed.fw_step_laser`) with ``FIXED``.
     """
     pending = np.zeros(1)  # force commanded, acting from the next sample (delay 1)
     n = log.shape[0]
@@ -134,7 +136,12 @@ def _segment(
             l_fresh, l_cnt, l_status = laser_sense(laser, log[i, 0], i)
         command = 0.0
         if closed_loop:
-            if kind == FIXED:
+            if kind == FIXED and laser.on:
+                command = float(fw_step_laser(fw, laser.fw_state, a_cnt, p_cnt, l_cnt,
+                                              l_fresh != 0, l_status == VALID, fk,
+                                              laser.fixed))
+                force = command * force_lsb
+            elif kind == FIXED:
                 command = float(fw_step(fw, a_cnt, p_cnt, fk))
                 force = command * force_lsb
             elif laser.on:

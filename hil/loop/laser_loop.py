@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from firmware_model.laser_fixed import LaserFixed, LaserFwState, laser_fw_init, no_laser_fixed
 from firmware_model.laser_float import LaserController, LaserState, laser_init, no_laser
 from plant_sim.jit import jit_inline
 from plant_sim.laser import LaserConstants, LaserSpec, laser_reading
@@ -37,13 +38,16 @@ class LaserLoop(NamedTuple):
     delay: LaserDelay
     ctrl: LaserController
     state: LaserState
+    fixed: LaserFixed
+    fw_state: LaserFwState
     log: np.ndarray  # (n, 2) int64: delivered count and status, NOT_DELIVERED between
 
 
 def laser_loop(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
-               road_m: np.ndarray, ground_mps: np.ndarray, ctrl: LaserController
-               ) -> LaserLoop:
-    """The laser of a run of ``n_samples`` (road height and ground speed per sample)."""
+               road_m: np.ndarray, ground_mps: np.ndarray, ctrl: LaserController,
+               fixed: LaserFixed | None = None) -> LaserLoop:
+    """The laser of a run of ``n_samples`` (road height and ground speed per sample): the
+    float laser path ``ctrl`` and, for the firmware, its integer twin ``fixed``."""
     plan = laser_plan(spec, n_samples=n_samples, dt_s=dt_s, seed=seed, road_m=road_m,
                       ground_mps=ground_mps)
     return LaserLoop(
@@ -51,6 +55,7 @@ def laser_loop(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
         unit_texture=plan.unit_texture, ground_m=np.ascontiguousarray(plan.ground_m),
         dropped=plan.dropped, sensor=spec.constants(dt_s=dt_s),
         delay=laser_delay_init(spec.latency_samples), ctrl=ctrl, state=laser_init(),
+        fixed=no_laser_fixed() if fixed is None else fixed, fw_state=laser_fw_init(),
         log=np.full((n_samples, 2), NOT_DELIVERED, np.int64),
     )
 
@@ -61,6 +66,7 @@ def no_laser_loop() -> LaserLoop:
     return LaserLoop(on=False, measure=flags, unit_noise=zeros, unit_texture=zeros,
                      ground_m=zeros, dropped=flags, sensor=LaserSpec().constants(dt_s=1e-4),
                      delay=laser_delay_init(0), ctrl=no_laser(), state=laser_init(),
+                     fixed=no_laser_fixed(), fw_state=laser_fw_init(),
                      log=np.zeros((1, 2), np.int64))
 
 

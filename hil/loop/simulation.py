@@ -41,6 +41,7 @@ from firmware_model.discretise import (
     realise,
 )
 from firmware_model.float_controller import float_init
+from firmware_model.laser_fixed import laser_fixed
 from firmware_model.laser_float import LaserController, realise_laser
 from firmware_model.schedule_cal import ScheduledCalibration
 from firmware_model.tuning import LaserTuning, SensorSet
@@ -161,10 +162,10 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         if self.sensor_set is SensorSet.ACC_POT_LASER and (
-                self.controller.is_firmware or self.schedule_kmh):
-            raise SimulationError("the laser design runs as the float reference, unscheduled "
-                                  "(the firmware has no laser input yet), got controller "
-                                  f"{self.controller.value}"
+                self.controller is ControllerKind.C or self.schedule_kmh):
+            raise SimulationError("the laser design runs as the float reference or the "
+                                  "firmware model, unscheduled (its C port is to come), got "
+                                  f"controller {self.controller.value}"
                                   + (" with a schedule" if self.schedule_kmh else ""))
         if self.schedule_kmh and self.startup is StartUp.STUDY:
             raise SimulationError("a speed schedule runs with the ECU's start-up (warm-up, "
@@ -383,6 +384,9 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
     state = float_init()
     laser = no_laser_loop()
     with_laser = config.sensor_set is SensorSet.ACC_POT_LASER
+    if with_laser and calibration is not None:
+        raise SimulationError("the laser firmware runs on the calibration it builds from "
+                              "the laser design, got a calibration to run")
     if config.controller.is_firmware and calibration is not None:
         coeffs = idle_controller()  # the firmware runs on its calibration alone
     else:
@@ -405,6 +409,8 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
             calibration = build_calibration(
                 coeffs, sensors=config.sensors, actuator=config.actuator,
                 design_info=design_info(ctrl_design, method=config.discretisation))
+            if with_laser:
+                laser = laser._replace(fixed=laser_fixed(laser.ctrl, calibration))
     if calibration is not None:
         if config.controller.is_firmware and calibration.delay != config.delay_samples:
             raise SimulationError(

@@ -1,0 +1,91 @@
+"""The laser firmware in integers: its proof, its agreement with the float reference, and no
+intermediate leaving its word."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from firmware_model.laser_fixed import fixed_coefficient
+from firmware_model.laser_proof import prove_laser
+from firmware_model.ranges import RangeError
+from firmware_model.tuning import SensorSet
+from hil.campaign.worker import perturbed_plant
+from hil.loop.simulation import ControllerKind, SimConfig, simulate
+from plant_sim.scenarios import parse_scenario
+from plant_sim.sensors import SensorSuite
+from tests.laser_tables import laser_tables
+
+ROOT = Path(__file__).resolve().parents[1]
+POT_LSB_M = SensorSuite().potentiometer.lsb_m
+
+
+@pytest.mark.parametrize("value", [1e-12, 0.3, 1.0, 12.2, 2.0**29 + 0.4, -7.5e5])
+def test_a_coefficient_keeps_its_value_below_the_bound(value):
+    q, sh = fixed_coefficient(value)
+    assert abs(q) < 2**30 and 0 <= sh <= 62
+    assert abs(q * 2.0**-sh - value) <= 0.5 * 2.0**-sh
+
+
+def test_a_coefficient_too_large_is_refused():
+    with pytest.raises(RangeError, match="laser coefficient"):
+        fixed_coefficient(2.0**31)
+
+
+def test_the_shipped_laser_tables_are_proven():
+    dc, cal, lc, lk = laser_tables()
+    proof = prove_laser(lk, lc, cal, dc, period_samples=10, force_lsb_n=1.0)
+    assert proof["ok"], proof["holds"]
+
+
+def test_the_proof_fails_when_a_refusal_bound_no_longer_holds_the_states():
+    """The same tables with readings accepted up to 50 cm off: the corrections could drive
+    the states out of their words, and the proof says so."""
+    dc, cal, lc, lk = laser_tables()
+    wide = lk._replace(disagree=round(0.5 / lc.lsb_m * 2**12))
+    proof = prove_laser(wide, lc, cal, dc, period_samples=10, force_lsb_n=1.0)
+    assert not proof["ok"] and not proof["holds"]["state"]
+
+
+@pytest.mark.parametrize("scenario, accel, factors", [
+    ("ramp:220:320:2.2", 1.0, {}), ("max-accel", 2.0, {"k_s": 1.1, "k_t": 0.9})])
+def test_the_firmware_follows_its_float_reference(scenario, accel, factors):
+    """Within one potentiometer LSB (10 um: what the sensors can tell apart) in height."""
+    runs = {kind: simulate(SimConfig(
+        profile=parse_scenario(scenario, accel_scale=accel), hold_s=0.6, controller=kind,
+        sensor_set=SensorSet.ACC_POT_LASER, plant=perturbed_plant(factors)))
+        for kind in (ControllerKind.FLOAT, ControllerKind.FIXED)}
+    fl, fx = runs[ControllerKind.FLOAT], runs[ControllerKind.FIXED]
+    assert np.max(np.abs(fl.floor_height_m - fx.floor_height_m)) < POT_LSB_M
+    assert fx.firmware_diagnostics == {"store_saturations": 0, "input_clamps": 0,
+                                       "output_saturations": 0}
+
+
+def test_the_laser_firmware_refuses_a_calibration_made_for_another_design():
+    from firmware_model.calibration import shipped_calibration
+
+    config = SimConfig(profile=parse_scenario("const:250:1"), controller=ControllerKind.FIXED,
+                       sensor_set=SensorSet.ACC_POT_LASER)
+    with pytest.raises(Exception, match="calibration it builds"):
+        simulate(config, calibration=shipped_calibration())
+
+
+def test_no_overflow_on_python_ints_for_any_input_sequence():
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    p = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider",
+                        "tests/pure/test_laser_on_python_ints.py"], cwd=ROOT, env=env,
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
+    assert " passed" in p.stdout and "failed" not in p.stdout
+
+
+def test_the_c_port_is_refused_until_it_exists():
+    with pytest.raises(Exception, match="C port"):
+        dataclasses.replace(SimConfig(profile=parse_scenario("const:250:1")),
+                            controller=ControllerKind.C, sensor_set=SensorSet.ACC_POT_LASER)
