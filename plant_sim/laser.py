@@ -38,6 +38,8 @@ offset, scale      0, 0                    mounting/calibration and gain errors:
                                            robustness campaign perturbs them
 dropouts           0.5 Hz, 5 ms mean       assumption for a dry track (spray and dirt
                                            raise the rate: a wet run sets it)
+failure            none                    ``fail_at_s``: a laser that fails in the run
+                                           (a study case, not a property of the class)
 spot tilt limit    5 degrees               optoNCDT 1402 manual, angle influences: below
                                            5 deg tilt only highly reflecting surfaces
                                            disturb; a painted kerb is one
@@ -141,6 +143,11 @@ class LaserSpec:
         Ground slope under the spot beyond which a reading drops out [deg].
     noise_scale
         Multiplies the sensor noise (not the texture, a property of the track).
+    fail_at_s
+        Seconds into the trace (after the run-up and hold, as a kerb's or a gust's time)
+        from which the laser has failed: every later measurement is a
+        :attr:`LaserStatus.DROPOUT` (:func:`plant_sim.laser_plan.laser_plan`); ``None``
+        (the default): it never fails.
     """
 
     rate_hz: float = 1000.0
@@ -157,6 +164,7 @@ class LaserSpec:
     dropout_mean_s: float = 0.005
     tilt_limit_deg: float = 5.0
     noise_scale: float = 1.0
+    fail_at_s: float | None = None
 
     def __post_init__(self) -> None:
         floats = {k: getattr(self, k) for k in (
@@ -177,6 +185,10 @@ class LaserSpec:
         _check(isinstance(self.latency_samples, int | np.integer)
                and not isinstance(self.latency_samples, bool) and self.latency_samples >= 0,
                "latency_samples an integer >= 0", self.latency_samples)
+        _check(self.fail_at_s is None or (
+            isinstance(self.fail_at_s, int | float) and not isinstance(self.fail_at_s, bool)
+            and math.isfinite(self.fail_at_s) and self.fail_at_s >= 0),
+            "fail_at_s None or a finite number of seconds >= 0", self.fail_at_s)
 
     def _check_range(self) -> None:
         """The measuring range: ordered, on the count grid, in uint16, holding the standoff."""

@@ -20,6 +20,11 @@ surface, and a kerb is painted. With the default 5 degrees the 25 mm flat kerb (
 8.9 degrees) drops out on the steep middles of its ramps and reads on its top, and the
 40 mm sausage kerb (steepest 17.4 degrees) drops out on both flanks.
 
+A failed laser (:attr:`plant_sim.laser.LaserSpec.fail_at_s`): from the sample nearest to
+``trace_start_s + fail_at_s`` (the trace's time, as kerbs and gusts count it) to the run's
+end every sample drops out. The random streams are drawn all the same, so the samples before
+the failure are those of the same laser without it.
+
 Streams: the plan draws from ``SeedSequence(seed, spawn_key=(LASER_STREAM,))`` and three
 children of it (noise, texture, dropouts), so it never touches the accelerometer and
 potentiometer stream (``default_rng(seed)``) and each of its own streams stays the same
@@ -60,6 +65,8 @@ class LaserPlan:
     """bool: the sample is a dropout (random, or a kerb's flank)."""
     kerb_edge: np.ndarray
     """bool: the sample drops out because of a kerb's slope (a part of ``dropped``)."""
+    failed: np.ndarray
+    """bool: the laser has failed at this sample (a part of ``dropped``)."""
 
 
 def dropout_fraction(spec: LaserSpec, *, dt_s: float) -> float:
@@ -112,6 +119,27 @@ def kerb_edges(spec: LaserSpec, *, road_m: np.ndarray, ground_mps: np.ndarray,
     return steep & (rise > 0.0)
 
 
+def failed_samples(spec: LaserSpec, *, n_samples: int, dt_s: float,
+                   trace_start_s: float) -> np.ndarray:
+    """bool mask of the samples at and after the laser's failure (none without one).
+
+    Raises
+    ------
+    ParameterError
+        The failure falls after the run's last sample.
+    """
+    failed = np.zeros(n_samples, dtype=np.bool_)
+    if spec.fail_at_s is None:
+        return failed
+    k = round((trace_start_s + spec.fail_at_s) / dt_s)
+    if k > n_samples - 1:
+        raise ParameterError(f"laser plan: expected fail_at_s within the trace (at most "
+                             f"{(n_samples - 1) * dt_s - trace_start_s:g} s), got "
+                             f"{spec.fail_at_s!r}")
+    failed[k:] = True
+    return failed
+
+
 def _track_array(values: np.ndarray | None, name: str, n_samples: int) -> np.ndarray:
     """``values`` as a finite float array of ``n_samples`` (zeros when ``None``)."""
     if values is None:
@@ -125,7 +153,8 @@ def _track_array(values: np.ndarray | None, name: str, n_samples: int) -> np.nda
 
 def laser_plan(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
                road_m: np.ndarray | None = None,
-               ground_mps: np.ndarray | None = None) -> LaserPlan:
+               ground_mps: np.ndarray | None = None, trace_start_s: float = 0.0
+               ) -> LaserPlan:
     """The laser's measurement samples, noises, ground and dropouts of a run.
 
     Parameters
@@ -142,12 +171,15 @@ def laser_plan(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
         Road height under the wheel at every ECU sample [m] (``None``: a flat track).
     ground_mps
         Ground speed at every ECU sample [m/s], needed with ``road_m`` for the slope.
+    trace_start_s
+        Where the trace begins in the run [s] (after its run-up and hold): the origin of
+        ``spec.fail_at_s``.
 
     Raises
     ------
     ParameterError
         A rate not dividing the ECU rate, arrays of another length or not finite, a
-        negative speed, or ``road_m`` without ``ground_mps``.
+        negative speed, ``road_m`` without ``ground_mps``, or a failure after the run.
     """
     period = spec.period_samples(dt_s)
     if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer) \
@@ -163,11 +195,12 @@ def laser_plan(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
     noise_ss, texture_ss, dropout_ss = np.random.SeedSequence(
         seed, spawn_key=(LASER_STREAM,)).spawn(3)
     edge = kerb_edges(spec, road_m=road, ground_mps=speed, dt_s=dt_s)
+    failed = failed_samples(spec, n_samples=n_samples, dt_s=dt_s, trace_start_s=trace_start_s)
     dropped = random_dropouts(spec, n_samples=n_samples, dt_s=dt_s,
-                              rng=np.random.default_rng(dropout_ss)) | edge
+                              rng=np.random.default_rng(dropout_ss)) | edge | failed
     return LaserPlan(
         measure=np.arange(n_samples) % period == 0,
         unit_noise=np.random.default_rng(noise_ss).standard_normal(n_samples),
         unit_texture=np.random.default_rng(texture_ss).standard_normal(n_samples),
-        ground_m=road, dropped=dropped, kerb_edge=edge,
+        ground_m=road, dropped=dropped, kerb_edge=edge, failed=failed,
     )

@@ -41,11 +41,12 @@ class LaserLoop(NamedTuple):
 
 
 def laser_loop(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
-               road_m: np.ndarray, ground_mps: np.ndarray, ctrl: LaserController
-               ) -> LaserLoop:
-    """The laser of a run of ``n_samples`` (road height and ground speed per sample)."""
+               road_m: np.ndarray, ground_mps: np.ndarray, ctrl: LaserController,
+               trace_start_s: float = 0.0) -> LaserLoop:
+    """The laser of a run of ``n_samples`` (road height and ground speed per sample; the
+    trace, where a failure's time counts from, begins at ``trace_start_s``)."""
     plan = laser_plan(spec, n_samples=n_samples, dt_s=dt_s, seed=seed, road_m=road_m,
-                      ground_mps=ground_mps)
+                      ground_mps=ground_mps, trace_start_s=trace_start_s)
     return LaserLoop(
         on=True, measure=plan.measure, unit_noise=plan.unit_noise,
         unit_texture=plan.unit_texture, ground_m=np.ascontiguousarray(plan.ground_m),

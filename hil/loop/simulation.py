@@ -300,7 +300,8 @@ def result_from_log(config: SimConfig, *, log: np.ndarray, counts: np.ndarray,
     metrics = compute_metrics(
         t_s=t, floor_height_m=log[:, 0], sprung_accel_mps2=log[:, 1], force_n=log[:, 2],
         floor_cl=log[:, 3], stalled=stalled, tyre_force_n=log[:, 6],
-        hold_s=config.pre_roll_s, z_stall_m=config.plant.aero.z_stall_m, g=config.plant.car.g,
+        hold_s=config.pre_roll_s, z_stall_m=config.plant.aero.z_stall_m,
+        cl_max=config.plant.aero.cl_max, g=config.plant.car.g,
         ground_impacts=impacts,
     )
     return SimResult(
@@ -353,7 +354,7 @@ def _laser(config: SimConfig, run: PlantRun, ctrl: LaserController) -> LaserLoop
     n = config.n_steps
     return laser_loop(config.laser, n_samples=n, dt_s=config.dt_s, seed=config.seed,
                       road_m=run.r_half[0:2 * n:2], ground_mps=speed_samples(config)[0:2 * n:2],
-                      ctrl=ctrl)
+                      ctrl=ctrl, trace_start_s=config.pre_roll_s)
 
 
 def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
