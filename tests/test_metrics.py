@@ -15,7 +15,7 @@ def _metrics(z, acc=None, flag=None, tyre=None, force=None, hold=0.0, dt=1e-3):
         force_n=np.zeros(n) if force is None else np.asarray(force, float),
         floor_cl=np.full(n, 1.9), stalled=np.zeros(n, bool) if flag is None else np.asarray(flag),
         tyre_force_n=np.ones(n) if tyre is None else np.asarray(tyre, float),
-        hold_s=hold, z_stall_m=0.018, g=9.81, ground_impacts=0)
+        hold_s=hold, z_stall_m=0.018, cl_max=1.9, g=9.81, ground_impacts=0)
 
 
 @pytest.mark.parametrize(("zmin", "stalled"), [(0.018, True), (0.018 - 1e-12, True),

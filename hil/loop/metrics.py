@@ -12,7 +12,14 @@ during the hold is when the actuator works hardest and the tyre is most at risk.
   onsets (rising edges of the flag), so that a lap with several porpoising bursts reports
   the frequency inside the bursts; ``None`` with fewer than three onsets (no sustained
   oscillation);
-* ``floor_cl_final``: mean floor ``C_L`` over the last second.
+* ``floor_cl_final``: mean floor ``C_L`` over the last second;
+* ``floor_cl_mean``: mean floor ``C_L`` over the trace (every sample alike, not weighted by
+  the speed: the coefficient the floor delivers, not the force);
+* ``floor_cl_given_up``: ``1 - floor_cl_mean / C_L_max``, the share of the floor's
+  coefficient given up against its peak ``C_L_max = C_L(z_max)``, the study's reference
+  height (a raised reference gives up ``1 - C_L(z_max + raise) / C_L_max`` at rest, and
+  the car's motion and any stall the rest). The study's "98.7 % of its possible maximum
+  downforce" (x3, +4 mm, section 3.2.6) is ``1 - floor_cl_given_up`` at its steady state.
 """
 
 from __future__ import annotations
@@ -37,6 +44,8 @@ class SimMetrics:
     porpoising_frequency_hz: float | None
     final_floor_height_m: float
     floor_cl_final: float
+    floor_cl_mean: float
+    floor_cl_given_up: float
     max_force_n: float
     tyre_lift_off: bool
     tyre_lift_off_time_s: float | None
@@ -72,9 +81,10 @@ def porpoising_frequency(t_s: np.ndarray, stalled: np.ndarray) -> tuple[int, flo
 def compute_metrics(
     *, t_s: np.ndarray, floor_height_m: np.ndarray, sprung_accel_mps2: np.ndarray,
     force_n: np.ndarray, floor_cl: np.ndarray, stalled: np.ndarray, tyre_force_n: np.ndarray,
-    hold_s: float, z_stall_m: float, g: float, ground_impacts: int,
+    hold_s: float, z_stall_m: float, cl_max: float, g: float, ground_impacts: int,
 ) -> SimMetrics:
-    """Compute :class:`SimMetrics` from a run's traces (see the module docstring)."""
+    """Compute :class:`SimMetrics` from a run's traces (see the module docstring);
+    ``cl_max`` is the plant's peak floor ``C_L``, at ``z_max``."""
     dt = float(t_s[1] - t_s[0]) if t_s.size > 1 else 0.0
     w = t_s >= hold_s - 1e-12
     if not w.any():
@@ -84,6 +94,7 @@ def compute_metrics(
     last = t_s[w] >= t_s[w][-1] - 1.0
     lift = np.flatnonzero(tyre_force_n <= 0.0)
     zmin = float(z.min())
+    cl_mean = float(floor_cl[w].mean())
     return SimMetrics(
         min_floor_height_m=zmin,
         margin_to_stall_m=zmin - z_stall_m,
@@ -95,6 +106,8 @@ def compute_metrics(
         porpoising_frequency_hz=freq,
         final_floor_height_m=float(z[-1]),
         floor_cl_final=float(floor_cl[w][last].mean()),
+        floor_cl_mean=cl_mean,
+        floor_cl_given_up=1.0 - cl_mean / cl_max,
         max_force_n=float(np.abs(force_n).max()),
         tyre_lift_off=bool(lift.size),
         tyre_lift_off_time_s=float(t_s[lift[0]]) if lift.size else None,

@@ -79,7 +79,8 @@ def load_loop(out: Path, *, config: SimConfig) -> tuple[SimResult, np.ndarray]:
         sprung_accel_mps2=arrays["sprung_accel_mps2"], force_n=arrays["force_n"],
         floor_cl=arrays["floor_cl"], stalled=arrays["stalled"],
         tyre_force_n=arrays["tyre_force_n"], hold_s=config.pre_roll_s,
-        z_stall_m=config.plant.aero.z_stall_m, g=config.plant.car.g, ground_impacts=impacts)
+        z_stall_m=config.plant.aero.z_stall_m, cl_max=config.plant.aero.cl_max,
+        g=config.plant.car.g, ground_impacts=impacts)
     result = SimResult(config=config, commands=commands.astype(float), ground_impacts=impacts,
                        start_speed_used_mps=v_used, metrics=metrics, **arrays)
     return result, commands
