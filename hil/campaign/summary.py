@@ -9,6 +9,10 @@ Sensitivity of the margin to z_stall, per varied parameter:
   at once (parameters drawn independently, so each slope is that parameter's own effect):
   millimetres of margin per +1 % of the parameter;
 * ``stall_probability_low`` / ``_high``: among samples below / above the nominal value.
+
+Quantiles (min, p5, p50, p95, max) of the margin, the peak and rms sprung acceleration, the
+regulated height, the mean floor ``C_L`` and the share of the peak ``C_L`` given up
+(:mod:`hil.loop.metrics`).
 """
 
 from __future__ import annotations
@@ -25,8 +29,11 @@ from hil.formatting import mm
 from hil.plots import FIA_ACCEL_GUIDELINE_G
 
 FIGURES = ("min_floor_height_m", "margin_to_stall_m", "stalled", "tyre_lift_off",
-           "accel_amplitude_g", "final_floor_height_m", "time_stalled_s", "max_force_n",
-           "wall_s", "error")
+           "accel_amplitude_g", "accel_rms_g", "floor_cl_mean", "floor_cl_given_up",
+           "final_floor_height_m", "time_stalled_s", "max_force_n", "wall_s", "error")
+LATER_FIGURES = ("accel_rms_g", "floor_cl_mean", "floor_cl_given_up")
+"""Figures added after campaign folders were first written: their quantiles cover the
+records that have them (an older folder's records do not)."""
 
 
 def wilson_interval(k: int, n: int, confidence_level: float = 0.95) -> tuple[float, float]:
@@ -105,7 +112,7 @@ def _quantiles(values: Sequence[float]) -> dict[str, float] | None:
     a = np.asarray(values, dtype=float)
     return {"min": float(a.min()), "p5": float(np.percentile(a, 5)),
             "p50": float(np.median(a)), "p95": float(np.percentile(a, 95)),
-            "max": float(a.max())}
+            "max": float(a.max()), "mean": float(a.mean())}
 
 
 def _worst(ok: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
@@ -146,6 +153,8 @@ def summarise(records: Sequence[dict[str, Any]], *, spec: dict[str, Any], sample
         "peak_accel_g": _quantiles(accel),
         "peak_accel_above_fia_0_6_g": _proportion([a > FIA_ACCEL_GUIDELINE_G for a in accel]),
         "regulated_height_m": _quantiles([r["final_floor_height_m"] for r in ok]),
+        **{name: _quantiles([r[name] for r in ok if r.get(name) is not None])
+           for name in LATER_FIGURES},
         "by_scenario": _by_scenario(ok),
         "sensitivity": sensitivity(ok, spec["vary"]),
         "failures": [{"index": r["index"], "error": r["error"]} for r in failed[:20]],
@@ -191,6 +200,14 @@ def campaign_summary_text(s: dict[str, Any]) -> str:
         lines.append(f"peak accel p50 / p95 / max  {acc['p50']:.3f} / {acc['p95']:.3f} / "
                      f"{acc['max']:.3f} g  (above 0.6 g: "
                      f"{_pct(s['peak_accel_above_fia_0_6_g']['probability'])})")
+    if s.get("accel_rms_g"):
+        lines.append(f"rms accel p50 / max    {s['accel_rms_g']['p50']:.4f} / "
+                     f"{s['accel_rms_g']['max']:.4f} g")
+    if s.get("floor_cl_given_up"):
+        given = s["floor_cl_given_up"]
+        lines.append(f"floor C_L given up     mean {given['mean'] * 100:.2f} %, max "
+                     f"{given['max'] * 100:.2f} % of C_L_max (mean C_L "
+                     f"{s['floor_cl_mean']['mean']:.4f})")
     for name, b in s["by_scenario"].items():
         lines.append(f"  {name:<24} stall {_pct(b['stall']['probability'])}  worst margin "
                      f"{mm(b['worst_margin_m'], signed=True, unit=True)}")

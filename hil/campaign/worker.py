@@ -9,9 +9,10 @@ perturbed plant, no starting equilibrium, a non-finite result): it returns a res
 
 The controller is designed once, at the nominal parameters: the shipped fixed-point
 calibration runs as the ECU would (``ControllerKind.FIXED``), and only the plant is
-perturbed. Each process builds that context (design, calibration, numba's compiled loop
-loaded from its on-disk cache) once, on its first sample or in :func:`warm_up`, never per
-sample.
+perturbed. A sample with a reference raise runs the calibration built from the same design
+for that raise (:func:`raised_calibration`; the shipped one is built without). Each process
+builds that context (design, calibration, numba's compiled loop loaded from its on-disk
+cache) once, on its first sample or in :func:`warm_up`, never per sample.
 
 Parameter names are the fields of :class:`~plant_sim.params.QuarterCarParams` and
 :class:`~plant_sim.params.AeroParams` (``k_s``, ``c_s``, ``k_t``, ``cl_max``,
@@ -127,6 +128,10 @@ class SampleSpec:
         The laser's errors of this sample (``offset_m``, ``scale_error``, ``noise_factor``).
     laser_integral : str
         What the laser design's integral drives (``IntegralSource``).
+    ref_raise_m : float
+        Raise of the ride-height reference [m] (the laser design: above its own raise).
+    laser_fail_at_s : float or None
+        With the laser: seconds into the trace from which it has failed; ``None``: never.
     """
 
     index: int
@@ -140,6 +145,8 @@ class SampleSpec:
     sensors: str = "acc,pot"
     laser: tuple[tuple[str, float], ...] = ()
     laser_integral: str = "laser"
+    ref_raise_m: float = 0.0
+    laser_fail_at_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -160,6 +167,13 @@ class SampleResult:
         The tyre force reached zero at some sample of the run.
     accel_amplitude_g : float or None
         Peak ``|z_s''|`` of the sprung mass [g].
+    accel_rms_g : float or None
+        Root mean square of ``z_s''`` over the trace [g].
+    floor_cl_mean : float or None
+        Mean floor ``C_L`` over the trace (:mod:`hil.loop.metrics`).
+    floor_cl_given_up : float or None
+        ``1 - floor_cl_mean / C_L_max`` of the perturbed plant: the share of the floor's
+        peak coefficient given up.
     final_floor_height_m : float or None
         Floor height at the end of the trace: the height the loop regulates to [m].
     time_stalled_s : float or None
@@ -178,6 +192,9 @@ class SampleResult:
     stalled: bool | None = None
     tyre_lift_off: bool | None = None
     accel_amplitude_g: float | None = None
+    accel_rms_g: float | None = None
+    floor_cl_mean: float | None = None
+    floor_cl_given_up: float | None = None
     final_floor_height_m: float | None = None
     time_stalled_s: float | None = None
     max_force_n: float | None = None
@@ -216,9 +233,26 @@ def _profile(scenario: str) -> SpeedProfile:
     return parse_scenario(scenario)
 
 
-def calibration_hash() -> str:
-    """Content hash of the calibration every sample runs (the shipped one)."""
-    return _context()[1].content_hash
+@lru_cache(maxsize=8)
+def raised_calibration(ref_raise_m: float) -> Calibration:
+    """The calibration the firmware runs with the reference raised by ``ref_raise_m``: the
+    shipped one without a raise, else built from the nominal design for that raise as
+    ``porpoise sim --controller fixed --ref-raise`` builds it (once per process)."""
+    ctrl, shipped = _context()
+    if ref_raise_m == 0.0:
+        return shipped
+    from firmware_model.calibration import calibrate
+    from firmware_model.discretise import ActuatorSpec
+    from plant_sim.sensors import SensorSuite
+
+    return calibrate(ctrl, sensors=SensorSuite(), actuator=ActuatorSpec(),
+                     ref_raise_m=ref_raise_m)
+
+
+def calibration_hash(*, ref_raise_m: float = 0.0) -> str:
+    """Content hash of the calibration the samples of a raise run (:func:`raised_calibration`;
+    without a raise, the shipped one)."""
+    return raised_calibration(ref_raise_m).content_hash
 
 
 def _simulate(spec: SampleSpec) -> SimMetrics:
@@ -226,40 +260,48 @@ def _simulate(spec: SampleSpec) -> SimMetrics:
     from hil.loop.simulation import ControllerKind, SimConfig, simulate
     from plant_sim.sensors import SensorSuite
 
-    ctrl, cal = _context()
+    sensors = SensorSet(spec.sensors)
+    laser = sensors is SensorSet.ACC_POT_LASER
+    ctrl = _context()[0]
+    cal = raised_calibration(0.0 if laser else spec.ref_raise_m)
     if spec.calibration_hash is not None and spec.calibration_hash != cal.content_hash:
         raise SampleSetupError(f"the campaign expects calibration {spec.calibration_hash}, "
                                f"this worker holds {cal.content_hash} (another code version)")
-    sensors = SensorSet(spec.sensors)
-    laser = sensors is SensorSet.ACC_POT_LASER
     config = SimConfig(
         profile=_profile(spec.scenario), closed_loop=True,
         controller=ControllerKind.FLOAT if laser else ControllerKind.FIXED,
         duration_s=spec.duration_s, hold_s=spec.hold_s, seed=spec.noise_seed,
         sensors=SensorSuite(noise_scale=spec.noise_scale),
         plant=perturbed_plant(dict(spec.factors)), sensor_set=sensors,
-        laser=perturbed_laser(dict(spec.laser), noise_scale=spec.noise_scale),
+        ref_raise_m=spec.ref_raise_m,
+        laser=perturbed_laser(dict(spec.laser), noise_scale=spec.noise_scale,
+                              fail_at_s=spec.laser_fail_at_s),
         laser_tuning=LaserTuning(integral=IntegralSource(spec.laser_integral)),
     )
     return simulate(config, controller=ctrl, calibration=None if laser else cal).metrics
 
 
-def perturbed_laser(errors: dict[str, float], *, noise_scale: float = 1.0) -> LaserSpec:
+def perturbed_laser(errors: dict[str, float], *, noise_scale: float = 1.0,
+                    fail_at_s: float | None = None) -> LaserSpec:
     """The default laser with a sample's errors: ``offset_m``, ``scale_error`` (added to
     the nominal 0) and ``noise_factor`` (on its noise and surface texture, after the
-    campaign's ``noise_scale``)."""
+    campaign's ``noise_scale``), failed from ``fail_at_s`` into the trace (``None``:
+    never)."""
     base = LaserSpec()
     factor = errors.get("noise_factor", 1.0)
     return dataclasses.replace(
         base, offset_m=errors.get("offset_m", 0.0), scale_error=errors.get("scale_error", 0.0),
-        noise_scale=noise_scale * factor, texture_rms_m=base.texture_rms_m * factor)
+        noise_scale=noise_scale * factor, texture_rms_m=base.texture_rms_m * factor,
+        fail_at_s=fail_at_s)
 
 
 def _figures(index: int, m: SimMetrics, wall_s: float) -> SampleResult:
     result = SampleResult(
         index=index, min_floor_height_m=m.min_floor_height_m,
         margin_to_stall_m=m.margin_to_stall_m, stalled=m.stalled, tyre_lift_off=m.tyre_lift_off,
-        accel_amplitude_g=m.accel_amplitude_g, final_floor_height_m=m.final_floor_height_m,
+        accel_amplitude_g=m.accel_amplitude_g, accel_rms_g=m.accel_rms_g,
+        floor_cl_mean=m.floor_cl_mean, floor_cl_given_up=m.floor_cl_given_up,
+        final_floor_height_m=m.final_floor_height_m,
         time_stalled_s=m.time_stalled_s, max_force_n=m.max_force_n, wall_s=wall_s,
     )
     bad = [k for k, v in result.as_dict().items() if isinstance(v, float)

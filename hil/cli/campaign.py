@@ -44,6 +44,12 @@ def add_subparser(subparsers: Subparsers) -> None:
                    default=IntegralSource.LASER.value,
                    help="with the laser: the integral on the laser's measured height (the "
                    "default) or on the fused estimate")
+    p.add_argument("--ref-raise", type=float, default=0.0, metavar="M",
+                   help="raise of the ride-height reference [m] (default 0): the firmware "
+                   "runs a calibration built for it; the laser design, above its own raise")
+    p.add_argument("--laser-fail-at", type=float, metavar="S",
+                   help="with the laser: it fails S seconds into the trace (every later "
+                   "reading a dropout; default: never)")
     p.add_argument("--seed", type=int, default=0, help="campaign seed")
     p.add_argument("--workers", type=int, help="processes (default: all cores; 1: in-process)")
     p.add_argument("--out", default="out/campaign", help="output folder")
@@ -67,7 +73,8 @@ def _run(args: argparse.Namespace) -> int:
     spec = spec_from_options(vary=args.vary, scenarios=args.scenario or [DEFAULT_SCENARIO],
                              seed=args.seed, duration_s=args.duration, hold_s=args.hold,
                              noise_scale=args.noise_scale, sensors=args.sensors,
-                             laser_vary=args.vary_laser, laser_integral=args.laser_integral)
+                             laser_vary=args.vary_laser, laser_integral=args.laser_integral,
+                             ref_raise_m=args.ref_raise, laser_fail_at_s=args.laser_fail_at)
     executor = parse_executor(args.executor)
     bar = ProgressBar("campaign", args.samples)
     try:
