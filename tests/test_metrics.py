@@ -6,14 +6,14 @@ from hypothesis import strategies as st
 from hil.loop.metrics import compute_metrics, porpoising_frequency
 
 
-def _metrics(z, acc=None, flag=None, tyre=None, force=None, hold=0.0, dt=1e-3):
+def _metrics(z, acc=None, flag=None, tyre=None, force=None, hold=0.0, dt=1e-3, cl=None):
     n = len(z)
     t = np.arange(n) * dt
     return compute_metrics(
         t_s=t, floor_height_m=np.asarray(z, float),
         sprung_accel_mps2=np.zeros(n) if acc is None else np.asarray(acc, float),
         force_n=np.zeros(n) if force is None else np.asarray(force, float),
-        floor_cl=np.full(n, 1.9), stalled=np.zeros(n, bool) if flag is None else np.asarray(flag),
+        floor_cl=np.full(n, 1.9) if cl is None else np.asarray(cl, float), stalled=np.zeros(n, bool) if flag is None else np.asarray(flag),
         tyre_force_n=np.ones(n) if tyre is None else np.asarray(tyre, float),
         hold_s=hold, z_stall_m=0.018, cl_max=1.9, g=9.81, ground_impacts=0)
 
@@ -71,3 +71,14 @@ def test_true_runs_finds_every_maximal_run(mask, runs):
     from hil.loop.metrics import true_runs
 
     assert true_runs(np.array(mask, dtype=bool)) == runs
+
+
+def test_floor_cl_mean_and_given_up_on_a_hand_made_trace():
+    """The mean covers the trace after the hold, every sample alike; what is given up is
+    measured against C_L_max (1.9 here)."""
+    cl = [0.1] * 10 + [1.9, 0.5, 1.9, 0.5, 1.9, 1.9, 1.9, 1.9, 1.9, 1.9]  # a stall burst
+    m = _metrics([0.03] * 20, cl=cl, hold=0.01)
+    assert m.floor_cl_mean == pytest.approx(16.2 / 10)
+    assert m.floor_cl_given_up == pytest.approx(1 - 1.62 / 1.9)
+    at_peak = _metrics([0.023] * 5, cl=[1.9] * 5)
+    assert at_peak.floor_cl_mean == 1.9 and at_peak.floor_cl_given_up == 0.0

@@ -41,6 +41,7 @@ if TYPE_CHECKING:
     from firmware_model.calibration import Calibration
     from firmware_model.design import ControllerDesign
     from hil.loop.metrics import SimMetrics
+    from hil.loop.simulation import SimConfig
     from plant_sim.scenarios import SpeedProfile
 
 SPRUNG_MASS = "m_s"
@@ -255,14 +256,21 @@ def calibration_hash(*, ref_raise_m: float = 0.0) -> str:
     return raised_calibration(ref_raise_m).content_hash
 
 
-def _simulate(spec: SampleSpec) -> SimMetrics:
+def sample_config(spec: SampleSpec) -> tuple[SimConfig, Calibration | None]:
+    """The run of a sample and the calibration its firmware runs (``None`` for the laser
+    design, a float reference).
+
+    Raises
+    ------
+    SampleSetupError
+        The spec expects another calibration than this worker holds for its raise.
+    """
     from firmware_model.tuning import IntegralSource, LaserTuning, SensorSet
-    from hil.loop.simulation import ControllerKind, SimConfig, simulate
+    from hil.loop.simulation import ControllerKind, SimConfig
     from plant_sim.sensors import SensorSuite
 
     sensors = SensorSet(spec.sensors)
     laser = sensors is SensorSet.ACC_POT_LASER
-    ctrl = _context()[0]
     cal = raised_calibration(0.0 if laser else spec.ref_raise_m)
     if spec.calibration_hash is not None and spec.calibration_hash != cal.content_hash:
         raise SampleSetupError(f"the campaign expects calibration {spec.calibration_hash}, "
@@ -278,7 +286,14 @@ def _simulate(spec: SampleSpec) -> SimMetrics:
                               fail_at_s=spec.laser_fail_at_s),
         laser_tuning=LaserTuning(integral=IntegralSource(spec.laser_integral)),
     )
-    return simulate(config, controller=ctrl, calibration=None if laser else cal).metrics
+    return config, None if laser else cal
+
+
+def _simulate(spec: SampleSpec) -> SimMetrics:
+    from hil.loop.simulation import simulate
+
+    config, cal = sample_config(spec)
+    return simulate(config, controller=_context()[0], calibration=cal).metrics
 
 
 def perturbed_laser(errors: dict[str, float], *, noise_scale: float = 1.0,

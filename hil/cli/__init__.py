@@ -35,6 +35,7 @@ from hil.cli import (
     pil,
     plant,
     play,
+    price,
     replay,
     report,
     reproduce,
@@ -57,7 +58,7 @@ EXIT_INTERRUPTED = 130
 
 SUBCOMMANDS = (design, sim, cosim, ecu, plant, hil_command, replay, play, log, faults,
                scenarios, onset, reproduce, report, environments, check, sil, pil, calibrate,
-               campaign, busload, bench, vcan)
+               campaign, price, busload, bench, vcan)
 """In the order ``porpoise --help`` lists them."""
 
 
