@@ -13,7 +13,8 @@ def _metrics(z, acc=None, flag=None, tyre=None, force=None, hold=0.0, dt=1e-3, c
         t_s=t, floor_height_m=np.asarray(z, float),
         sprung_accel_mps2=np.zeros(n) if acc is None else np.asarray(acc, float),
         force_n=np.zeros(n) if force is None else np.asarray(force, float),
-        floor_cl=np.full(n, 1.9) if cl is None else np.asarray(cl, float), stalled=np.zeros(n, bool) if flag is None else np.asarray(flag),
+        floor_cl=np.full(n, 1.9) if cl is None else np.asarray(cl, float),
+        stalled=np.zeros(n, bool) if flag is None else np.asarray(flag),
         tyre_force_n=np.ones(n) if tyre is None else np.asarray(tyre, float),
         hold_s=hold, z_stall_m=0.018, cl_max=1.9, g=9.81, ground_impacts=0)
 

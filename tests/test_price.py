@@ -168,7 +168,7 @@ def test_a_laser_failure_needs_the_laser_and_a_time_within_every_trace(tmp_path)
         CampaignSpec(vary={}, sensors="acc,pot,laser", laser_fail_at_s=-0.1)
     spec = CampaignSpec(vary={}, sensors="acc,pot,laser", laser_fail_at_s=2.2,
                         scenarios=("ramp:220:320:2.2",))
-    with pytest.raises(CampaignError, match="within the 2.2 s trace"):
+    with pytest.raises(CampaignError, match=r"within the 2\.2 s trace"):
         run_campaign(spec, samples=1, out=tmp_path, workers=1)
 
 

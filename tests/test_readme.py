@@ -55,3 +55,53 @@ def test_the_readme_bus_load_figures_are_the_busload_reports():
     assert fastest is not None
     assert float(fastest[1]) == round(buses["CAN 1M"]["max_loop_rate_hz_at_design_limit"] / 1e3,
                                       1)
+
+
+PRICE_RECORDS = Path(__file__).resolve().parent / "files" / "price.json.gz"
+
+
+def _price_stored():
+    import gzip
+    import json
+
+    with gzip.open(PRICE_RECORDS, "rt") as f:
+        return json.load(f)
+
+
+def test_the_readme_price_table_is_computed_from_the_stored_records():
+    """The table of "The price of each answer" is :func:`hil.study.price.row_figures` of the
+    records `porpoise price` stored, every row and cell."""
+    from hil.study.price import DEFAULT_SAMPLES, ROWS, markdown, row_figures
+
+    stored = _price_stored()
+    assert stored["samples"] == DEFAULT_SAMPLES
+    rows = [row_figures(row, stored["records"][row.name]) for row in ROWS]
+    assert all(r["ran"] == DEFAULT_SAMPLES for r in rows)
+    table = markdown({"rows": rows}).splitlines()
+    lines = README.read_text().splitlines()
+    start = lines.index(table[0])
+    assert lines[start:start + len(table)] == table
+
+
+# a stored figure and its rerun agree to half the README's last printed digit (a
+# calibration or design made on another machine may differ in its last bits)
+_PRINTED = {"margin_to_stall_m": 5e-6, "accel_amplitude_g": 5e-4, "accel_rms_g": 5e-5,
+            "floor_cl_mean": 5e-5, "floor_cl_given_up": 5e-5}
+
+
+@pytest.mark.parametrize("row_index", [0, 2, 5])
+def test_the_stored_price_records_are_what_the_code_computes(row_index):
+    """Samples 0-2 (one per scenario) of the study's design, its +4 mm raise and the failed
+    laser, rerun."""
+    from hil.campaign.runner import sample_spec
+    from hil.campaign.worker import run_sample
+    from hil.study.price import ROWS, SCENARIOS, row_spec
+
+    row = ROWS[row_index]
+    stored = _price_stored()["records"][row.name]
+    spec = row_spec(row)
+    for i in range(len(SCENARIOS)):
+        got = run_sample(sample_spec(spec, i)).as_dict()
+        assert got["error"] is None and got["stalled"] == stored[i]["stalled"], (row.name, i)
+        for key, tol in _PRINTED.items():
+            assert abs(got[key] - stored[i][key]) <= tol, (row.name, i, key)
