@@ -100,12 +100,14 @@ def sample_spec(spec: CampaignSpec, index: int) -> SampleSpec:
 def validate(spec: CampaignSpec) -> None:
     """Fail early on what would fail every sample: scenarios, duration, hold and a
     laser failure after a trace."""
+    from hil.campaign.cases import parse_case
     from hil.loop.simulation import SimConfig
     from plant_sim.scenarios import parse_scenario
 
     for name in spec.scenarios:
-        config = SimConfig(profile=parse_scenario(name), duration_s=spec.duration_s,
-                           hold_s=spec.hold_s)
+        scenario, environment = parse_case(name)
+        config = SimConfig(profile=parse_scenario(scenario), duration_s=spec.duration_s,
+                           hold_s=spec.hold_s, environment=environment)
         fail = spec.laser_fail_at_s
         if fail is not None and not fail < config.trace_duration_s:
             raise CampaignError(f"laser failure at {fail} s: expected a time within the "

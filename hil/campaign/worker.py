@@ -267,9 +267,11 @@ def sample_config(spec: SampleSpec) -> tuple[SimConfig, Calibration | None]:
         The spec expects another calibration than this worker holds for its raise.
     """
     from firmware_model.tuning import IntegralSource, LaserTuning, SensorSet
+    from hil.campaign.cases import parse_case
     from hil.loop.simulation import ControllerKind, SimConfig
     from plant_sim.sensors import SensorSuite
 
+    scenario, environment = parse_case(spec.scenario)
     sensors = SensorSet(spec.sensors)
     laser = sensors is SensorSet.ACC_POT_LASER
     cal = raised_calibration(0.0 if laser else spec.ref_raise_m)
@@ -277,7 +279,8 @@ def sample_config(spec: SampleSpec) -> tuple[SimConfig, Calibration | None]:
         raise SampleSetupError(f"the campaign expects calibration {spec.calibration_hash}, "
                                f"this worker holds {cal.content_hash} (another code version)")
     config = SimConfig(
-        profile=_profile(spec.scenario), closed_loop=True, controller=ControllerKind.FIXED,
+        profile=_profile(scenario), environment=environment, closed_loop=True,
+        controller=ControllerKind.FIXED,
         duration_s=spec.duration_s, hold_s=spec.hold_s, seed=spec.noise_seed,
         sensors=SensorSuite(noise_scale=spec.noise_scale),
         plant=perturbed_plant(dict(spec.factors)), sensor_set=sensors,

@@ -8,8 +8,9 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil.cli.options import add_schedule_grid
+from hil.cli.options import add_schedule_grid, add_sensors
 from hil.cli.output import add_json, emit, progress
+from hil.errors import HilError
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -28,8 +29,49 @@ def add_subparser(subparsers: Subparsers) -> None:
     add_schedule_grid(p, help_text=(
         "check the speed schedule designed at these speeds instead: frozen and "
         "varying speed stability and the overflow proof of its fixed-point tables"))
+    _add_robust(p)
     add_json(p)
     p.set_defaults(func=_run)
+
+
+def _add_robust(p: argparse.ArgumentParser) -> None:
+    from hil.study.robust_gate import DEFAULT_SAMPLES, STALL_LIMIT
+
+    g = p.add_argument_group("robustness as a gate (docs/laser.md)")
+    g.add_argument("--robust", action="store_true",
+                   help="instead: the campaign over the gate's scenario mix; exit 1 when the "
+                   "stall probability's 95 %% upper bound exceeds --limit")
+    g.add_argument("--samples", type=int, default=DEFAULT_SAMPLES,
+                   help=f"with --robust: samples (default {DEFAULT_SAMPLES})")
+    add_sensors(g)
+    g.add_argument("--limit", type=float, default=STALL_LIMIT,
+                   help=f"with --robust: the bound's limit (default {STALL_LIMIT})")
+    g.add_argument("--wide", action="store_true", help="with --robust: k_s and k_t at +/-20 %%")
+    g.add_argument("--workers", type=int, help="with --robust: processes (default: all cores)")
+    g.add_argument("--out", default=None,
+                   help="with --robust: the campaign folder (default out/check/robust-SENSORS)")
+
+
+def _run_robust(args: argparse.Namespace) -> int:
+    from firmware_model.tuning import SensorSet
+    from hil.progress import ProgressBar
+    from hil.study.robust_gate import gate_text, robust_gate
+
+    if not 0 < args.limit < 1:
+        raise HilError(f"--limit must be within 0..1, got {args.limit}")
+    sensors = SensorSet(args.sensors)
+    out = Path(args.out or f"out/check/robust-{sensors.value.replace(',', '-')}"
+               + ("-wide" if args.wide else ""))
+    bar = ProgressBar("robust", args.samples)
+    try:
+        rep = robust_gate(samples=args.samples, sensors=sensors, out=out, limit=args.limit,
+                          wide=args.wide, workers=args.workers,
+                          progress=lambda done, total, failed: bar.update(
+                              done, total=total, note=f"{failed} failed"))
+    finally:
+        bar.close()
+    emit(rep, as_json=args.json, text=gate_text(rep))
+    return 0 if rep["passed"] else 1
 
 
 def _pass(ok: bool) -> str:
@@ -159,6 +201,8 @@ def _run(args: argparse.Namespace) -> int:
     from hil.study.firmware_checks import run_check
 
     method = Discretisation.ZOH if args.method == "zoh" else Discretisation.TUSTIN
+    if args.robust:
+        return _run_robust(args)
     if args.schedule:
         return _run_schedule(args, method)
     rep = run_check(method=method, with_simulation=not args.no_sim, progress=progress)

@@ -13,7 +13,8 @@ their controller only.
 What runs: the study's design rows run the fixed-point firmware (the shipped calibration,
 and for a raise the calibration built from the same design for it,
 :func:`hil.campaign.worker.raised_calibration`), as the car would; the laser rows run the
-laser design's float reference (the firmware has no laser input yet).
+laser design's firmware (its fixed-point model, on the calibration built from the
+laser design; its C port and bus frame are still to come).
 
 Per row: the stall probability with its 95 % Wilson interval, the worst margin to
 ``z_stall``, the peak sprung acceleration (median and largest over the samples), its rms

@@ -1,0 +1,69 @@
+"""Robustness as a gate: ``porpoise check --robust`` and the campaign's cases with wind and
+altitude."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from firmware_model.tuning import SensorSet
+from hil.campaign.cases import parse_case
+from hil.campaign.store import CampaignError
+from hil.campaign.summary import wilson_interval
+from hil.cli import main
+from hil.study.robust_gate import DEFAULT_SAMPLES, SCENARIOS, STALL_LIMIT, robust_gate
+
+SHORT = ("const:250:0.2", "const:250:0.2@headwind=10")
+
+
+def test_a_plain_case_is_the_studys_air():
+    scenario, env = parse_case("barcelona-lap")
+    assert scenario == "barcelona-lap"
+    assert env.wind.headwind_mps == 0.0 and env.atmosphere.altitude_m == 0.0
+
+
+def test_a_case_names_its_wind_and_altitude():
+    scenario, env = parse_case("barcelona-lap@headwind=-10@altitude=2285")
+    assert scenario == "barcelona-lap"
+    assert env.wind.headwind_mps == -10.0 and env.atmosphere.altitude_m == 2285.0
+
+
+@pytest.mark.parametrize("text", ["ramp@wind=3", "ramp@headwind", "ramp@headwind=x",
+                                  "ramp@altitude=1@altitude=2", "ramp@headwind=nan"])
+def test_a_bad_case_is_refused(text):
+    with pytest.raises(CampaignError):
+        parse_case(text)
+
+
+def test_the_mix_is_the_issues():
+    assert {"max-accel", "max-accel:x2", "baku-lap", "barcelona-lap", "jeddah-lap",
+            "melbourne-lap", "barcelona-lap@altitude=2285"} <= set(SCENARIOS)
+    assert {parse_case(c)[1].wind.headwind_mps for c in SCENARIOS} == {-10.0, 0.0, 10.0}
+
+
+def test_the_default_sample_count_can_pass_and_a_small_one_cannot():
+    """The limit is on the Wilson bound: no stall in 380 samples is still above 1 %, in
+    the default count up to one stall passes and four fail."""
+    assert wilson_interval(0, 380)[1] > STALL_LIMIT >= wilson_interval(0, 381)[1]
+    assert wilson_interval(1, DEFAULT_SAMPLES)[1] <= STALL_LIMIT
+    assert wilson_interval(4, DEFAULT_SAMPLES)[1] > STALL_LIMIT
+
+
+def test_the_gate_judges_the_campaign_it_ran(tmp_path):
+    rep = robust_gate(samples=2, sensors=SensorSet.ACC_POT_LASER, out=tmp_path / "g",
+                      scenarios=SHORT, workers=1)
+    assert rep["stall"]["count"] == 0 and rep["stall"]["of"] == 2
+    assert rep["stall_upper_95"] == pytest.approx(wilson_interval(0, 2)[1])
+    assert rep["passed"] is False  # two samples cannot bound the probability below 1 %
+    lenient = robust_gate(samples=2, sensors=SensorSet.ACC_POT_LASER, out=tmp_path / "g",
+                          scenarios=SHORT, workers=1, limit=0.9)
+    assert lenient["passed"] is True
+    spec = json.loads((tmp_path / "g" / "campaign.json").read_text())
+    assert spec["sensors"] == "acc,pot,laser" and spec["laser_vary"]["offset_m"] == 0.001
+
+
+@pytest.mark.parametrize("limit", ["0", "1", "-0.1", "1.5"])
+def test_a_limit_outside_0_1_is_refused(capsys, limit):
+    assert main(["check", "--robust", "--limit", limit]) == 2
+    assert "--limit" in capsys.readouterr().err
