@@ -37,6 +37,7 @@ sanitizers reported nothing.
 from __future__ import annotations
 
 import contextlib
+import functools
 import gzip
 import tempfile
 from collections.abc import Callable, Collection, Iterator
@@ -50,7 +51,7 @@ from can_dbc import Frame, load_database
 from can_dbc.database import message
 from firmware.binding import CController, CEcu, model_fw_state
 from firmware.sil_driver import SCHED_AT, DriverInput, run_driver
-from firmware.sil_model import EventBuilder, Events, Kind, ModelEcu, named_sequences
+from firmware.sil_model import REST, EventBuilder, Events, Kind, ModelEcu, named_sequences
 from firmware_model.calibration import Calibration, shipped_calibration
 from firmware_model.controller import fw_init, fw_step
 from firmware_model.schedule_artefact import shipped_schedule
@@ -125,13 +126,16 @@ def boundary_comparisons(cal: Calibration, progress: Progress | None = None, *,
     sanitizer-built driver. ``makers`` (names of the sequence functions, and ``"speed"``)
     picks some of them only (tests/test_sil_mutations.py)."""
     from firmware.sil_boundaries import boundary_sequences, boundary_sets
+    from firmware.sil_cache import cached_events
     from firmware.sil_speed import speed_comparisons
 
     say = progress or (lambda _msg: None)
     out: list[Comparison] = []
     own: list[Events] = []
     for i, bs in enumerate(boundary_sets(cal, ecu_kwargs(cal))):
-        for name, events in boundary_sequences(bs, makers).items():
+        seqs = (boundary_sequences(bs, makers) if makers is not None else cached_events(
+            f"boundary_{cal.hash32:08x}_{i}", functools.partial(boundary_sequences, bs)))
+        for name, events in seqs.items():
             say(f"boundary {name}: {len(events)} events")
             out.append(compare_sequence(name, events, cal, config=bs.ecu_kwargs(),
                                         kind="boundary"))
@@ -141,6 +145,22 @@ def boundary_comparisons(cal: Calibration, progress: Progress | None = None, *,
         say("the speed input's limits")
         out += speed_comparisons()
     return out, own
+
+
+def model_side_comparisons(cal: Calibration, say: Progress) -> list[Comparison]:
+    """The refusal paths (:mod:`firmware.sil_refusals`, with a valid SensorData payload
+    at rest), the E2E functions (:mod:`firmware.sil_e2e`), the anti-windup trials
+    (:mod:`firmware.sil_windup`) and the delay-0 calibration (:mod:`firmware.sil_delay0`)."""
+    from firmware.sil_delay0 import delay0_comparisons
+    from firmware.sil_e2e import e2e_comparisons
+    from firmware.sil_refusals import refusal_comparisons
+    from firmware.sil_windup import compare_windup
+
+    say("refusals of the checks and inits, the E2E functions, anti-windup, delay 0")
+    b = EventBuilder(data_id=loop_codec().sensor_data_id)
+    frame = b.frame(*REST).build().frame(0)
+    return [*refusal_comparisons(frame), *e2e_comparisons(), compare_windup(cal),
+            *delay0_comparisons()]
 
 
 def controller_sequences(warmup: int, *, seed: int = 1, n: int = 3000
@@ -352,6 +372,7 @@ def run_sil(*, logs: list[Path] | None = None, scenario: str = "baku-lap",
         out.append(compare_replay(Path(path), cal))
     limits, own = boundary_comparisons(cal, say)
     out += limits
+    out += model_side_comparisons(cal, say)
     say(f"lap {scenario} with the C firmware in the loop")
     out.append(compare_lap(scenario, cal))
     from firmware.sil_schedule import SCHEDULE_KMH, schedule_comparisons, scheduled_driver_input

@@ -38,35 +38,12 @@ UNREACHABLE: tuple[Unreachable, ...] = (
         'the integrator reaches eta_max only outside the offline range proof (`porpoise '
         'check`): never for a calibration that passed it'),
     Unreachable(
-        'porpoise_e2e.c', 'porpoise_e2e_check',
-        'if (len >= PORPOISE_E2E_HEADER_BYTES) {',
+        'porpoise_sched.c', 'same_fixed_part',
+        'if ((p->format != first->format) || (p->hash32 != first->hash32)',
         1,
-        'the ECU checks the DLC before the E2E check (porpoise_check_loop_frame): a frame'
-        ' shorter than the header never reaches it'),
-    Unreachable(
-        'porpoise_e2e.c', 'porpoise_e2e_no_new_data',
-        'if (rx->no_new_or_repeated_data_counter < PORPOISE_E2E_MAX_COUNTER) {',
-        0,
-        'the ECU never calls porpoise_e2e_no_new_data (its timer tick is the state '
-        "machine's silence, not an E2E check)"),
-    Unreachable(
-        'porpoise_e2e.c', 'porpoise_e2e_no_new_data',
-        'if (rx->no_new_or_repeated_data_counter < PORPOISE_E2E_MAX_COUNTER) {',
-        1,
-        'the ECU never calls porpoise_e2e_no_new_data (its timer tick is the state '
-        "machine's silence, not an E2E check)"),
-    Unreachable(
-        'porpoise_e2e.c', 'porpoise_e2e_map_status',
-        ': PORPOISE_E2E_VERDICT_OK;',
-        0,
-        'profile_behavior is nonzero only in a direct call: the ECU maps with '
-        'PROFILE_BEHAVIOR 0 (porpoise_e2e_usable)'),
-    Unreachable(
-        'porpoise_e2e.c', 'porpoise_e2e_map_status',
-        ': PORPOISE_E2E_VERDICT_WRONG_SEQUENCE;',
-        0,
-        'profile_behavior is nonzero only in a direct call: the ECU maps with '
-        'PROFILE_BEHAVIOR 0 (porpoise_e2e_usable)'),
+        'porpoise_sched_check compares the points only after each passed porpoise_cal_check, '
+        'which requires format == PORPOISE_CODE_CAL_FORMAT of every one: two formats never '
+        'differ there (the refusal comparison drives a point of another format: E_CAL_FORMAT)'),
     Unreachable(
         'porpoise_sup.c', 'porpoise_sup_missed',
         '} else if (cycles > 0u) {',
