@@ -1,6 +1,6 @@
 """``porpoise sil``: the C firmware against the model, bit for bit, and under the sanitizers.
 
-Nine kinds of comparison, each counting the samples it compared and the mismatches:
+Eleven kinds of comparison, each counting the samples it compared and the mismatches:
 
 * ``sequence``: :func:`firmware.sil_model.named_sequences` through the C receive path
   (:class:`firmware.binding.CEcu`) and the model's (:class:`firmware.sil_model.ModelEcu`):
@@ -12,7 +12,13 @@ Nine kinds of comparison, each counting the samples it compared and the mismatch
   the same way, through the library's speed functions and the scheduled ECU's VehicleSpeed
   entry point (ctypes: the driver has no speed records);
 * ``controller``: int32 readings (random, saturated, bang-bang, stuck, out of range) through
-  the C step and ``fw_step``: every command and the whole state after every sample;
+  the C step and ``fw_step``: every command and the whole state after every sample; the
+  anti-windup trials (:mod:`firmware.sil_windup`), and both on a delay-0 calibration
+  (:mod:`firmware.sil_delay0`);
+* ``refusals`` (:mod:`firmware.sil_refusals`): every refusal path of the checks and inits,
+  one rule broken at a time, the model's verdict beside where it has the check;
+* ``e2e`` (:mod:`firmware.sil_e2e`): the E2E functions directly, every status, against
+  the model and ``autosar-e2e``'s CRC verdicts;
 * ``log``: every CAN log given (by default the checkout's ``tests/files/golden_*.log.gz``)
   through the C receive path, as the ECU node feeds it (RunControl START resets it,
   SensorData frames during the run), every answer compared byte for byte with the logged
