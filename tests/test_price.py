@@ -66,7 +66,7 @@ def test_every_row_runs_the_controller_it_names():
             assert cfg.laser.fail_at_s == row.laser_fail_at_s
             assert cfg.profile.name == SCENARIOS[i]
             if row.laser:
-                assert cfg.controller is ControllerKind.FLOAT and cal is None
+                assert cfg.controller is ControllerKind.FIXED and cal is None
             else:
                 assert cfg.controller is ControllerKind.FIXED
                 assert cal is raised_calibration(row.ref_raise_m)

@@ -138,7 +138,7 @@ def row_figures(row: PriceRow, records: Sequence[dict[str, Any]]) -> dict[str, A
     peak = values("accel_amplitude_g")
     after = row.reference_m(after_failure=row.laser_fail_at_s is not None)
     return {
-        "row": row.name, "controller": "float reference" if row.laser else "firmware",
+        "row": row.name, "controller": "firmware",
         "reference_mm": row.reference_m() * 1e3, "reference_after_failure_mm": after * 1e3,
         "samples": len(records), "ran": len(ok), "stalled": stalls,
         "stall_probability": stalls / len(ok) if ok else None, "stall_ci95": [low, high],
