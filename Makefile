@@ -15,7 +15,7 @@ ECU       ?=
 RUN_ARGS   = $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(DURATION),--duration $(DURATION)) \
              $(if $(HOLD),--hold $(HOLD))
 
-.PHONY: setup test test-vcan lint hil hil-vm cosim check report bench campaign pil clean
+.PHONY: setup vcan-ready vcan-ready-vm test test-vcan lint hil hil-vm cosim check report bench campaign pil clean
 
 setup: $(STAMP)
 
@@ -25,14 +25,24 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $@
 
+# vcan0's route made ready first, with the system's python3 (hil/run/vcan_ready.py, the door's
+# decision): on the VM route what needs no root (virtme-ng, the kernel, in ~/.cache/porpoise-vm)
+# installs itself for any user, root installs everything, and a user who lacks a system package
+# gets one line with the exact sudo command and exit 2, before the venv or anything else.
+vcan-ready:
+	@python3 -m hil.run.vcan_ready
+
+vcan-ready-vm:
+	@python3 -m hil.run.vcan_ready --vm always
+
 # pytest exits 5 when it collected no test: that is a failure of the suite, not a pass.
 # The SocketCAN tests run alone afterwards: they boot a VM where the kernel has no CAN,
 # and sharing the two cores with the parallel suite slows both down.
-test: setup
+test: vcan-ready setup
 	$(PY) -m pytest -n auto -m "not vcan"
 	$(PY) -m pytest -m vcan
 
-test-vcan: setup
+test-vcan: vcan-ready setup
 	$(PY) -m pytest -m vcan
 
 # cppcheck with its MISRA C:2012 addon on the C firmware (installed with apt-get when missing
@@ -49,10 +59,10 @@ HIL_ARGS = $(RUN_ARGS) $(if $(MODE),--mode $(MODE)) $(if $(ECU),--ecu-impl $(ECU
 # `make hil INJECT=drop:4` (or any fault of `porpoise faults --help`, docs/faults.md) runs that
 # one fault through the fault layer on vcan0 instead, and judges the reaction.
 INJECT    ?=
-hil: setup
+hil: vcan-ready setup
 	$(if $(INJECT),$(PORPOISE) faults --channel vcan0 --only '$(INJECT)',$(PORPOISE) hil $(HIL_ARGS))
 
-hil-vm: setup
+hil-vm: vcan-ready-vm setup
 	$(PORPOISE) hil $(HIL_ARGS) --vm always
 
 # The in-process co-simulation alone (no CAN), fast.

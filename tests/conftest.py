@@ -24,28 +24,19 @@ def study_checks():
 def vcan_session(tmp_path_factory):
     """Every step of tests/vcan_session.py, run once where vcan0 is up (one VM boot here).
 
-    The route is chosen by the door every command takes (hil/run/vcan.py). Skipped only
-    where the VM is needed, we are not root, and its tools are missing (the VM script then
-    prints the commands that install them).
+    The route is chosen, and the VM made ready, by the door every command takes
+    (hil/run/vcan.py): the VM's user part installs itself for any user; a user who lacks a
+    system package gets the door's one ``sudo`` line as this fixture's error (``make test``
+    stops on it before anything, ``make vcan-ready``), never a skip.
     """
-    import subprocess
     import sys
 
     from vcan_session import ROOT, VcanSession, finish_on_host, guest_script
 
-    from hil.run import vcan
+    from hil.run import vcan, vm_run
 
     said: list[str] = []
     door = vcan.open_door("vcan0", policy=vcan.VmPolicy.AUTO, progress=said.append)
-    if not door.on_host and os.geteuid() != 0:
-        from importlib.resources import as_file, files
-
-        with as_file(files("hil.run") / vcan.VM_SCRIPT_NAME) as script:
-            check = subprocess.run(["bash", str(script), "--check"], capture_output=True,
-                                   text=True)
-        if check.returncode != 0:
-            pytest.skip("no vcan0, not root, and the VM tools are missing: "
-                        + check.stderr.strip()[-300:])
     from hil.bench.c_pingpong import build_c_pingpong
     from hil.run.c_ecu_process import c_ecu_executable
 
@@ -54,7 +45,7 @@ def vcan_session(tmp_path_factory):
     env = {"MPLCONFIGDIR": str(out / ".mpl"),
            "C_PINGPONG": str(build_c_pingpong())}  # built here: the guest's tree is read-only
     c_ecu_executable()  # in the build cache, where the guest's `porpoise ecu --impl c` finds it
-    _, done = vcan.run_where_vcan(
+    _, done = vm_run.run_where_vcan(
         ["bash", str(out / "session.sh")], channel="vcan0", policy=vcan.VmPolicy.AUTO,
         rwdirs=[out], env=env, timeout_s=3600,
         progress=said.append, cwd=ROOT, capture=True)

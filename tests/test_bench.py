@@ -283,7 +283,7 @@ def test_the_guests_c_executables_are_built_before_the_boot(monkeypatch, missing
     from firmware.build import ToolMissingError
     from hil.bench import c_pingpong, vcan
     from hil.run import c_ecu_process
-    from hil.run import vcan as door
+    from hil.run import vm_run as door
 
     events: list[str] = []
 

@@ -16,10 +16,20 @@ from pathlib import Path
 
 import pytest
 
-from hil.run import vcan
+from hil.run import vcan, vm_run
 from hil.run.vcan import Door, HostProbe, NoKernelCanError, Route, VmPolicy, choose
 
 TOOLS_FOUND = {"modprobe": "/sbin/modprobe", "ip": "/sbin/ip"}
+
+
+@pytest.fixture(autouse=True)
+def vm_tools_ready(monkeypatch):
+    """The VM route's tools count as ready: no test here installs anything (the decision of
+    what the VM lacks is tests/test_vcan_vm_needs.py's)."""
+    asked: list[str] = []
+    monkeypatch.setattr(vcan, "ensure_vm_tools", lambda **kw: asked.append("ensure"))
+    return asked
+
 NO_TOOLS: dict[str, str | None] = {"modprobe": None, "ip": None}
 
 
@@ -101,7 +111,7 @@ def test_tools_in_sbin_are_found_on_a_users_path(tmp_path, monkeypatch):
     assert vcan.find_tool("modprobe", path=str(user_path)) is None
 
 
-def test_a_creation_that_fails_falls_through_to_the_vm(tmp_path, monkeypatch):
+def test_a_creation_that_fails_falls_through_to_the_vm(tmp_path, monkeypatch, vm_tools_ready):
     stubs = tmp_path / "stubs"
     _stub(stubs, "modprobe", exit_code=1, message="modprobe: FATAL: Module vcan not found")
     _stub(stubs, "ip", exit_code=2, message='Error: Unknown device type.')
@@ -112,6 +122,7 @@ def test_a_creation_that_fails_falls_through_to_the_vm(tmp_path, monkeypatch):
     door = vcan.open_door("vcan0", policy=VmPolicy.AUTO, progress=said.append, probe=p)
     assert door.route is Route.VM and "Module vcan not found" in door.reason
     assert said and "throwaway VM" in said[-1]
+    assert vm_tools_ready == ["ensure"]  # the VM route is made ready by the door itself
     with pytest.raises(NoKernelCanError, match="Module vcan not found"):
         vcan.open_door("vcan0", policy=VmPolicy.NEVER, progress=said.append, probe=p)
 
@@ -137,7 +148,7 @@ def bare_host(tmp_path, monkeypatch):
     monkeypatch.setattr(vcan, "SBIN_DIRS", ())
     monkeypatch.setattr(vcan, "SYS_ROOT", _host(tmp_path, kernel_module=False))
     recorder = VmRecorder()
-    monkeypatch.setattr(vcan, "run_in_vm", recorder)
+    monkeypatch.setattr(vm_run, "run_in_vm", recorder)
     return recorder
 
 
@@ -174,7 +185,7 @@ class FakeGuest(VmRecorder):
 def test_porpoise_hil_takes_the_vm_and_finishes_on_the_host(bare_host, tmp_path, monkeypatch,
                                                              capsys):
     guest = FakeGuest()
-    monkeypatch.setattr(vcan, "run_in_vm", guest)
+    monkeypatch.setattr(vm_run, "run_in_vm", guest)
     out = tmp_path / "o"
     assert _porpoise(["hil", "--scenario", "barcelona-straight", "--hold", "1.1",
                       "--duration", "0.02", "--out", str(out), "--json"]) == 0
@@ -218,9 +229,15 @@ def test_the_benchs_vcan_segments_take_the_vm(bare_host):
 
 
 def test_the_vm_command_runs_the_shipped_script_without_deciding_again(tmp_path):
-    cmd = vcan.vm_command(Path("/pkg/vcan-vm.sh"), ["true"], rwdirs=[tmp_path], env={"A": "1"},
-                          timeout_s=60, cwd=tmp_path)
-    assert cmd[:3] == ["bash", "/pkg/vcan-vm.sh", "--force-vm"]
+    from hil.run.vm_probe import VmProbe
+
+    vm = VmProbe(is_root=False, machine="x86_64", present=frozenset(), cache=tmp_path / "c",
+                 kernel=tmp_path / "c" / "vmlinuz-6", has_apt=True)
+    cmd = vm_run.vm_command(Path("/pkg/vcan-vm.sh"), ["true"], vm=vm, rwdirs=[tmp_path],
+                            env={"A": "1"}, timeout_s=60, cwd=tmp_path)
+    assert cmd[:2] == ["bash", "/pkg/vcan-vm.sh"]
+    assert cmd[cmd.index("--kernel") + 1] == str(vm.kernel)  # the door found it, not the script
+    assert cmd[cmd.index("--cache") + 1] == str(vm.cache)
     assert cmd[-2:] == ["--", "true"] and f"--rwdir={tmp_path}" not in cmd
 
 

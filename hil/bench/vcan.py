@@ -317,7 +317,8 @@ def bench_hil_vs_pingpong(*, progress: Callable[[str], None],
                           timeout_s: float = 4800.0) -> dict[str, Any]:
     """Run :func:`guest` where vcan0 is up (the VM here); never raises for a failed run."""
     from hil.errors import HilError
-    from hil.run.vcan import VmPolicy, run_where_vcan
+    from hil.run.vcan import VmPolicy
+    from hil.run.vm_run import run_where_vcan
 
     with tempfile.TemporaryDirectory(prefix="porpoise-bench-vcan-") as tmp:
         folder = Path(tmp)

@@ -62,7 +62,8 @@ def _vm_argv(args: argparse.Namespace) -> list[str]:
 
 def _run(args: argparse.Namespace) -> int:
     from hil.logs.play import play
-    from hil.run.vcan import open_door, rerun_in_vm
+    from hil.run.vcan import open_door
+    from hil.run.vm_run import rerun_in_vm
 
     if args.interface == "socketcan":
         door = open_door(args.channel or "vcan0", policy=VmPolicy(args.vm), progress=progress)

@@ -2,9 +2,10 @@
 
 * ``porpoise vcan [--json]``: which route a command would take now, and why (nothing is
   created or booted);
-* ``porpoise vcan --install``: install what the VM route needs (as root: Debian packages;
-  as a user: virtme-ng and a kernel in ``~/.cache/porpoise-vm``, printing the ``sudo``
-  line for the rest);
+* ``porpoise vcan --install``: install what the route chosen needs (nothing for a host
+  route; for the VM: virtme-ng and a kernel in ``~/.cache/porpoise-vm`` for any user, the
+  Debian packages as root; as a user without them, one line on stderr with the exact
+  ``sudo`` command and exit 2, nothing installed);
 * ``porpoise vcan [--rwdir DIR]... -- COMMAND [ARGS...]``: run COMMAND where vcan0 is up, on
   the host or inside one VM boot, and exit with its exit code.
 """
@@ -32,7 +33,9 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--channel", default="vcan0", help="the interface (default vcan0)")
     p.add_argument("--vm", choices=[v.value for v in VmPolicy], default=VmPolicy.AUTO.value,
                    help="whether the VM route may (always: must) be taken")
-    p.add_argument("--install", action="store_true", help="install what the VM needs")
+    p.add_argument("--install", action="store_true",
+                   help="install what the route needs (the VM's: as a user, its user part; "
+                   "root's part is named in one sudo line, exit 2)")
     p.add_argument("--rwdir", action="append", type=Path, default=[],
                    help="a folder the VM may write (repeatable; COMMAND only)")
     p.add_argument("--timeout", type=float, default=RUN_TIMEOUT_S, help="COMMAND [s]")
@@ -44,15 +47,18 @@ def add_subparser(subparsers: Subparsers) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from hil.run import vcan
+    from hil.run.vm_run import run_where_vcan
 
     command = args.command_argv[1:] if args.command_argv[:1] == ["--"] else args.command_argv
     if args.install:
-        return vcan.install_vm_tools()
+        done = vcan.install_vm_tools(args.channel, policy=VmPolicy(args.vm), progress=progress)
+        emit(done, as_json=args.json, text=metrics_text(done))
+        return 0
     if command:
-        _, done = vcan.run_where_vcan(command, channel=args.channel,
-                                      policy=VmPolicy(args.vm), rwdirs=args.rwdir, env={},
-                                      timeout_s=args.timeout, progress=progress)
-        return done.returncode
+        _, ran = run_where_vcan(command, channel=args.channel, policy=VmPolicy(args.vm),
+                                rwdirs=args.rwdir, env={}, timeout_s=args.timeout,
+                                progress=progress)
+        return ran.returncode
     rep = vcan.door_report(args.channel, policy=VmPolicy(args.vm))
     emit(rep, as_json=args.json, text=metrics_text(rep))
     return 0

@@ -79,7 +79,8 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
     """The suite (or the ``--only`` faults): the JSON report and the markdown table; an
     ``int`` is the exit code of a run done in the VM."""
     from hil.run.run_config import calibration_from
-    from hil.run.vcan import VmPolicy, open_door, rerun_in_vm
+    from hil.run.vcan import VmPolicy, open_door
+    from hil.run.vm_run import rerun_in_vm
 
     if args.list:
         return catalogue()

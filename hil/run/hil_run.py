@@ -33,7 +33,8 @@ from hil.run.defaults import FinishAt
 from hil.run.finish import finish_run, read_summary, write_summary
 from hil.run.logger import RunLogger, loop_frames_per_s, rcvbuf_for
 from hil.run.run_dir import new_run_dir, point_latest
-from hil.run.vcan import VmPolicy, open_door, rerun_in_vm
+from hil.run.vcan import VmPolicy, open_door
+from hil.run.vm_run import rerun_in_vm
 
 
 class NodeFailedError(HilError):

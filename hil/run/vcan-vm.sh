@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # Run a command inside a throwaway QEMU (TCG, no KVM) guest, started with virtme-ng, where a
 # real SocketCAN vcan0 is up: for kernels without CAN (this project's machines, WSL2).
-# Whether a command needs the VM at all is decided once, in Python (hil/run/vcan.py, the
-# one door to vcan0): this script does not look at the host's vcan. See docs/vcan-vm.md.
+# Whether a command needs the VM at all, and what the VM lacks here, is decided once, in
+# Python (hil/run/vcan.py, the one door to vcan0): this script neither looks at the host's
+# vcan nor decides what to install; it installs the pieces it is named and boots the VM.
+# `porpoise vcan` is the way to call it. See docs/vcan-vm.md.
 #
-#   vcan-vm.sh [OPTIONS] -- COMMAND [ARGS...]   run COMMAND in the VM (cwd: --cwd, or here)
-#   vcan-vm.sh --check                          report what the VM needs (exit 0/1)
-#   vcan-vm.sh --install                        install what the VM needs
+#   vcan-vm.sh --kernel VMLINUZ [OPTIONS] -- COMMAND [ARGS...]   run COMMAND in the VM
+#   vcan-vm.sh [--apt-update] [--install-packages "P..."] [--install-vng] [--install-kernel]
 #
-# Exit code: COMMAND's; 2 = something is missing and we may not install it (not root);
-# 124 = timed out; 125 = the VM or vcan0 could not be brought up; 64 = bad usage.
+# Exit code: COMMAND's; 124 = timed out; 125 = the VM or vcan0 could not be brought up, or an
+# installation failed; 64 = bad usage.
 set -euo pipefail
 
 PROG=vcan-vm.sh
@@ -17,23 +18,25 @@ SELF="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/$PROG"
 WORKDIR="$PWD"
 : "${HOME:=$(getent passwd "$(id -u)" 2>/dev/null | cut -d: -f6 || true)}"
 : "${HOME:=/tmp}"
-CACHE="${VCAN_VM_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/porpoise-vm}"
-VNG_VENV="$CACHE/vng-venv"
+CACHE="${VCAN_VM_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/porpoise-vm}"   # or --cache
 VNG_SPEC="${VCAN_VM_VNG_SPEC:-virtme-ng==1.42}"     # the version this script was tested with
 PRUNE_KERNEL="${VCAN_VM_PRUNE:-1}"                  # drop module trees a vcan guest never loads
 
 usage() {
     cat <<'EOF'
-usage: vcan-vm.sh [OPTIONS] -- COMMAND [ARGS...]
-       vcan-vm.sh --check
-       vcan-vm.sh --install
+usage: vcan-vm.sh --kernel VMLINUZ [OPTIONS] -- COMMAND [ARGS...]
+       vcan-vm.sh [--cache DIR] [--apt-update] [--install-packages "PKG ..."]
+                  [--install-vng] [--install-kernel]
 
 Runs COMMAND (in --cwd DIR, default the current folder) inside a throwaway QEMU/virtme-ng
 guest that sees the host file system read-only and has vcan0 up (txqueuelen 1000, CAN FD
-MTU), and exits with COMMAND's exit code. `porpoise` decides whether the VM is needed
-(vcan0 on the host is used first); this script always boots it.
+MTU), and exits with COMMAND's exit code. `porpoise vcan` decides whether the VM is needed
+(vcan0 on the host is used first) and what it lacks; this script installs what it is
+named and boots the VM (`porpoise vcan --install`, `porpoise vcan -- COMMAND`).
 
 options:
+  --kernel VMLINUZ  the kernel image to boot (the door finds it: cache, /boot, VCAN_VM_KERNEL)
+  --cache DIR       the user cache: virtme-ng venv, unpacked kernel (default ~/.cache/porpoise-vm)
   --rwdir DIR       let the guest write DIR (repeatable; created if missing)
   --env NAME=VALUE  set an environment variable for COMMAND in the guest (repeatable;
                     the guest gets the host's PATH but not its other variables)
@@ -44,12 +47,13 @@ options:
   --memory SIZE     guest memory (default 2G)
   --cpus N          guest vCPUs (default: host cores, at most 4)
   --verbose         show the guest's boot console on stderr
-  --check           report what is missing; exit 0 if a run can start, 1 if not
-  --install         install what is missing (apt packages need root)
+  --apt-update      apt-get update (root)
+  --install-packages "PKG ..."  apt-get install these Debian packages (root)
+  --install-vng     virtme-ng into DIR/vng-venv (no root)
+  --install-kernel  the kernel of linux-image-<arch>, unpacked into DIR/kernel-<ver> (no root)
   -h, --help        this text
 
-environment: VCAN_VM_CACHE (default ~/.cache/porpoise-vm), VCAN_VM_KERNEL (a vmlinuz to
-boot instead of the cached Debian kernel), VCAN_VM_VNG_SPEC (pip spec, default
+environment: VCAN_VM_CACHE (default ~/.cache/porpoise-vm), VCAN_VM_VNG_SPEC (pip spec, default
 virtme-ng==1.42), VCAN_VM_PRUNE=0 (keep all kernel modules when unpacking),
 VCAN_VM_9P_CACHE (9p cache mode of the guest's root, default loose; none = virtme's).
 EOF
@@ -63,6 +67,11 @@ MODE=run
 
 USE_KVM=0
 VERBOSE=0
+KIMG=""            # the kernel image vng boots
+APT_UPDATE=0
+APT_PACKAGES=""
+INSTALL_VNG=0
+INSTALL_KERNEL=0
 TIMEOUT=1800
 MEMORY=2G
 CPUS=""
@@ -71,12 +80,13 @@ GUEST_ENV=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --) shift; break ;;
-        --check) MODE=check ;;
-        --install) MODE=install ;;
+        --apt-update) MODE=install APT_UPDATE=1 ;;
+        --install-vng) MODE=install INSTALL_VNG=1 ;;
+        --install-kernel) MODE=install INSTALL_KERNEL=1 ;;
         --force-vm) ;;   # the only mode there is
         --kvm) USE_KVM=1 ;;
         --verbose|-v) VERBOSE=1 ;;
-        --rwdir|--timeout|--memory|--cpus|--env|--cwd)
+        --rwdir|--timeout|--memory|--cpus|--env|--cwd|--kernel|--cache|--install-packages)
             [ $# -ge 2 ] || die 64 "$1 needs a value (see --help)"
             case "$1" in
                 --rwdir) RWDIRS+=("$2") ;;
@@ -85,6 +95,9 @@ while [ $# -gt 0 ]; do
                 --cpus) CPUS="$2" ;;
                 --env) GUEST_ENV+=("$2") ;;
                 --cwd) WORKDIR="$2" ;;
+                --kernel) KIMG="$2" ;;
+                --cache) CACHE="$2" ;;
+                --install-packages) MODE=install APT_PACKAGES="$2" ;;
             esac
             shift ;;
         --rwdir=*) RWDIRS+=("${1#*=}") ;;
@@ -93,6 +106,8 @@ while [ $# -gt 0 ]; do
         --cpus=*) CPUS="${1#*=}" ;;
         --env=*) GUEST_ENV+=("${1#*=}") ;;
         --cwd=*) WORKDIR="${1#*=}" ;;
+        --kernel=*) KIMG="${1#*=}" ;;
+        --cache=*) CACHE="${1#*=}" ;;
         -h|--help) usage; exit 0 ;;
         *) die 64 "unknown option '$1' (COMMAND goes after --; see --help)" ;;
     esac
@@ -107,6 +122,8 @@ if [ "$MODE" = run ] && [ $# -eq 0 ]; then
     usage >&2
     die 64 "no COMMAND given (put it after --)"
 fi
+[[ "$APT_PACKAGES" =~ ^[a-z0-9.+\ -]*$ ]] || die 64 "--install-packages wants Debian package names, got '$APT_PACKAGES'"
+VNG_VENV="$CACHE/vng-venv"
 if [ -z "$CPUS" ]; then
     CPUS=$(nproc 2>/dev/null || echo 2)
     [ "$CPUS" -le 4 ] || CPUS=4
@@ -117,28 +134,20 @@ IS_ROOT=0
 export PATH="$PATH:/usr/sbin:/sbin"
 
 case "$(uname -m)" in
-    x86_64) QEMU_BIN=qemu-system-x86_64 QEMU_PKG=qemu-system-x86 KMETA=linux-image-amd64 ;;
-    aarch64) QEMU_BIN=qemu-system-aarch64 QEMU_PKG=qemu-system-arm KMETA=linux-image-arm64 ;;  # untested
-    *) QEMU_BIN="" QEMU_PKG="" KMETA="" ;;
+    x86_64) KMETA=linux-image-amd64 ;;
+    aarch64) KMETA=linux-image-arm64 ;;  # untested
+    *) KMETA="" ;;
 esac
 
-# ------------------------------------------------------------------ what the VM needs
-APT_MISSING=()     # Debian packages to install
-USER_MISSING=()    # things we install without root: "vng", "kernel"
-KIMG=""            # the kernel image vng boots
-
-have_pkg() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q 'install ok installed'; }
-
-find_cached_kernel() {
-    local d best=""
+# ------------------------------------------------------------------ kernels
+find_cached_kernel() {   # a complete kernel already in the cache (another install's)
+    local d v
     for d in "$CACHE"/kernel-*/.complete; do
         [ -e "$d" ] || continue
-        best="$(dirname "$d")"
+        v="$(dirname "$d")"; v="${v##*/kernel-}"
+        [ -r "$CACHE/kernel-$v/boot/vmlinuz-$v" ] && KIMG="$CACHE/kernel-$v/boot/vmlinuz-$v"
     done
-    [ -n "$best" ] || return 1
-    local v="${best##*/kernel-}"
-    [ -r "$best/boot/vmlinuz-$v" ] || return 1
-    KIMG="$best/boot/vmlinuz-$v"
+    [ -n "$KIMG" ]
 }
 
 find_boot_kernel() {   # a kernel installed in /boot whose modules include vcan
@@ -151,71 +160,6 @@ find_boot_kernel() {   # a kernel installed in /boot whose modules include vcan
         fi
     done
     return 1
-}
-
-find_kernel() {
-    if [ -n "${VCAN_VM_KERNEL:-}" ]; then
-        [ -r "$VCAN_VM_KERNEL" ] || die 125 "VCAN_VM_KERNEL=$VCAN_VM_KERNEL is not a readable file"
-        KIMG="$VCAN_VM_KERNEL"
-        return 0
-    fi
-    find_cached_kernel || find_boot_kernel
-}
-
-collect_missing() {
-    APT_MISSING=()
-    USER_MISSING=()
-    [ -n "$QEMU_BIN" ] || die 125 "unsupported machine $(uname -m) (x86_64 is tested, aarch64 may work)"
-    command -v "$QEMU_BIN" >/dev/null || APT_MISSING+=("$QEMU_PKG")
-    if command -v dpkg-query >/dev/null; then
-        have_pkg busybox-static || APT_MISSING+=(busybox-static)
-    elif ! command -v busybox >/dev/null; then
-        APT_MISSING+=(busybox-static)
-    fi
-    # kmod: depmod on the host, modprobe in the guest (whose root is the host's /).
-    { command -v modprobe >/dev/null && command -v depmod >/dev/null; } || APT_MISSING+=(kmod)
-    # virtme-ng's init finds its stdout/stderr/exit-code ports through udev's symlinks;
-    # without udevd the command's output is lost and the exit code is always 255.
-    { [ -x /lib/systemd/systemd-udevd ] || [ -x /usr/lib/systemd/systemd-udevd ] \
-        || command -v udevd >/dev/null; } || APT_MISSING+=(udev)
-    command -v ip >/dev/null || APT_MISSING+=(iproute2)
-    command -v file >/dev/null || APT_MISSING+=(file)          # vng reads the kernel version
-    command -v cansend >/dev/null || APT_MISSING+=(can-utils)  # candump/cansend for debugging
-    if ! [ -x "$VNG_VENV/bin/vng" ]; then
-        command -v python3 >/dev/null || APT_MISSING+=(python3)
-        if command -v python3 >/dev/null && ! python3 -c 'import venv, ensurepip' 2>/dev/null; then
-            APT_MISSING+=(python3-venv)
-        fi
-        USER_MISSING+=(vng)
-    fi
-    if ! find_kernel; then
-        command -v dpkg-deb >/dev/null || APT_MISSING+=(dpkg)
-        USER_MISSING+=(kernel)
-    fi
-}
-
-print_commands() {   # the exact commands a user without root runs
-    local sudo=""
-    [ "$IS_ROOT" = 1 ] || sudo="sudo "
-    log "to install what is missing, run:"
-    if [ ${#APT_MISSING[@]} -gt 0 ]; then
-        if command -v apt-get >/dev/null; then
-            printf '    %sapt-get update && %sapt-get install -y --no-install-recommends %s\n' \
-                "$sudo" "$sudo" "${APT_MISSING[*]}" >&2
-        else
-            printf '    (no apt-get: install the equivalents of the Debian packages %s)\n' \
-                "${APT_MISSING[*]}" >&2
-        fi
-    fi
-    local u
-    for u in ${USER_MISSING[@]+"${USER_MISSING[@]}"}; do
-        case "$u" in
-            vng) printf '    python3 -m venv %q && %q/bin/pip install %q\n' \
-                    "$VNG_VENV" "$VNG_VENV" "$VNG_SPEC" >&2 ;;
-            kernel) printf '    %q --install    # (no root needed) apt-get download + dpkg-deb -x %s into %q\n' \
-                    "$SELF" "$KMETA's kernel" "$CACHE" >&2 ;;
-        esac
-    done
 }
 
 # ------------------------------------------------------------------ installing
@@ -244,11 +188,13 @@ quiet_run() {
 }
 
 install_apt() {
-    [ ${#APT_MISSING[@]} -gt 0 ] || return 0
+    [ -n "$APT_PACKAGES" ] || return 0
+    local pkgs
+    read -r -a pkgs <<< "$APT_PACKAGES"
     apt_update_once
-    log "apt-get install ${APT_MISSING[*]} (about 20 MB to download, 95 MB on disk)"
-    quiet_run "apt-get install ${APT_MISSING[*]}" env DEBIAN_FRONTEND=noninteractive \
-        apt-get install -y -q --no-install-recommends "${APT_MISSING[@]}" || exit 125
+    log "apt-get install ${pkgs[*]} (all of them: about 20 MB to download, 95 MB on disk)"
+    quiet_run "apt-get install ${pkgs[*]}" env DEBIAN_FRONTEND=noninteractive \
+        apt-get install -y -q --no-install-recommends "${pkgs[@]}" || exit 125
 }
 
 install_vng() {
@@ -324,8 +270,8 @@ install_kernel_unpacked() {
 }
 
 install_kernel() {
-    find_kernel && return 0
-    install_kernel_unpacked && find_kernel && return 0
+    find_cached_kernel && return 0
+    install_kernel_unpacked && find_cached_kernel && return 0
     if [ "$IS_ROOT" = 1 ] && command -v apt-get >/dev/null; then
         log "NOTE: could not unpack a kernel into $CACHE; installing $KMETA into /boot instead"
         apt_update_once
@@ -334,40 +280,25 @@ install_kernel() {
         find_boot_kernel || die 125 "$KMETA is installed but no /boot/vmlinuz-* with vcan.ko was found"
         return 0
     fi
-    die 2 "could not get a kernel with vcan.ko; as root run: apt-get install $KMETA"
+    die 125 "could not get a kernel with vcan.ko; as root run: apt-get install $KMETA"
 }
 
-# Install what is missing; without root, print the commands and exit 2.
-ensure_vm_tools() {
-    collect_missing
-    [ ${#APT_MISSING[@]} -eq 0 ] && [ ${#USER_MISSING[@]} -eq 0 ] && return 0
-    if [ "$IS_ROOT" != 1 ]; then
-        if [ "$MODE" = install ] && [ ${#APT_MISSING[@]} -eq 0 ]; then
-            :   # user-level parts only: no root needed
-        else
-            local all=(${APT_MISSING[@]+"${APT_MISSING[@]}"} ${USER_MISSING[@]+"${USER_MISSING[@]}"})
-            log "missing for the VM: ${all[*]}"
-            print_commands
-            if [ "$MODE" = install ] && [ ${#APT_MISSING[@]} -gt 0 ]; then
-                log "(then run $PROG --install again)"
-            fi
-            exit 2
-        fi
+# Install the pieces named on the command line (the door decided which), one install at a
+# time per cache: a second one waits for the first, whose pieces it then finds in place.
+install_named() {
+    if { [ "$APT_UPDATE" = 1 ] || [ -n "$APT_PACKAGES" ]; } && [ "$IS_ROOT" != 1 ]; then
+        die 64 "--apt-update and --install-packages need root (the door prints the sudo line)"
     fi
     local lock="$CACHE/.lock"
     mkdir -p "$CACHE"
     if command -v flock >/dev/null; then
         exec 9>"$lock"
-        flock -w 900 9 || die 125 "another $PROG --install holds $lock"
-        collect_missing   # another run may have installed things while we waited
+        flock -w 900 9 || die 125 "another $PROG install holds $lock"
     fi
+    if [ "$APT_UPDATE" = 1 ]; then apt_update_once; fi
     install_apt
-    install_vng
-    install_kernel
-    collect_missing
-    if [ ${#APT_MISSING[@]} -gt 0 ] || [ ${#USER_MISSING[@]} -gt 0 ]; then
-        die 125 "still missing after installing: ${APT_MISSING[*]-} ${USER_MISSING[*]-}"
-    fi
+    if [ "$INSTALL_VNG" = 1 ]; then install_vng; fi
+    if [ "$INSTALL_KERNEL" = 1 ]; then install_kernel; fi
     exec 9>&-
 }
 
@@ -510,25 +441,15 @@ PYEOF
 
 # ------------------------------------------------------------------ main
 case "$MODE" in
-    check)
-        collect_missing
-        [ ${#APT_MISSING[@]} -eq 0 ] || log "missing Debian packages: ${APT_MISSING[*]}"
-        [[ " ${USER_MISSING[*]-} " != *" vng "* ]] || log "missing: virtme-ng in $VNG_VENV"
-        [[ " ${USER_MISSING[*]-} " != *" kernel "* ]] || log "missing: a kernel with vcan.ko (none in $CACHE or /boot)"
-        if [ ${#APT_MISSING[@]} -eq 0 ] && [ ${#USER_MISSING[@]} -eq 0 ]; then
-            log "VM: ready (vng $VNG_VENV/bin/vng, kernel $KIMG, qemu $(command -v "$QEMU_BIN"))"
-            [ -e /dev/kvm ] && log "note: /dev/kvm exists; --kvm may be much faster where KVM works (on this project's machines it fails or hangs)"
-            exit 0
-        fi
-        print_commands
-        exit 1 ;;
     install)
-        ensure_vm_tools
-        log "VM ready: kernel $KIMG; virtme-ng $("$VNG_VENV/bin/vng" --version 2>/dev/null | awk '{print $NF}') in $VNG_VENV"
+        install_named
+        log "installed what was asked${KIMG:+ (kernel $KIMG)}"
         exit 0 ;;
     run)
         [ -d "$WORKDIR" ] || die 64 "--cwd $WORKDIR is not a folder"
         WORKDIR="$(cd "$WORKDIR" && pwd)"
-        ensure_vm_tools
+        [ -n "$KIMG" ] || die 64 "--kernel VMLINUZ is needed (porpoise vcan -- COMMAND finds it)"
+        [ -r "$KIMG" ] || die 125 "--kernel $KIMG is not readable"
+        [ -x "$VNG_VENV/bin/vng" ] || die 125 "no virtme-ng in $VNG_VENV (porpoise vcan --install puts it there)"
         run_in_vm "$@" ;;
 esac

@@ -7,19 +7,24 @@ Three routes, tried in this order:
 2. :attr:`Route.HOST_CREATE`: we are root, the kernel has the vcan module and ``modprobe``
    and ``ip`` are found: ``modprobe vcan``, ``ip link add dev vcan0 type vcan``, up;
 3. :attr:`Route.VM`: a throwaway QEMU guest with a real vcan0 (``hil/run/vcan-vm.sh``,
-   shipped with the package). As root it installs what the VM needs; otherwise it prints
-   the exact commands and exits 2.
+   shipped with the package, run by :mod:`hil.run.vm_run`).
 
 A missing ``modprobe``, ``ip`` or kernel module, or a creation that fails, is a reason to
 take the next route, never an exception; ``--vm never`` turns the VM route into a
 :class:`NoKernelCanError` that names the commands a user could run. The tools are looked up
 on ``PATH`` plus ``/usr/sbin`` and ``/sbin``, which Debian leaves out of a user's PATH.
 
-The shell script only boots the VM (``--force-vm``): it does not decide again.
+What the VM route needs is decided here too, once (:func:`vm_needs`, from the facts of
+:class:`~hil.run.vm_probe.VmProbe`): the system packages only root may install (QEMU, kmod,
+busybox-static, udev, ...) and the user pieces any user may (the virtme-ng venv, the
+kernel unpacked into the cache). :func:`ensure_vm_tools` installs what it may before
+anything else starts, and otherwise stops with one line naming the exact ``sudo`` command
+(:class:`VmToolsMissingError`, exit 2). The shell script only installs the pieces it is
+given and boots the VM: it does not decide again.
 
-Entry points: :func:`open_door` (decide, and bring vcan0 up on the host where that is the
-route), :func:`run_where_vcan` (a command where vcan0 is up: on the host or in one VM boot),
-:func:`rerun_in_vm` (a ``porpoise`` command again inside the VM).
+Entry points: :func:`open_door` (decide, bring vcan0 up on the host where that is the
+route, or make the VM ready), :func:`install_vm_tools` (``porpoise vcan --install``);
+running a command there is :mod:`hil.run.vm_run`'s.
 """
 
 from __future__ import annotations
@@ -28,7 +33,6 @@ import enum
 import os
 import shutil
 import subprocess
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib.resources import as_file, files
@@ -36,6 +40,7 @@ from importlib.resources.abc import Traversable
 from pathlib import Path
 
 from hil.errors import HilError
+from hil.run.vm_probe import Piece, VmProbe
 
 SBIN_DIRS = ("/usr/sbin", "/sbin")
 """Where modprobe and ip live on Debian; not on a non-root user's default PATH."""
@@ -46,6 +51,23 @@ SYS_ROOT = Path("/")
 """Where :meth:`HostProbe.read` looks for ``sys/`` and ``lib/modules`` by default."""
 EXIT_TIMEOUT = 124
 """The exit code of a command stopped by its timeout (timeout(1)'s, as the VM script's)."""
+QEMU_PACKAGES = {"x86_64": "qemu-system-x86", "aarch64": "qemu-system-arm"}
+"""Debian's QEMU package for each machine (``uname -m``), as :data:`vm_probe.QEMU_BINARIES`."""
+SYSTEM_PACKAGES = {Piece.BUSYBOX: "busybox-static", Piece.KMOD: "kmod", Piece.UDEV: "udev",
+                   Piece.IPROUTE: "iproute2", Piece.FILE: "file", Piece.CAN_UTILS: "can-utils",
+                   Piece.PYTHON_VENV: "python3-venv", Piece.DPKG_DEB: "dpkg"}
+"""The Debian package that brings each system piece (QEMU's is per machine)."""
+ALWAYS_NEEDED = (Piece.QEMU, Piece.BUSYBOX, Piece.KMOD, Piece.UDEV, Piece.IPROUTE, Piece.FILE,
+                 Piece.CAN_UTILS)
+"""System pieces every VM run needs (can-utils: ``canplayer`` of the vcan tests)."""
+USER_PIECES = (Piece.VNG, Piece.KERNEL)
+"""Installed into the cache for any user, no root (``vcan-vm.sh --install-vng``,
+``--install-kernel``)."""
+NEEDED_TO_INSTALL = {Piece.PYTHON_VENV: Piece.VNG, Piece.DPKG_DEB: Piece.KERNEL,
+                     Piece.APT_LISTS: Piece.KERNEL}
+"""System pieces needed only to install a missing user piece: the venv of virtme-ng, and
+``apt-get download`` + ``dpkg-deb -x`` of the kernel."""
+APT_INSTALL = "apt-get install -y --no-install-recommends"
 
 
 class NoKernelCanError(HilError):
@@ -53,7 +75,11 @@ class NoKernelCanError(HilError):
 
 
 class VmScriptError(HilError):
-    """The VM script could not be found in the installed package."""
+    """The VM script could not be found in the installed package, or failed to install."""
+
+
+class VmToolsMissingError(HilError):
+    """The VM route needs system packages, and only root may install them."""
 
 
 class VmPolicy(enum.Enum):
@@ -194,6 +220,111 @@ def choose(probe: HostProbe, *, policy: VmPolicy) -> Door:
     return Door(Route.VM, why, ch)
 
 
+@dataclass(frozen=True)
+class VmNeeds:
+    """What the VM route lacks here: the decision of :func:`vm_needs`."""
+
+    packages: tuple[str, ...]
+    """Debian packages to install (root only)."""
+    apt_update: bool
+    """apt's package lists are empty and the kernel is fetched through them (root only)."""
+    user: tuple[Piece, ...]
+    """User pieces to install into the cache (any user)."""
+    is_root: bool
+    has_apt: bool
+
+    @property
+    def ready(self) -> bool:
+        """Nothing is missing: the VM can boot."""
+        return not (self.packages or self.apt_update or self.user)
+
+    @property
+    def needs_root(self) -> bool:
+        """Something only root may install is missing."""
+        return bool(self.packages or self.apt_update)
+
+    def root_command(self) -> str:
+        """The one command line that installs the root part (``sudo`` unless root)."""
+        sudo = "" if self.is_root else "sudo "
+        if not self.has_apt:
+            return ("(no apt-get here) install the equivalents of the Debian packages "
+                    + " ".join(self.packages))
+        steps = [f"{sudo}apt-get update"] if self.needs_root else []
+        if self.packages:
+            steps.append(f"{sudo}{APT_INSTALL} {' '.join(self.packages)}")
+        return " && ".join(steps)
+
+    def as_dict(self) -> dict[str, object]:
+        """For ``porpoise vcan --json``."""
+        return {"ready": self.ready, "packages": list(self.packages),
+                "apt_update": self.apt_update, "user": [p.value for p in self.user],
+                "root_command": self.root_command() if self.needs_root else None}
+
+
+def vm_needs(probe: VmProbe) -> VmNeeds:
+    """What the VM route lacks on ``probe``'s machine, split into root's and the user's part.
+
+    A system piece that only installs a user piece (python3's venv for virtme-ng, dpkg-deb
+    and apt's lists for the kernel) is needed only while that user piece is missing.
+    """
+    user = tuple(p for p in USER_PIECES if p not in probe.present)
+    wanted = [*ALWAYS_NEEDED, *(p for p, why in NEEDED_TO_INSTALL.items() if why in user)]
+    missing = [p for p in wanted if p not in probe.present]
+    names = {**SYSTEM_PACKAGES, Piece.QEMU: QEMU_PACKAGES[probe.machine]}
+    return VmNeeds(packages=tuple(names[p] for p in missing if p in names),
+                   apt_update=Piece.APT_LISTS in missing, user=user,
+                   is_root=probe.is_root, has_apt=probe.has_apt)
+
+
+def ensure_vm_tools(*, progress: Callable[[str], None]) -> VmProbe:
+    """Install what the VM route lacks, or stop before anything starts; the probe after.
+
+    As root everything is installed; as a user the user pieces are, and a missing system
+    package stops here with the one ``sudo`` line, nothing installed.
+
+    Raises
+    ------
+    VmToolsMissingError
+        Root's part is missing and we are not root (or there is no apt-get).
+    VmScriptError
+        The installation failed, or left something missing.
+    """
+    probe = VmProbe.read(find=find_tool)
+    needs = vm_needs(probe)
+    if needs.ready:
+        return probe
+    if needs.needs_root and not (probe.is_root and probe.has_apt):
+        raise VmToolsMissingError(
+            "no vcan0 here, and the VM that brings one needs system packages: run "
+            f"`{needs.root_command()}`, then this command again (virtme-ng and the kernel "
+            "install themselves, no root)")
+    progress("installing for the VM: " + ", ".join(
+        [*needs.packages, *(["apt lists"] if needs.apt_update else []),
+         *(p.value for p in needs.user)]))
+    rc = _run_vm_script(_install_argv(needs, cache=probe.cache))
+    after = VmProbe.read(find=find_tool)
+    left = vm_needs(after)
+    if rc != 0 or not left.ready:
+        raise VmScriptError(f"expected {VM_SCRIPT_NAME}'s install to leave nothing missing, "
+                            f"got exit {rc} and missing {left.as_dict()}")
+    return after
+
+
+def _install_argv(needs: VmNeeds, *, cache: Path) -> list[str]:
+    """The VM script's options that install exactly ``needs`` (no deciding there)."""
+    argv = ["--cache", str(cache)]
+    if needs.apt_update or needs.packages:
+        argv.append("--apt-update")
+    if needs.packages:
+        argv += ["--install-packages", " ".join(needs.packages)]
+    return [*argv, *(f"--install-{p.value}" for p in needs.user)]
+
+
+def _run_vm_script(argv: Sequence[str]) -> int:
+    with as_file(vm_script()) as script:
+        return subprocess.run(["bash", str(script), *argv], check=False).returncode
+
+
 def _bring_up(probe: HostProbe) -> str | None:
     """Run the setup commands; ``None`` on success, else what failed."""
     for cmd in setup_commands(probe.channel, create=not probe.exists):
@@ -225,6 +356,8 @@ def open_door(channel: str, *, policy: VmPolicy, progress: Callable[[str], None]
             door = Door(Route.VM, f"creating {channel} on the host failed: {failed}", channel)
     progress(f"bus: {door.reason}" + (": using a throwaway VM with a real vcan0"
                                       if door.route is Route.VM else ""))
+    if door.route is Route.VM:
+        ensure_vm_tools(progress=progress)
     return door
 
 
@@ -236,113 +369,31 @@ def door_report(channel: str, *, policy: VmPolicy) -> dict[str, object]:
         route, reason = door.route.value, door.reason
     except NoKernelCanError as exc:
         route, reason = None, str(exc)
+    vm = VmProbe.read(find=find_tool)
     return {"channel": channel, "route": route, "reason": reason, "root": probe.is_root,
             "exists": probe.exists, "up": probe.is_up, "kernel_has_vcan": probe.kernel_has_vcan,
-            "tools": dict(probe.tools), "vm_script": str(files("hil.run") / VM_SCRIPT_NAME)}
+            "tools": dict(probe.tools), "vm_script": str(files("hil.run") / VM_SCRIPT_NAME),
+            "vm": {**vm_needs(vm).as_dict(), "cache": str(vm.cache),
+                   "kernel": None if vm.kernel is None else str(vm.kernel)}}
 
 
-def install_vm_tools() -> int:
-    """The VM script's ``--install``: its exit code (2: not root, commands printed)."""
-    with as_file(_vm_script()) as script:
-        return subprocess.run(["bash", str(script), "--install"], check=False).returncode
+def install_vm_tools(channel: str, *, policy: VmPolicy,
+                     progress: Callable[[str], None]) -> dict[str, object]:
+    """What the route chosen under ``policy`` needs, installed (``porpoise vcan --install``).
+
+    A host route needs nothing; the VM route gets :func:`ensure_vm_tools`.
+    """
+    door = choose(HostProbe.read(channel), policy=policy)
+    if door.on_host:
+        return {"route": door.route.value, "reason": door.reason, "installed": False}
+    vm = ensure_vm_tools(progress=progress)
+    return {"route": door.route.value, "reason": door.reason, "installed": True,
+            "cache": str(vm.cache), "kernel": str(vm.kernel)}
 
 
-def _vm_script() -> Traversable:
+def vm_script() -> Traversable:
     resource = files("hil.run") / VM_SCRIPT_NAME
     if not resource.is_file():
         raise VmScriptError(f"expected {VM_SCRIPT_NAME} in the installed hil.run package, "
                             "found none: reinstall porpoise-workbench")
     return resource
-
-
-def numba_vm_cache() -> Path:
-    """The guest's numba cache folder (its emulated CPU differs: its own compiled code)."""
-    from plant_sim.jit import cache_dir
-
-    path = Path(cache_dir() + "-vm")
-    path.mkdir(parents=True, exist_ok=True)
-    return path
-
-
-def vm_command(script: Path, command: Sequence[str], *, rwdirs: Sequence[Path],
-               env: Mapping[str, str], timeout_s: float, cwd: Path) -> list[str]:
-    """The argv that boots the VM and runs ``command`` there (in ``cwd``)."""
-    cmd = ["bash", str(script), "--force-vm", "--cwd", str(cwd)]
-    for d in rwdirs:
-        cmd += ["--rwdir", str(d)]
-    for name, value in env.items():
-        cmd += ["--env", f"{name}={value}"]
-    return [*cmd, "--timeout", str(int(timeout_s)), "--", *command]
-
-
-def run_in_vm(command: Sequence[str], *, rwdirs: Sequence[Path], env: Mapping[str, str],
-              timeout_s: float, cwd: Path | None = None, capture: bool = False
-              ) -> subprocess.CompletedProcess[str]:
-    """Boot one VM with vcan0 up and run ``command`` in it; its exit code is the result's.
-
-    The numba cache of the guest is added to ``rwdirs`` and ``env`` here, filled first on
-    the host for numba's portable CPU target (:mod:`hil.run.warm`).
-    """
-    from hil.run.warm import portable_env, warm_vm_cache
-
-    numba = numba_vm_cache()
-    warm_vm_cache(numba)
-    with as_file(_vm_script()) as script:
-        argv = vm_command(script, command, rwdirs=[*rwdirs, numba],
-                          env={**portable_env(numba), **env}, timeout_s=timeout_s,
-                          cwd=(cwd or Path.cwd()).resolve())
-        return subprocess.run(argv, check=False, text=True, capture_output=capture)
-
-
-def run_where_vcan(command: Sequence[str], *, channel: str, policy: VmPolicy,
-                   rwdirs: Sequence[Path], env: Mapping[str, str], timeout_s: float,
-                   progress: Callable[[str], None], cwd: Path | None = None,
-                   capture: bool = False) -> tuple[Door, subprocess.CompletedProcess[str]]:
-    """``command`` where ``channel`` is up: on the host, or inside one VM boot."""
-    door = open_door(channel, policy=policy, progress=progress)
-    if door.on_host:
-        return door, _run_on_host(command, env=env, timeout_s=timeout_s, cwd=cwd,
-                                  capture=capture)
-    return door, run_in_vm(command, rwdirs=rwdirs, env=env, timeout_s=timeout_s, cwd=cwd,
-                           capture=capture)
-
-
-def _run_on_host(command: Sequence[str], *, env: Mapping[str, str], timeout_s: float,
-                 cwd: Path | None, capture: bool) -> subprocess.CompletedProcess[str]:
-    """``command`` here, under the same timeout rule as the VM script (exit 124)."""
-    try:
-        return subprocess.run(list(command), check=False, text=True, capture_output=capture,
-                              cwd=cwd, env={**os.environ, **env}, timeout=timeout_s)
-    except subprocess.TimeoutExpired as exc:
-        return subprocess.CompletedProcess(list(command), EXIT_TIMEOUT,
-                                           stdout=_text(exc.stdout), stderr=_text(exc.stderr))
-
-
-def _text(raw: str | bytes | None) -> str:
-    return raw.decode(errors="replace") if isinstance(raw, bytes) else (raw or "")
-
-
-def rerun_in_vm(argv: Sequence[str], *, out: Path | None, timeout_s: float,
-                progress: Callable[[str], None], what: str) -> int:
-    """``porpoise ARGV --vm never [--out OUT]`` inside the VM; its exit code.
-
-    Parameters
-    ----------
-    argv
-        The subcommand and its options, as given (``--vm never`` and ``--out`` are appended;
-        argparse takes the last of a repeated option).
-    out
-        The output folder (made absolute and writable in the guest), if the command has
-        one.
-    what
-        What runs there, for the progress line.
-    """
-    progress(f"running {what} inside the VM (Python runs about 16x slower there: expect "
-             "minutes)")
-    command = [sys.executable, "-m", "hil", *argv, "--vm", VmPolicy.NEVER.value]
-    if out is None:
-        return run_in_vm(command, rwdirs=[], env={}, timeout_s=timeout_s).returncode
-    out = out.resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    return run_in_vm([*command, "--out", str(out)], rwdirs=[out],
-                     env={"MPLCONFIGDIR": f"{out}/.mpl"}, timeout_s=timeout_s).returncode
