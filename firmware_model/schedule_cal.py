@@ -9,13 +9,21 @@ table interpolated between two points. The grid is in speed counts of
 :data:`SPEED_LSB_KMH`, the resolution the ECU receives the speed in.
 
 :func:`coefficients_at` is the firmware's interpolation (C: ``porpoise_sched_at``): the
-speed bracketed in the grid (held at the ends), a Q15 weight
-(:func:`~firmware_model.fixed.interp_weight`) and every scheduled field
-(:data:`SCHEDULED_FIELDS`) interpolated by :func:`~firmware_model.fixed.lerp`; the other
-fields (formats, limits, warm-up) are the same at every point (:func:`check_points`). At a
-grid speed the result is that point's table exactly, and it is continuous in speed, so the
-command has no step where the speed crosses a grid point; the firmware's state (observer,
-integrator) is kept as it is when the tables change.
+speed bracketed in the grid (held at the ends), its exact weight as the ratio of two counts
+(:func:`bracket_counts`) and every scheduled field (:data:`SCHEDULED_FIELDS`) interpolated
+by :func:`lerp_counts`, rounded once to nearest; the other fields (formats, limits,
+warm-up) are the same at every point (:func:`check_points`). At a grid speed the result is
+that point's table exactly, and it is continuous in speed, so the command has no step where
+the speed crosses a grid point; the firmware's state (observer, integrator) is kept as it
+is when the tables change.
+
+The weight is exact, not a Q15 fraction: a weight rounded down to ``2^-15`` of the interval
+put the table up to ``2^-15`` of each field's step below the float schedule's at the same
+speed count, which for the equilibrium force ``u0`` of the study's 200-300 km/h interval
+(5749 N) is 0.175 N on every command, and 8.8e-7 m/s per sample on the velocity estimates
+through ``bias``: the largest coefficient-made difference of the scheduled firmware from its
+float reference. Interpolated exactly, each field is within half an LSB of the exact
+interpolation of the integer tables, which are within half an LSB of the float ones.
 
 What the formats rest on: the state bounds are the range analysis of each *frozen*
 realisation (a numerical sweep of the speeds, not an interval proof); the accumulator shifts
@@ -40,7 +48,7 @@ from firmware_model.calibration import (
     design_info,
 )
 from firmware_model.discretise import ActuatorSpec, Discretisation
-from firmware_model.fixed import SPAN_MAX, WEIGHT_BITS, interp_weight, lerp
+from firmware_model.fixed import SPAN_MAX, div_round
 from firmware_model.formats import formats_for
 from firmware_model.schedule import KMH, Schedule, interpolate
 from plant_sim.jit import jit
@@ -201,31 +209,65 @@ class ScheduleTables(NamedTuple):
     e0: np.ndarray
 
 
+GRID_SPAN_MAX = 0xFFFF
+"""Largest interval between two grid speeds [counts] (uint16 speeds)."""
+
+
 @jit
-def bracket_counts(speed: np.ndarray, v: int) -> tuple[int, int]:
-    """The grid interval of speed ``v`` [counts] and its Q15 weight; held at the ends.
+def bracket_counts(speed: np.ndarray, v: int) -> tuple[int, int, int]:
+    """The grid interval ``i`` of speed ``v`` [counts] and its weight ``num / den``: the
+    exact fraction of the interval below ``v``; held at the ends.
 
     Scaling and overflow
     --------------------
-    ``v`` and the grid are uint16 counts; the weight has ``WEIGHT_BITS`` fractional bits
-    (:func:`~firmware_model.fixed.interp_weight`): ``(0, 0)`` at or below the first point,
-    ``(n - 2, 2^15)`` at or above the last.
+    ``v`` and the grid are uint16 counts; ``num = v - speed[i]`` and
+    ``den = speed[i + 1] - speed[i]`` are counts, ``0 <= num <= den <= 65535`` and
+    ``den >= 1`` (the grid increases strictly): ``(0, 0, 1)`` at or below the first point,
+    ``(n - 2, 1, 1)`` at or above the last. Differences of non-negative counts only.
     """
     n = speed.shape[0]
     if v <= speed[0]:
-        return 0, 0
+        return 0, 0, 1
     if v >= speed[n - 1]:
-        return n - 2, 1 << WEIGHT_BITS
+        return n - 2, 1, 1
     i = 0
     while speed[i + 1] <= v:
         i += 1
-    return i, interp_weight(v, speed[i], speed[i + 1])
+    return i, v - speed[i], speed[i + 1] - speed[i]
 
 
 @jit
-def _lerp_into(out: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: int) -> None:
+def lerp_counts(lo: int, hi: int, num: int, den: int) -> int:
+    """``lo + (hi - lo) num / den``, rounded to nearest (ties away from ``lo``).
+
+    Scaling and overflow
+    --------------------
+    ``lo`` and ``hi`` share one scaling, which the result keeps; ``num / den`` is the weight
+    of :func:`bracket_counts`, ``0 <= num <= den``, ``1 <= den <= 65535``;
+    ``|hi - lo| < 2^62`` (checked when the tables are built). The product of the step and
+    ``num`` may not fit int64, so the step's magnitude ``m = |hi - lo|`` is split as
+    ``q den + r`` with ``q = m // den`` and ``0 <= r < den``: the rounded step is
+    ``q num + div_round(r num, den)`` (non-negative operands only), equal to the exactly
+    rounded ``m num / den``, with ``q num <= m < 2^62`` and ``r num < 2^32``. It lies
+    between 0 and ``m``, so the result lies between ``lo`` and ``hi``: it fits whatever type
+    both do, is ``lo`` at ``num = 0`` and ``hi`` at ``num = den``. The error is within half
+    an LSB of the field. (The C takes ``m // den`` in four 16-bit digits of 32-bit divisions,
+    the same quotient and remainder.)
+    """
+    d = hi - lo
+    if (d >= SPAN_MAX or d <= -SPAN_MAX or den < 1 or den > GRID_SPAN_MAX or num < 0
+            or num > den):
+        raise OverflowError("lerp_counts operands outside |hi - lo| < 2^62, "
+                            "0 <= num <= den <= 65535, den >= 1")
+    m = -d if d < 0 else d
+    step = (m // den) * num + div_round((m % den) * num, den)
+    return lo - step if d < 0 else lo + step
+
+
+@jit
+def _lerp_into(out: np.ndarray, lo: np.ndarray, hi: np.ndarray, num: int, den: int) -> None:
     for j in range(out.size):
-        out.flat[j] = lerp(lo.flat[j], hi.flat[j], w)
+        out.flat[j] = lerp_counts(lo.flat[j], hi.flat[j], num, den)
 
 
 @jit
@@ -237,22 +279,22 @@ def coefficients_at(t: ScheduleTables, v: int, k: FixedCoefficients) -> FixedCoe
     --------------------
     Each field keeps its own format (the same at every point): the int32 coefficients
     ``a``, ``b``, ``ks``, ``ki``, ``ce`` and the int64 offsets ``bias``, ``u0``, ``e0``.
-    :func:`~firmware_model.fixed.lerp` rounds to nearest and never leaves the interval
-    between the two points' values, so an interpolated coefficient fits the type and the
-    accumulator bounds both points' do; the steps are below 2^62 (:func:`check_points`).
+    :func:`lerp_counts` rounds to nearest and never leaves the interval between the two
+    points' values, so an interpolated coefficient fits the type and the accumulator bounds
+    both points' do; the steps are below 2^62 (:func:`check_points`).
     """
-    i, w = bracket_counts(t.speed, v)
+    i, num, den = bracket_counts(t.speed, v)
     a, b = np.empty_like(t.a[0]), np.empty_like(t.b[0])
     bias, ks, ce = np.empty_like(t.bias[0]), np.empty_like(t.ks[0]), np.empty_like(t.ce[0])
-    _lerp_into(a, t.a[i], t.a[i + 1], w)
-    _lerp_into(b, t.b[i], t.b[i + 1], w)
-    _lerp_into(bias, t.bias[i], t.bias[i + 1], w)
-    _lerp_into(ks, t.ks[i], t.ks[i + 1], w)
-    _lerp_into(ce, t.ce[i], t.ce[i + 1], w)
-    return FixedCoefficients(a, b, bias, k.sh_x, ks, lerp(t.ki[i], t.ki[i + 1], w),
-                             lerp(t.u0[i], t.u0[i + 1], w), k.sh_u, ce,
-                             lerp(t.e0[i], t.e0[i + 1], w), k.sh_e, k.eta_max, k.u_lim,
-                             k.acc_max, k.pot_max, k.warmup, k.delay, k.eta_extra)
+    _lerp_into(a, t.a[i], t.a[i + 1], num, den)
+    _lerp_into(b, t.b[i], t.b[i + 1], num, den)
+    _lerp_into(bias, t.bias[i], t.bias[i + 1], num, den)
+    _lerp_into(ks, t.ks[i], t.ks[i + 1], num, den)
+    _lerp_into(ce, t.ce[i], t.ce[i + 1], num, den)
+    return FixedCoefficients(a, b, bias, k.sh_x, ks, lerp_counts(t.ki[i], t.ki[i + 1], num, den),
+                             lerp_counts(t.u0[i], t.u0[i + 1], num, den), k.sh_u, ce,
+                             lerp_counts(t.e0[i], t.e0[i + 1], num, den), k.sh_e, k.eta_max,
+                             k.u_lim, k.acc_max, k.pot_max, k.warmup, k.delay, k.eta_extra)
 
 
 def kmh_of(counts: int) -> float:

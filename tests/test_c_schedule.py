@@ -139,3 +139,25 @@ def test_the_compiled_in_schedule_is_the_shipped_one_and_passes_its_check():
     assert s.n == len(shipped.points) and list(s.speed[:s.n]) == list(shipped.speeds)
     for i, values in enumerate(shipped.c_points()):
         assert struct_fields(s.point[i]) == flat_fields(values)
+
+
+def _wide_schedule():
+    """Two points at the ends of the uint16 speeds (the widest interval, 65535 counts),
+    ``u0`` and ``bias`` stepping by nearly 2^62 each way (the interpolation's domain)."""
+    from dataclasses import replace
+
+    from firmware_model.schedule_cal import ScheduledCalibration
+
+    pts = study_schedule().points
+    big = (1 << 62) - 1
+    lo = replace(pts[0], u0=-(1 << 61), bias=(1 << 61, -(1 << 61), 7, -7))
+    hi = replace(pts[1], u0=big - (1 << 61), bias=(-(big - (1 << 61)), big - (1 << 61),
+                                                    -8, 8))
+    return ScheduledCalibration(speeds=(0, 0xFFFF), points=(lo, hi))
+
+
+@settings(max_examples=200, deadline=None)
+@given(v=st.integers(0, 0xFFFF) | st.sampled_from([1, 2, 0x7FFF, 0x8000, 0xFFFE]))
+def test_the_c_interpolation_equals_the_model_s_on_the_widest_interval_and_steps(v):
+    sched = _wide_schedule()
+    assert struct_fields(CSchedule(sched).at(v)) == _model_fields(sched, v)

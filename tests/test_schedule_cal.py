@@ -1,6 +1,7 @@
 """The speed schedule in fixed point (firmware_model/schedule_cal.py): one format across the
-table, the grid point's table exactly at a grid speed, interpolation rounded to nearest and
-held between neighbours, continuous across grid points, and every refusal."""
+table, the grid point's table exactly at a grid speed, interpolation at the exact weight
+rounded to nearest and held between neighbours, within a table LSB of the float schedule,
+continuous across grid points, and every refusal."""
 
 from __future__ import annotations
 
@@ -14,7 +15,6 @@ from schedules import GRID_KMH, study_schedule, varied_schedule
 
 from firmware_model.calibration import CalibrationError
 from firmware_model.discretise import ActuatorSpec
-from firmware_model.fixed import WEIGHT_BITS
 from firmware_model.formats import formats_for
 from firmware_model.schedule import design_schedule, interpolate
 from firmware_model.schedule_cal import (
@@ -22,11 +22,13 @@ from firmware_model.schedule_cal import (
     ScheduledCalibration,
     bracket_counts,
     coefficients_at,
+    lerp_counts,
     speed_counts,
 )
 
 FIELDS = ("a", "b", "bias", "ks", "ki", "u0", "ce", "e0")  # FixedCoefficients' names
-WHOLE = 1 << WEIGHT_BITS
+B62 = (1 << 62) - 1
+"""The largest step between two points' values that the interpolation takes."""
 
 
 def _at(sched: ScheduledCalibration, v: int):
@@ -66,43 +68,76 @@ def test_at_a_grid_speed_the_table_is_that_point_s_and_held_beyond_the_ends(sche
 
 @settings(max_examples=60, deadline=None)
 @given(v=st.integers(10000, 30000))
-def test_between_points_every_field_is_the_rounded_interpolation(v):
+def test_between_points_every_field_is_the_rounded_exact_interpolation(v):
+    """Each field within half an LSB of ``lo + (hi - lo) (v - v0) / (v1 - v0)``, the exact
+    weight (exact integer arithmetic, times ``2 den``), and between its neighbours."""
     sched = varied_schedule()
-    i, w = bracket_counts(sched.tables().speed, v)
+    i, num, den = bracket_counts(sched.tables().speed, v)
     lo, hi = _fields(sched.points[i].coefficients()), _fields(sched.points[i + 1]
                                                               .coefficients())
     for name, got in _fields(_at(sched, v)).items():
-        exact = lo[name] * WHOLE + (hi[name] - lo[name]) * w  # times 2^15, exact ints
-        err = got * WHOLE - exact
-        assert all(-WHOLE // 2 < e <= WHOLE // 2 for e in np.ravel(err)), name
+        exact = lo[name] * den + (hi[name] - lo[name]) * num  # times den, exact ints
+        err = 2 * (got * den - exact)
+        assert all(-den <= e <= den for e in np.ravel(err)), name
         assert all(min(a, b) <= g <= max(a, b) for a, b, g in zip(
             np.ravel(lo[name]), np.ravel(hi[name]), np.ravel(got), strict=True)), name
+
+
+@settings(max_examples=300, deadline=None)
+@given(lo=st.integers(-(1 << 62), 1 << 62), d=st.integers(-(1 << 62) + 1, (1 << 62) - 1)
+       | st.integers(-70000, 70000), den=st.integers(1, 0xFFFF), data=st.data())
+def test_lerp_counts_is_the_exactly_rounded_value_ties_away_from_lo(lo, d, den, data):
+    hi = lo + d
+    num = data.draw(st.sampled_from([0, 1, den // 2, (den + 1) // 2, den - 1, den])
+                    | st.integers(0, den))
+    num = min(max(num, 0), den)
+    got = lerp_counts(lo, hi, num, den)
+    m = abs(d) * num
+    step = (m + den // 2) // den  # half up on the magnitude: ties away from lo
+    assert got == (lo + step if d >= 0 else lo - step)
+    assert min(lo, hi) <= got <= max(lo, hi)
+
+
+@pytest.mark.parametrize(("lo", "hi", "num", "den", "want"), [
+    (0, 1, 1, 2, 1), (0, -1, 1, 2, -1), (5, 5, 3, 7, 5), (0, 3, 1, 2, 2), (0, -3, 1, 2, -2),
+    (0, 10, 1, 3, 3), (0, 10, 2, 3, 7), (7, 9, 0, 1, 7), (7, 9, 1, 1, 9),
+    (-B62, 0, 0xFFFE, 0xFFFF, -70369817935872), (B62, 0, 0xFFFF, 0xFFFF, 0),
+    (0, B62, 1, 0xFFFF, 70369817935872), (0, -B62, 0x8000, 0xFFFF, -2305878194122661888)])
+def test_lerp_counts_at_the_edges(lo, hi, num, den, want):
+    assert lerp_counts(lo, hi, num, den) == want
+
+
+@pytest.mark.parametrize(("lo", "hi", "num", "den"), [
+    (0, 1 << 62, 1, 2), (1 << 62, 0, 1, 2), (0, 1, 3, 2), (0, 1, -1, 2), (0, 1, 0, 0),
+    (0, 1, 1, 0x10000)])
+def test_lerp_counts_refuses_operands_outside_its_domain(lo, hi, num, den):
+    with pytest.raises(OverflowError, match="lerp_counts operands"):
+        lerp_counts(lo, hi, num, den)
 
 
 @pytest.mark.parametrize(("point", "side"), [(0, 1), (1, -1), (1, 1), (2, -1)])
 def test_no_step_where_the_speed_crosses_a_grid_point(point, side):
     """One count beside a grid speed moves every field by at most one count's share of the
-    step to the neighbouring point on that side, plus the Q15 weight's resolution (2^-15 of
-    the step: the weight is rounded down) and a count of rounding: what one count moves it
-    anywhere inside an interval, so crossing a grid point is no step."""
+    step to the neighbouring point on that side and a count of rounding: what one count
+    moves it anywhere inside an interval, so crossing a grid point is no step."""
     sched = varied_schedule()
     v, here = sched.speeds[point], _fields(_at(sched, sched.speeds[point]))
     other = _fields(sched.points[point + side].coefficients())
     near = _fields(_at(sched, v + side))
     dv = abs(sched.speeds[point + side] - v)
     for name in FIELDS:
-        bound = np.abs(other[name] - here[name]) * (1 / dv + 1 / WHOLE) + 1
+        bound = np.abs(other[name] - here[name]) / dv + 1
         assert np.all(np.abs(near[name] - here[name]) <= bound), name
 
 
 def test_the_bracket_at_and_around_every_grid_speed():
     speed = study_schedule().tables().speed
-    assert bracket_counts(speed, 9999) == (0, 0) and bracket_counts(speed, 10000) == (0, 0)
-    assert bracket_counts(speed, 10001) == (0, WHOLE // 10000)
-    assert bracket_counts(speed, 19999) == (0, (9999 * WHOLE) // 10000)
-    assert bracket_counts(speed, 20000) == (1, 0)
-    assert bracket_counts(speed, 29999) == (1, (9999 * WHOLE) // 10000)
-    assert bracket_counts(speed, 30000) == bracket_counts(speed, 65535) == (1, WHOLE)
+    assert bracket_counts(speed, 9999) == (0, 0, 1) and bracket_counts(speed, 10000) == (0, 0, 1)
+    assert bracket_counts(speed, 10001) == (0, 1, 10000)
+    assert bracket_counts(speed, 19999) == (0, 9999, 10000)
+    assert bracket_counts(speed, 20000) == (1, 0, 10000)
+    assert bracket_counts(speed, 29999) == (1, 9999, 10000)
+    assert bracket_counts(speed, 30000) == bracket_counts(speed, 65535) == (1, 1, 1)
 
 
 def test_the_study_s_design_schedules_the_equilibrium_and_little_else():
@@ -165,3 +200,46 @@ def test_the_compiled_float_reference_is_the_float_interpolation_at_the_held_spe
     for name in want._fields:
         assert np.allclose(np.asarray(getattr(got, name), float),
                            np.asarray(getattr(want, name), float), rtol=1e-12, atol=0), name
+
+
+FLOAT_ULPS = 16
+"""The float interpolation ``(1 - w) lo + w hi`` (:func:`controller_at`) rounds: its weight
+(the count in m/s, the grid in m/s, their difference and quotient: about five roundings,
+on a step of up to twice the field's magnitude) and the two products and the sum (three):
+fewer than 16 roundings of the field's largest magnitude."""
+
+
+def _lsbs(cal) -> dict[str, np.ndarray]:
+    """One LSB of each scheduled offset and gain of ``cal``, in the float realisation's
+    units (:meth:`Calibration.effective` of a table of ones)."""
+    ones = {f: np.ones_like(np.asarray(getattr(cal, f))) for f in ("a", "b", "bias", "ks")}
+    unit = replace(cal, a=tuple(map(tuple, ones["a"].tolist())),
+                   b=tuple(map(tuple, ones["b"].tolist())), bias=tuple(ones["bias"].tolist()),
+                   ks=tuple(ones["ks"].tolist()), ki=1, u0=1).effective()
+    return {"phi": unit.phi, "g_in": unit.g_in, "bias": unit.bias, "k_s": unit.k_s,
+            "k_i": np.asarray(unit.k_i), "u_star": np.asarray(unit.u_star)}
+
+
+@settings(max_examples=40, deadline=None)
+@given(v=st.integers(10000, 30000) | st.sampled_from(
+    [10000 + d for d in range(-2, 3)] + [20000 + d for d in range(-2, 3)]
+    + [30000 + d for d in range(-2, 3)] + [10185, 21026]))
+def test_the_firmware_table_is_the_float_schedule_s_to_one_lsb_at_every_speed(v):
+    """The integer tables interpolated (:func:`coefficients_at`) stand for the float
+    schedule's interpolated realisation at the same held speed to within one LSB of every
+    field: half an LSB quantising each grid point, half interpolating; and the float side's
+    own rounding, :data:`FLOAT_ULPS` of the field's largest magnitude. (A weight rounded
+    down to 2^-15 of the interval missed by 2^-15 of the step: 0.175 N of ``u*`` at 21026
+    counts.)"""
+    from firmware_model.schedule_float import controller_at, float_tables
+
+    floats = design_schedule(GRID_KMH)
+    sched = study_schedule()
+    got = sched.table_at(v).effective()
+    want = controller_at(float_tables(floats), v, floats.controllers[0])
+    lsb = _lsbs(sched.points[0])
+    for name, unit in lsb.items():
+        err = np.abs(np.asarray(getattr(got, name)) - np.asarray(getattr(want, name)))
+        size = np.max([np.abs(getattr(c, name)) for c in floats.controllers], axis=0)
+        assert np.all(err <= unit + FLOAT_ULPS * np.finfo(float).eps * size), (
+            name, float(np.max(err / unit)))
