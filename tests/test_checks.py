@@ -34,12 +34,18 @@ def test_check_json_has_the_documented_figures(report):
     f = report["fixed_vs_float"]
     assert f["steady_state_deviation_m"] <= 1e-5 and f["limit_cycle_amplitude_m"] <= 1e-5
     assert f["max_deviation_m"] > 0
-    assert set(f["checks"]) == {"steady_state", "limit_cycle", "height", "force", "linear",
-                                "store_saturations"}
+    assert set(f["checks"]) == {"steady_state", "limit_cycle", "rounding_height",
+                                "rounding_force", "coefficients_height", "coefficients_force",
+                                "linear", "store_saturations"}
     for r in f["scenarios"]:
         assert r["covered"] is True
         assert 0 < r["max_deviation_m"] <= r["height_bound_m"]
         assert 0 < r["max_force_deviation_n"] <= r["force_bound_n"]
+        for part in ("rounding", "coefficients"):
+            q = r[part]
+            assert 0 < q["height_deviation_m"] <= q["height_bound_m"], (r["scenario"], part)
+            assert 0 < q["force_deviation_n"] <= q["force_bound_n"], (r["scenario"], part)
+    assert max(f["worst_ratios"].values()) <= 1
     assert f["fixed_diagnostics"] == {"store_saturations": 0, "input_clamps": 0,
                                       "output_saturations": 0}
     m = report["margins"]
@@ -47,20 +53,45 @@ def test_check_json_has_the_documented_figures(report):
 
 
 def test_the_gates_are_the_sum_of_their_terms_and_the_rounding_is_in_them(report):
-    """Each run's bound is its terms' sum: every rounding's half LSB (the command's half
-    newton among them), the sensors' LSB and the coefficients, through the error system."""
-    from firmware_model.error_bound import CHANNELS, rounding_magnitudes, worst_gains
+    """Each part's bound is its terms' sum through the error system: the rounding part every
+    rounding's half LSB (the command's half newton among them) and the sensors' LSB, with no
+    coefficient injection; the coefficient part the coefficients and the sensors' LSB, with
+    no rounding. The firmware against the float reference is within the coefficients'
+    measured deviation plus the rounding's bound."""
+    from firmware_model.error_bound import (
+        CHANNELS,
+        Injections,
+        deviation_bound,
+        rounding_magnitudes,
+        worst_gains,
+    )
 
-    cal = shipped_calibration()
+    from firmware_model.calibration import calibrate
+
+    cal = calibrate(design(), sensors=SensorSuite(), actuator=ActuatorSpec())  # run_check's
     gains = worst_gains([design()], [cal])
     mags = rounding_magnitudes(cal)
+    rounding_only = deviation_bound(gains, Injections(run=mags, warmup=mags[:4], entry_eta=0.0),
+                                    eta_round=0.5 * 2.0**-cal.eta_frac_bits)
+    ch = CHANNELS.index("command")
     for r in report["fixed_vs_float"]["scenarios"]:
-        terms = r["bound_terms"]
-        assert sum(terms["force"].values()) == pytest.approx(r["force_bound_n"], rel=1e-12)
-        assert sum(terms["height"].values()) == pytest.approx(r["height_bound_m"], rel=1e-12)
-        ch = CHANNELS.index("command")
-        assert terms["force"]["command"] >= gains.l1[1, ch] * mags[ch]
-        assert r["force_bound_n"] > terms["force"]["pot_adc"] > 0
+        rnd, coef = r["rounding"], r["coefficients"]
+        for part in (rnd, coef):
+            terms = part["bound_terms"]
+            assert sum(terms["force"].values()) == pytest.approx(part["force_bound_n"],
+                                                                 rel=1e-12)
+            assert sum(terms["height"].values()) == pytest.approx(part["height_bound_m"],
+                                                                  rel=1e-12)
+            assert part["force_bound_n"] > terms["force"]["pot_adc"] > 0
+        assert [rnd["height_bound_m"], rnd["force_bound_n"]] == pytest.approx(rounding_only,
+                                                                               rel=1e-12)
+        assert rnd["bound_terms"]["force"]["command"] >= gains.l1[1, ch] * 0.5
+        assert coef["bound_terms"]["force"]["command"] == pytest.approx(
+            gains.l1[1, ch] * coef["injection"][ch], rel=1e-12)
+        assert coef["bound_terms"]["force"]["command"] < 1e-3 * rnd["bound_terms"]["force"][
+            "command"]  # the coefficients' command difference is micronewtons
+        assert r["height_bound_m"] == coef["height_deviation_m"] + rnd["height_bound_m"]
+        assert r["force_bound_n"] == coef["force_deviation_n"] + rnd["force_bound_n"]
 
 
 def test_the_report_rows_show_each_gate_beside_its_measurement(report):

@@ -96,6 +96,11 @@ def test_the_command_compares_the_scheduled_firmware_with_its_float_reference(ca
     assert all(r["max_deviation_m"] < 1e-5 for r in f["scenarios"][:3])  # the noisy runs
     assert all(r["max_deviation_m"] <= r["height_bound_m"] and r["covered"]
                and r["max_force_deviation_n"] <= r["force_bound_n"] for r in f["scenarios"])
+    for r in f["scenarios"]:  # each part within its own bound
+        for part in ("rounding", "coefficients"):
+            q = r[part]
+            assert q["height_deviation_m"] <= q["height_bound_m"], (r["scenario"], part)
+            assert q["force_deviation_n"] <= q["force_bound_n"], (r["scenario"], part)
     assert f["passed"] == all(f["checks"].values())
     assert rep["passed"] == (f["passed"] and rep["overflow"]["proved"])
     assert code == (0 if rep["passed"] else 1)

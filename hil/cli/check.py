@@ -54,6 +54,12 @@ def _overflow_lines(o: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _part_text(part: dict[str, Any]) -> str:
+    return (f"{part['height_deviation_m'] * UM_PER_M:6.2f} <= "
+            f"{part['height_bound_m'] * UM_PER_M:6.2f} um, {part['force_deviation_n']:5.2f} <= "
+            f"{part['force_bound_n']:5.2f} N")
+
+
 def _fixed_vs_float_lines(f: dict[str, Any]) -> list[str]:
     diag = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in f["fixed_diagnostics"].items())
     lines = [f"fixed vs float: {_pass(f['passed'])}, steady state "
@@ -62,13 +68,17 @@ def _fixed_vs_float_lines(f: dict[str, Any]) -> list[str]:
              f"{f['limit_cycle_amplitude_float_m'] * UM_PER_M:.2f} um), goal 10 um; "
              f"firmware counters: {diag}",
              f"  max height deviation {f['max_deviation_m'] * UM_PER_M:.2f} um, max force "
-             f"deviation {f['max_force_deviation_n']:.2f} N; per run, measured <= computed "
-             "bound:"]
-    lines += [f"  {r['scenario']:<24} height {r['max_deviation_m'] * UM_PER_M:6.2f} <= "
-              f"{r['height_bound_m'] * UM_PER_M:6.2f} um  force "
-              f"{r['max_force_deviation_n']:5.2f} <= {r['force_bound_n']:5.2f} N"
-              + ("" if r["covered"] else "  NOT COVERED (saturated or clamped)")
-              for r in f["scenarios"]]
+             f"deviation {f['max_force_deviation_n']:.2f} N; per run, measured <= bound "
+             "(rounding: firmware against the float controller on its coefficients, "
+             "computed; coefficients: that controller against the float reference, "
+             "computed; total: the coefficients' measured deviation + the rounding's bound):"]
+    for r in f["scenarios"]:
+        lines += [f"  {r['scenario']:<24} total height {r['max_deviation_m'] * UM_PER_M:6.2f} <= "
+                  f"{r['height_bound_m'] * UM_PER_M:6.2f} um, force "
+                  f"{r['max_force_deviation_n']:5.2f} <= {r['force_bound_n']:5.2f} N"
+                  + ("" if r["covered"] else "  NOT COVERED (saturated or clamped)"),
+                  f"  {'':<24} rounding {_part_text(r['rounding'])}; coefficients "
+                  f"{_part_text(r['coefficients'])}"]
     return lines
 
 
@@ -148,7 +158,8 @@ def _run_schedule(args: argparse.Namespace, method: Any) -> int:
 
         rep["fixed_vs_float"] = fixed_vs_float(design(), sched.points[0], progress=progress,
                                                schedule=sched,
-                                               eps1_scales=args.schedule_eps1_scale)
+                                               eps1_scales=args.schedule_eps1_scale,
+                                               method=method)
         rep["passed"] = bool(rep["passed"] and rep["fixed_vs_float"]["passed"])
     emit(rep, as_json=args.json, text=schedule_check_text(rep))
     return 0 if rep["passed"] else 1

@@ -2,8 +2,9 @@
 
 The linear checks come from :mod:`firmware_model.checks`; the closed-loop comparison of the
 fixed-point firmware with the float reference needs the nonlinear plant, so it is composed
-here. Both controllers see the same plant, scenario and noise seed; the deviation is that of
-the floor height.
+here. Both controllers see the same plant, scenario and noise seed, and the float reference
+is discretised as the calibration is (``--method``); the deviation is that of the floor
+height.
 
 * ``max_deviation_m``: largest ``|z_fixed - z_float|`` over the study's scenarios;
 * ``steady_state_deviation_m``: ``|mean(z_fixed - z_float)|`` over the last 2 s of a
@@ -12,13 +13,18 @@ the floor height.
   those 2 s (goal: below one LSB). The float run's own figure is reported beside it: the
   10 um potentiometer quantisation alone sustains a small limit cycle in any digital loop;
 * ``max_force_deviation_n``: largest ``|F_fixed - F_float|`` over every run above;
-* the gates, computed: each run's ``height_bound_m`` and ``force_bound_n``
-  (:mod:`hil.study.fixed_float_bound`): every rounding's half LSB, the two loops' sensor
-  quantisation (one LSB) and the coefficient quantisation, through the l1 gains of the
-  quantised loop's error system. Each run passes when its measured deviations are within
-  its bounds and neither controller saturated or clamped (``covered``: the bound is that
-  of the linear loop); the report's top-level bounds are those of the run closest to its
-  bound;
+* the gates, computed (:mod:`hil.study.fixed_float_bound`): each scenario also runs the
+  float controller on the firmware's own coefficients (:mod:`hil.study.effective_run`), which
+  splits the deviation in two parts, each gated on its height and force bound: ``rounding``,
+  the firmware against that run (every rounding's half LSB and the two loops' sensor
+  quantisation, one LSB, through the l1 gains of the quantised loop's error system), and
+  ``coefficients``, that run against the float reference (the coefficients' step difference
+  on the float run and the sensors' LSB). Each run passes when both parts are within their
+  bounds and no controller saturated or clamped (``covered``: the bounds are those of the
+  linear loop). The firmware against the float reference, ``height_bound_m`` and
+  ``force_bound_n``, is within the coefficients' measured deviation plus the rounding's
+  bound; the report's top-level bounds are those of the run closest to them, and
+  ``worst_ratios`` each part's largest measured deviation over its bound;
 * ``fixed_diagnostics``: the firmware's diagnostic counters summed over the fixed runs. A
   store saturation contradicts the overflow proof and fails the check.
 """
@@ -44,6 +50,7 @@ from firmware_model.discretise import ActuatorSpec, Discretisation, realise
 from firmware_model.margins import margins_check
 from firmware_model.schedule_cal import ScheduledCalibration
 from hil.loop.simulation import ControllerKind, SimConfig, SimResult, simulate
+from hil.study.effective_run import effective_run
 from hil.study.fixed_float_bound import Reference, pair_bound, reference
 from plant_sim.scenarios import parse_scenario
 from plant_sim.sensors import SensorSuite
@@ -53,20 +60,27 @@ COMPARISON_SCENARIOS = ("max-accel", "barcelona-straight", "baku-straight")
 STEADY_SCENARIO = "const:250"
 STEADY_WINDOW_S = 2.0
 STEADY_DURATION_S = 10.0
+Runs = tuple[SimResult, SimResult, SimResult]
+"""One scenario's float reference, float controller on the firmware's coefficients
+(:func:`hil.study.effective_run.effective_run`) and firmware runs."""
 
 
 def _pair_runs(name: str, *, ctrl: ControllerDesign, cal: Calibration, noise: float,
                duration: float | None = None, schedule: ScheduledCalibration | None = None,
-               eps1_scales: tuple[float, ...] = ()) -> tuple[SimResult, SimResult]:
+               eps1_scales: tuple[float, ...] = (),
+               method: Discretisation = Discretisation.ZOH) -> Runs:
+    """The float, effective and fixed runs of one scenario (:data:`Runs`)."""
     profile = parse_scenario(name)
     grid = schedule.speeds_kmh if schedule else ()
     runs = []
     for kind in (ControllerKind.FLOAT, ControllerKind.FIXED):
         cfg = SimConfig(profile=profile, controller=kind, duration_s=duration,
                         sensors=SensorSuite(noise_scale=noise), schedule_kmh=grid,
-                        schedule_eps1_scale=eps1_scales if schedule else ())
+                        schedule_eps1_scale=eps1_scales if schedule else (),
+                        discretisation=method)
         runs.append(simulate(cfg, controller=ctrl, calibration=cal, schedule=schedule))
-    return runs[0], runs[1]
+    effective = effective_run(runs[0].config, cal=cal, schedule=schedule)
+    return runs[0], effective, runs[1]
 
 
 def _diagnostics_total(runs: list[SimResult]) -> dict[str, int]:
@@ -85,17 +99,20 @@ def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
                    progress: Callable[[str], None] | None = None,
                    runs: RunPairs | None = None,
                    schedule: ScheduledCalibration | None = None,
-                   eps1_scales: tuple[float, ...] = ()) -> dict[str, Any]:
+                   eps1_scales: tuple[float, ...] = (),
+                   method: Discretisation = Discretisation.ZOH) -> dict[str, Any]:
     """Closed-loop comparison of the firmware with the float reference (module docstring).
 
-    ``runs``, when given, collects the (float, fixed) pair of every scenario compared.
+    ``runs``, when given, collects the (float, fixed) pair of every scenario compared (the
+    effective run is not kept).
     With ``schedule`` both run on it: the firmware on its fixed-point tables, the float
     controller on the float realisations at the same grid (the same held speed), designed
-    with the same per-point ``eps1_scales``.
+    with the same per-point ``eps1_scales``. ``method`` is the discretisation of ``cal``
+    (or of the schedule), which the float reference uses too.
     """
     pair = functools.partial(_pair_runs, ctrl=ctrl, cal=cal, schedule=schedule,
-                             eps1_scales=eps1_scales)
-    ref = reference(ctrl, cal, schedule=schedule, eps1_scales=eps1_scales)
+                             eps1_scales=eps1_scales, method=method)
+    ref = reference(ctrl, cal, schedule=schedule, eps1_scales=eps1_scales, method=method)
     rows: list[dict[str, Any]] = []
     fixed_runs: list[SimResult] = []
     cases: list[tuple[str, float, float | None]] = [(name, 1.0, None)
@@ -105,11 +122,11 @@ def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
         label = name if noise else f"{name}, no noise"
         if progress:
             progress(f"fixed vs float: {label}")
-        f, x = pair(name, noise=noise, duration=duration)
+        f, e, x = pair(name, noise=noise, duration=duration)
         if runs is not None:
             runs[label] = (f, x)
         fixed_runs.append(x)
-        rows.append(_row(label, f, x, ref=ref, ctrl=ctrl))
+        rows.append(_row(label, (f, e, x), ref=ref, ctrl=ctrl))
     last = f.t_s >= f.t_s[-1] - STEADY_WINDOW_S
     steady = float(abs(np.mean(x.floor_height_m[last] - f.floor_height_m[last])))
     lc_fixed = float(np.ptp(x.floor_height_m[last]) / 2)
@@ -118,8 +135,9 @@ def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
     worst_h = max(rows, key=lambda r: r["max_deviation_m"] / r["height_bound_m"])
     worst_f = max(rows, key=lambda r: r["max_force_deviation_n"] / r["force_bound_n"])
     checks = {"steady_state": steady <= LSB_GOAL_M, "limit_cycle": lc_fixed <= LSB_GOAL_M,
-              "height": all(r["max_deviation_m"] <= r["height_bound_m"] for r in rows),
-              "force": all(r["max_force_deviation_n"] <= r["force_bound_n"] for r in rows),
+              **{f"{part}_{out}": all(r[part][f"{out}_deviation{unit}"]
+                                      <= r[part][f"{out}_bound{unit}"] for r in rows)
+                 for part in PARTS for out, unit in GATED},
               "linear": all(r["covered"] for r in rows),
               "store_saturations": diagnostics.get("store_saturations", 0) == 0}
     return {
@@ -130,17 +148,36 @@ def fixed_vs_float(ctrl: ControllerDesign, cal: Calibration, *,
         "limit_cycle_amplitude_float_m": lc_float, "goal_m": LSB_GOAL_M,
         "max_force_deviation_n": max(r["max_force_deviation_n"] for r in rows),
         "force_bound_n": worst_f["force_bound_n"], "force_bound_scenario": worst_f["scenario"],
+        "worst_ratios": worst_ratios(rows),
         "fixed_diagnostics": diagnostics, "checks": checks, "passed": all(checks.values()),
     }
 
 
-def _row(label: str, f: SimResult, x: SimResult, *, ref: Reference,
-         ctrl: ControllerDesign) -> dict[str, Any]:
-    """One run pair's measured deviations beside their computed bounds."""
+PARTS = ("rounding", "coefficients")
+"""The two gated parts of each scenario's deviation (:func:`hil.study.fixed_float_bound.
+pair_bound`): the firmware against the float controller on its coefficients, and that
+controller against the float reference."""
+GATED = (("height", "_m"), ("force", "_n"))
+"""The outputs each part is gated on, with the unit suffix of their keys."""
+
+
+def worst_ratios(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Per part and output, the largest measured deviation over its bound among ``rows``
+    (and of the firmware against the float reference, ``total_*``)."""
+    out = {f"{part}_{o}": max(r[part][f"{o}_deviation{u}"] / r[part][f"{o}_bound{u}"]
+                              for r in rows) for part in PARTS for o, u in GATED}
+    out["total_height"] = max(r["max_deviation_m"] / r["height_bound_m"] for r in rows)
+    out["total_force"] = max(r["max_force_deviation_n"] / r["force_bound_n"] for r in rows)
+    return out
+
+
+def _row(label: str, runs: Runs, *, ref: Reference, ctrl: ControllerDesign) -> dict[str, Any]:
+    """One scenario's measured deviations beside their computed bounds."""
+    f, e, x = runs
     return {"scenario": label,
             "max_deviation_m": float(np.abs(x.floor_height_m - f.floor_height_m).max()),
             "max_force_deviation_n": float(np.abs(x.force_n - f.force_n).max()),
-            **pair_bound(ref, ctrl, f, x),
+            **pair_bound(ref, ctrl, f, e, x),
             "fixed_min_floor_height_m": x.metrics.min_floor_height_m,
             "float_min_floor_height_m": f.metrics.min_floor_height_m,
             "fixed_diagnostics": x.firmware_diagnostics}
@@ -172,7 +209,8 @@ def run_check(*, method: Discretisation = Discretisation.ZOH, with_simulation: b
     parts = [report["discretisation"]["passed"], report["quantisation"]["passed"],
              report["overflow"]["proved"], report["margins"]["passed"]]
     if with_simulation:
-        report["fixed_vs_float"] = fixed_vs_float(ctrl, cal, progress=progress, runs=runs)
+        report["fixed_vs_float"] = fixed_vs_float(ctrl, cal, progress=progress, runs=runs,
+                                                  method=method)
         parts.append(report["fixed_vs_float"]["passed"])
     report["passed"] = all(parts)
     return report

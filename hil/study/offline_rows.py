@@ -62,13 +62,24 @@ def offline_rows(rep: dict[str, Any]) -> list[dict[str, Any]]:
                      f"{f['max_deviation_m'] * 1e6:.1f} um",
                      ok_f["steady_state"] and ok_f["limit_cycle"]))
         rows.append(("fixed vs float", "largest height deviation, every run",
-                     f"<= {f['height_bound_m'] * 1e6:.1f} um (computed from the quantisation, "
-                     f"{f['height_bound_scenario']})", f"{f['max_deviation_m'] * 1e6:.1f} um",
-                     ok_f["height"] and ok_f["linear"]))
+                     f"<= {f['height_bound_m'] * 1e6:.1f} um (coefficients measured + "
+                     f"rounding computed from the quantisation, {f['height_bound_scenario']})",
+                     f"{f['max_deviation_m'] * 1e6:.1f} um",
+                     ok_f["rounding_height"] and ok_f["coefficients_height"] and ok_f["linear"]))
         rows.append(("fixed vs float", "largest force deviation, every run",
-                     f"<= {f['force_bound_n']:.2f} N (computed from the quantisation, "
-                     f"{f['force_bound_scenario']})", f"{f['max_force_deviation_n']:.2f} N",
-                     ok_f["force"] and ok_f["linear"]))
+                     f"<= {f['force_bound_n']:.2f} N (coefficients measured + rounding "
+                     f"computed from the quantisation, {f['force_bound_scenario']})",
+                     f"{f['max_force_deviation_n']:.2f} N",
+                     ok_f["rounding_force"] and ok_f["coefficients_force"] and ok_f["linear"]))
+        ratios = f["worst_ratios"]
+        rows.append(("fixed vs float", "each part within its computed bound, every run: "
+                     "rounding (firmware against the float controller on its coefficients), "
+                     "coefficients (that controller against the float reference)",
+                     "measured / bound <= 1",
+                     ", ".join(f"{k.replace('_', ' ')} {v:.2f}" for k, v in ratios.items()
+                               if not k.startswith("total")),
+                     all(ok_f[f"{p}_{o}"] for p in ("rounding", "coefficients")
+                         for o in ("height", "force"))))
         diag = f["fixed_diagnostics"]
         rows.append(("fixed vs float", "store saturations counted by the fixed runs", "0",
                      ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in diag.items()),
