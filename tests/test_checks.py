@@ -58,6 +58,7 @@ def test_the_gates_are_the_sum_of_their_terms_and_the_rounding_is_in_them(report
     coefficient injection; the coefficient part the coefficients and the sensors' LSB, with
     no rounding. The firmware against the float reference is within the coefficients'
     measured deviation plus the rounding's bound."""
+    from firmware_model.calibration import calibrate
     from firmware_model.error_bound import (
         CHANNELS,
         Injections,
@@ -65,8 +66,6 @@ def test_the_gates_are_the_sum_of_their_terms_and_the_rounding_is_in_them(report
         rounding_magnitudes,
         worst_gains,
     )
-
-    from firmware_model.calibration import calibrate
 
     cal = calibrate(design(), sensors=SensorSuite(), actuator=ActuatorSpec())  # run_check's
     gains = worst_gains([design()], [cal])
