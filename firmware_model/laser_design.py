@@ -19,10 +19,12 @@ steady-state Kalman gain of the *lifted* error system at the laser's rate:
 A reading delivered at sample ``k`` updates the estimate of sample ``k - D``; the firmware
 cannot go back, so the update is propagated to the estimate it computes now,
 ``x^[k+1] += Phi^(D+1) M (y - C_e x^[k-D])``, with ``C_e x^[k-D]`` remembered from ``D``
-samples ago. Those remembered predictions of the samples after ``k - D`` did not yet see
-this update: each is corrected by ``C_e Phi^m M`` times the innovation (``m = 1..D``), so the
-next reading's innovation is taken against the estimate as it now stands. With ``D = 0`` the
-two forms coincide with the textbook predictor ``x^[k+1] += Phi M (y - C_e x^[k])``.
+samples ago. The remembered predictions of the samples after ``k - D`` did not yet see this
+update: the ones the following readings will be taken against (``m = N, 2N, ... <= D``
+samples after ``k - D``: the laser's rate is regular) are corrected by ``C_e Phi^m M``
+times the innovation, so each innovation is taken against the estimate as it now stands.
+With ``D = 0`` the two forms coincide with the textbook predictor
+``x^[k+1] += Phi M (y - C_e x^[k])``.
 """
 
 from __future__ import annotations

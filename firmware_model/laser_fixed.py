@@ -8,7 +8,7 @@ own right shift, chosen by :func:`fixed_coefficient`)::
     pred   = sat32(rshift_round(CP . s, sh_p))          C_e x^ in the same format
     innov  = meas - C0 - pred[k - D]                    C0: the reading of a floor at z_max
     s_i   += rshift_round(LQ_i innov, sh_l_i)           after the two-sensor step's store
-    pred_j = sat32(pred_j + rshift_round(CPHI_m innov, sh_phi))      m = 1..D
+    pred_j = sat32(pred_j + rshift_round(CPHI_m innov, sh_phi))      m = N, 2N, .. <= D
     inc    = rshift_round(KL (meas - CR), sh_kl)        the integrator's int64 format
 
 ``CR`` is ``C0`` plus the reference raise; while degraded the estimate's increment takes
@@ -28,7 +28,7 @@ from firmware_model.calibration import Calibration, FixedCoefficients
 from firmware_model.controller import FirmwareState, step_fields, store_counted
 from firmware_model.fixed import count_up, mac, rshift_round, sat, sat32, scale_pow2
 from firmware_model.formats import ETA_EXTRA_BITS
-from firmware_model.laser_float import RING, LaserController, laser_health
+from firmware_model.laser_float import RING, RING_MASK, LaserController, laser_health
 from firmware_model.ranges import RangeError
 from plant_sim.jit import jit_inline
 
@@ -58,6 +58,7 @@ class LaserFixed(NamedTuple):
     e_deg: int
     disagree: int
     latency: int
+    period: int
     timeout: int
     recover: int
     from_laser: bool
@@ -124,7 +125,8 @@ def laser_fixed(lc: LaserController, cal: Calibration) -> LaserFixed:
         cphi=np.array([round(v * 2.0**sh_phi) for v in phis], np.int64), sh_phi=sh_phi,
         kl=kl, sh_kl=sh_kl,
         e_deg=round(lc.eta_bias_degraded * 2.0 ** (f_eta64 + cal.e_shift)),
-        disagree=round(lc.disagree_m * unit), latency=lc.latency, timeout=lc.timeout,
+        disagree=round(lc.disagree_m * unit), latency=lc.latency, period=lc.period,
+        timeout=lc.timeout,
         recover=lc.recover, from_laser=lc.from_laser,
     )
 
@@ -134,7 +136,8 @@ def no_laser_fixed() -> LaserFixed:
     z = np.zeros(4, np.int64)
     return LaserFixed(on=False, c0=0, cr=0, cp=z, sh_p=0, lq=z, sh_l=z,
                       cphi=np.zeros(1, np.int64), sh_phi=0, kl=0, sh_kl=0, e_deg=0,
-                      disagree=0, latency=0, timeout=1, recover=1, from_laser=False)
+                      disagree=0, latency=0, period=1, timeout=1, recover=1,
+                      from_laser=False)
 
 
 @jit_inline
@@ -170,10 +173,10 @@ def fw_step_laser(state: FirmwareState, ls: LaserFwState, acc_counts: int, pot_c
     p = 0
     for i in range(4):
         p = mac(p, lk.cp[i], s[i])
-    ls.pred[tick % RING] = sat32(rshift_round(p, lk.sh_p))
+    ls.pred[tick & RING_MASK] = sat32(rshift_round(p, lk.sh_p))
     trusted = laser_health(ls, fresh, valid, lk.timeout, lk.recover)
     meas = scale_pow2(sat(laser_counts, 0, COUNT_MAX), LASER_FRAC_BITS)
-    innov = meas - lk.c0 - ls.pred[(tick - lk.latency) % RING]
+    innov = meas - lk.c0 - ls.pred[(tick - lk.latency) & RING_MASK]
     taken = fresh and valid and trusted
     use = taken and -lk.disagree <= innov <= lk.disagree
     if taken and not use:
@@ -188,8 +191,8 @@ def fw_step_laser(state: FirmwareState, ls: LaserFwState, acc_counts: int, pot_c
         for i in range(4):
             s[i] = store_counted(state.diag, s[i] + rshift_round(mac(0, lk.lq[i], innov),
                                                                  lk.sh_l[i]))
-        for m in range(1, lk.latency + 1):
-            j = (tick - lk.latency + m) % RING
+        for m in range(lk.period, lk.latency + 1, lk.period):
+            j = (tick - lk.latency + m) & RING_MASK
             ls.pred[j] = sat32(ls.pred[j] + rshift_round(mac(0, lk.cphi[m - 1], innov),
                                                          lk.sh_phi))
     return u

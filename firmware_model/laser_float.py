@@ -8,7 +8,9 @@ measurement at its own rate (:mod:`firmware_model.laser_design`), per 100 us sam
 2. command and two-sensor observer update, exactly as :func:`float_step`;
 3. a reading delivered now and valid, while the laser is trusted, and within
    ``disagree`` of the remembered estimate of the sample it describes: its innovation
-   corrects the next estimate (``L``) and the remembered estimates since then (``c_phi``);
+   corrects the next estimate (``L``) and the remembered estimates of the samples the
+   following readings describe (``c_phi``, every ``period`` samples after this reading's:
+   the laser's rate is regular, so those are the only remembered estimates ever read);
 4. the integral action: with :attr:`~firmware_model.tuning.IntegralSource.LASER`, at each
    such reading, ``T_laser (z_laser - z_max - raise)`` (LQI on the measured height); with
    ``ESTIMATE``, or while the laser is not trusted, every sample on the estimate as the
@@ -42,6 +44,8 @@ from plant_sim.laser import LaserSpec
 
 RING = 64
 """Slots of the ring of remembered estimates (latencies up to 63 samples)."""
+RING_MASK = RING - 1
+"""``tick & RING_MASK`` is ``tick mod RING``, non-negative for any tick (two's complement)."""
 
 
 class LaserController(NamedTuple):
@@ -54,6 +58,7 @@ class LaserController(NamedTuple):
     lsb_m: float  # metres per laser count
     z0_m: float  # the reading [m] of a floor at z_max: standoff + z_max
     latency: int  # samples from measurement to delivery
+    period: int  # samples between readings
     ts_laser: float  # period x sample time [s]
     raise_m: float  # reference raise while the laser is trusted [m]
     eta_bias_degraded: float  # added to the estimate's increment while degraded
@@ -81,7 +86,8 @@ def laser_controller(gain: LaserGain, *, ce: np.ndarray, lsb_m: float, standoff_
         on=True, l_gain=np.ascontiguousarray(gain.L, dtype=float),
         c_phi=np.ascontiguousarray(gain.c_phi, dtype=float),
         ce=np.ascontiguousarray(ce, dtype=float), lsb_m=lsb_m, z0_m=standoff_m + z_max_m,
-        latency=gain.latency_samples, ts_laser=gain.period_samples * ts,
+        latency=gain.latency_samples, period=gain.period_samples,
+        ts_laser=gain.period_samples * ts,
         raise_m=tuning.ref_raise_m, eta_bias_degraded=-ts * tuning.degraded_raise_m,
         from_laser=tuning.integral is IntegralSource.LASER,
         timeout=tuning.timeout_readings * gain.period_samples,
@@ -92,7 +98,7 @@ def laser_controller(gain: LaserGain, *, ce: np.ndarray, lsb_m: float, standoff_
 def no_laser() -> LaserController:
     """Constants of a loop without the laser (the compiled loop takes them all the same)."""
     return LaserController(on=False, l_gain=np.zeros(4), c_phi=np.zeros(1), ce=np.zeros(4),
-                           lsb_m=1.0, z0_m=0.0, latency=0, ts_laser=0.0, raise_m=0.0,
+                           lsb_m=1.0, z0_m=0.0, latency=0, period=1, ts_laser=0.0, raise_m=0.0,
                            eta_bias_degraded=0.0, from_laser=False, timeout=1, recover=1,
                            disagree_m=0.0)
 
@@ -144,8 +150,8 @@ def _correct(ls: LaserState, new: np.ndarray, tick: int, innov: float, lc: Laser
     """Step 3: correct the next estimate and the remembered ones by an innovation [m]."""
     for i in range(4):
         new[i] += lc.l_gain[i] * innov
-    for m in range(1, lc.latency + 1):
-        ls.pred[(tick - lc.latency + m) % RING] += lc.c_phi[m - 1] * innov
+    for m in range(lc.period, lc.latency + 1, lc.period):
+        ls.pred[(tick - lc.latency + m) & RING_MASK] += lc.c_phi[m - 1] * innov
 
 
 @jit_inline
@@ -172,7 +178,7 @@ def float_step_laser(state: FloatState, ls: LaserState, acc_counts: int, pot_cou
     est = 0.0
     for i in range(4):
         est += lc.ce[i] * xh[i]
-    ls.pred[tick % RING] = est
+    ls.pred[tick & RING_MASK] = est
     running, u, sat_dir = command_and_observe(xh, eta, ticks, acc_counts, pot_counts, new,
                                               state.u_hist, k)
     e = k.eta_bias
@@ -180,7 +186,7 @@ def float_step_laser(state: FloatState, ls: LaserState, acc_counts: int, pot_cou
         e += k.ts_ce[i] * xh[i]
     trusted = laser_health(ls, fresh, valid, lc.timeout, lc.recover)
     z_m = laser_counts * lc.lsb_m
-    innov = z_m - lc.z0_m - ls.pred[(tick - lc.latency) % RING]
+    innov = z_m - lc.z0_m - ls.pred[(tick - lc.latency) & RING_MASK]
     use = fresh and valid and trusted and abs(innov) <= lc.disagree_m
     if use:
         _correct(ls, new, tick, innov, lc)

@@ -92,7 +92,8 @@ def test_a_raise_runs_a_calibration_built_for_it_and_the_campaign_checks_its_has
     spec = CampaignSpec(vary={}, ref_raise_m=0.004)
     assert spec.calibration_hash == calibration_hash(ref_raise_m=0.004) == raised.content_hash
     laser = CampaignSpec(vary={}, ref_raise_m=0.004, sensors=SensorSet.ACC_POT_LASER.value)
-    assert laser.calibration_hash == shipped_calibration().content_hash  # the laser firmware builds its own
+    # the laser firmware builds its own calibration: the spec keeps the shipped one's hash
+    assert laser.calibration_hash == shipped_calibration().content_hash
     wrong = replace(sample_spec(spec, 0), calibration_hash=shipped_calibration().content_hash)
     with pytest.raises(Exception, match="expects calibration"):
         sample_config(wrong)

@@ -52,6 +52,12 @@ from typing import Any
 import numpy as np
 
 from firmware_model.design import design
+from hil.bench.laser import (
+    bench_campaign_rate,
+    bench_laser_offline,
+    bench_laser_step,
+    laser_rows,
+)
 from hil.bench.nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
 from hil.bench.pil import bench_pil, pil_rows
 from hil.bench.receive_path import bench_receive_path, receive_path_row
@@ -246,6 +252,10 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
     progress("scheduled firmware against unscheduled: step and closed loop")
     sched_step = bench_scheduled_step(n=100_000, repeats=3 if quick else 7)
     sched_offline = bench_scheduled_offline(scenario=CL_SCENARIO, repeats=3 if quick else 7)
+    progress("laser firmware against the two-sensor firmware: step, closed loop, campaign")
+    laser_step = bench_laser_step(n=100_000, repeats=3 if quick else 7)
+    laser_offline = bench_laser_offline(scenario=CL_SCENARIO, repeats=3 if quick else 7)
+    campaign_rate = bench_campaign_rate(samples=3 if quick else 10)
     progress("offline closed loop (pure Python)")
     pure = bench_pure_python(duration_s=0.2 if quick else 1.0)
     progress("replay against LogReader")
@@ -284,6 +294,10 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "scheduled_step": sched_step,
         "scheduled_offline_vs_unscheduled": sched_offline["ratio"],
         "scheduled_offline": sched_offline,
+        "laser_step_vs_plain": laser_step["ratio"], "laser_step": laser_step,
+        "laser_offline_vs_plain": laser_offline["ratio"], "laser_offline": laser_offline,
+        "campaign_samples_per_s_per_core": campaign_rate["per_s"],
+        "campaign_rate": campaign_rate,
         "numba_vs_pure_python": offline["x_realtime"] / pure,
         "offline_vs_python_control": pc["ratio"],
         "python_control": pc,
@@ -310,7 +324,8 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
                   "hil_vs_c_pingpong": 0.5, "hil_logged_vs_c_pingpong": 0.4,
                   "make_hil_loop_s": 30.0, "c_receive_path_vs_model": 1.0,
                   "scheduled_step_vs_unscheduled": 2.0,
-                  "scheduled_offline_vs_unscheduled": 1.5},
+                  "scheduled_offline_vs_unscheduled": 1.5,
+                  "laser_step_vs_plain": 1.5, "laser_offline_vs_plain": 1.3},
     }
 
 
@@ -367,6 +382,8 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         f"| firmware_step_us (pure Python) | {results['firmware_step_us']['pure_python']:.1f} us "
         "| - | `NUMBA_DISABLE_JIT=1` |",
         *schedule_rows(results["scheduled_step"], results["scheduled_offline"], CL_SCENARIO),
+        *laser_rows(results["laser_step"], results["laser_offline"], results["campaign_rate"],
+                    CL_SCENARIO),
         f"| offline_vs_python_control | {results['offline_vs_python_control']:.0f} x | >= 20 x | "
         f"`{OL_SCENARIO}` open loop, {pc['simulated_s']:g} s: python-control "
         f"{pc['python_control_wall_s']:.2f} s vs ours {pc['ours_wall_s']:.4f} s; floor "
