@@ -14,6 +14,8 @@ Per cycle ``k`` it calls the same compiled :func:`~hil.loop.plant_step.plant_sen
   and applies the latest valid command received by the start of the next cycle (the ECU's
   deadline is one period); it measures the achieved rate, the cycle latency (sensor frame
   sent to the matching command in hand), deadline misses and missing commands.
+  On a raw port the run is compiled whole (:mod:`hil.nodes.plant_realtime`), with the same
+  semantics and counters.
 
 Every 10 cycles (1 ms) a ``PlantTruth`` frame carries speed, floor height, floor C_L and the
 stall flag for logs and plots. In a scheduled run (``config.schedule_kmh``) every 100 cycles
@@ -272,7 +274,12 @@ class PlantNode:
             self._run_on_wire(self.port, progress)
             return self.finish()
         if mode is LoopMode.REALTIME:
-            self._run_realtime(progress)
+            if isinstance(self.port, RawPort):  # compiled, as the lockstep wire loop
+                from hil.nodes.plant_realtime import run_realtime_on_wire
+
+                run_realtime_on_wire(self, self.port, progress)
+            else:
+                self._run_realtime(progress)
             return self.finish()
         n = self.config.n_steps
         for k in range(n):
