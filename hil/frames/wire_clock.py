@@ -49,8 +49,7 @@ def _timespec_of(builder: Any, ns: Any) -> Any:
     return ts
 
 
-@intrinsic
-def _clock_gettime_ns(typingctx: Any) -> Any:
+def _clock_gettime_ns_typer(typingctx: Any) -> Any:
     sig = types.int64()
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
@@ -65,8 +64,10 @@ def _clock_gettime_ns(typingctx: Any) -> Any:
     return sig, codegen
 
 
-@intrinsic
-def _clock_nanosleep_abs(typingctx: Any, ns: Any) -> Any:
+_clock_gettime_ns: Any = intrinsic(_clock_gettime_ns_typer)
+
+
+def _clock_nanosleep_abs_typer(typingctx: Any, ns: Any) -> Any:
     if not isinstance(ns, types.Integer):
         return None
     sig = types.int64(types.int64)
@@ -84,8 +85,10 @@ def _clock_nanosleep_abs(typingctx: Any, ns: Any) -> Any:
     return sig, codegen
 
 
-@intrinsic
-def _recv_dontwait(typingctx: Any, fd: Any, buf: Any, n: Any) -> Any:
+_clock_nanosleep_abs: Any = intrinsic(_clock_nanosleep_abs_typer)
+
+
+def _recv_dontwait_typer(typingctx: Any, fd: Any, buf: Any, n: Any) -> Any:
     if not (isinstance(buf, types.Array) and buf.dtype == types.uint8):
         return None
     sig = types.int64(types.int64, buf, types.int64)
@@ -100,6 +103,9 @@ def _recv_dontwait(typingctx: Any, fd: Any, buf: Any, n: Any) -> Any:
                                  n_v, ir.Constant(_I32, MSG_DONTWAIT)])
 
     return sig, codegen
+
+
+_recv_dontwait: Any = intrinsic(_recv_dontwait_typer)
 
 
 @jit_inline
