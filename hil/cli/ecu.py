@@ -11,6 +11,12 @@ from typing import TYPE_CHECKING
 
 from hil.cli.options import add_bus, add_calibration, add_schedule
 from hil.cli.output import add_json, emit, flat_text
+from hil.run.rt_host import (
+    add_host_options,
+    apply_host_options,
+    check_exec_child,
+    host_options,
+)
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -34,11 +40,16 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--impl", choices=ECU_IMPLS, default=ECU_IMPLS[0],
                    help="model: the Python node with the compiled firmware model; c: the C "
                    "firmware's own executable on raw SocketCAN (the shipped calibration)")
+    add_host_options(p)
     add_json(p)
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
+    opts = host_options(args)
+    if args.impl == "c":  # the executable inherits the CPU and the scheduling, not a lock
+        check_exec_child(opts, what="--impl c (the C ECU's own executable)")
+    host = apply_host_options(opts)  # before the bus and the firmware's compiled code
     if args.impl == "c":
         from hil.run.c_ecu_process import run_c_ecu
 
@@ -47,5 +58,5 @@ def _run(args: argparse.Namespace) -> int:
         from hil.run.ecu_process import run_ecu
 
         rep = run_ecu(args)
-    emit(rep, as_json=args.json, text=flat_text(rep))
+    emit({**rep, "host": host}, as_json=args.json, text=flat_text({**rep, "host": host}))
     return 0

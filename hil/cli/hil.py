@@ -4,7 +4,9 @@ co-simulation, or if its CAN log is not whole (``log_complete`` false: the reaso
 stderr).
 
 Takes the run options of ``porpoise plant`` and forwards them whole
-(:func:`hil.cli.options.run_option_argv`), with the defaults of :mod:`hil.run.defaults`.
+(:func:`hil.cli.options.run_option_argv`), with the defaults of :mod:`hil.run.defaults`;
+the real-time host options (:mod:`hil.run.rt_host`) go to both node processes, each with its
+own CPU (``--plant-cpu``, ``--ecu-cpu``: ``--cpu`` of that process).
 The design tuning is not taken: the firmware's tuning is its calibration (``--calibration``).
 """
 
@@ -26,6 +28,7 @@ from hil.cli.options import (
 from hil.cli.output import add_json, emit, flat_text, progress
 from hil.cli.plant import check_hil_delay
 from hil.run.defaults import FinishAt
+from hil.run.rt_host import add_host_options
 from hil.run.vcan import VmPolicy
 
 if TYPE_CHECKING:
@@ -57,6 +60,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--finish", choices=[f.value for f in FinishAt],
                    default=FinishAt.HERE.value,
                    help=argparse.SUPPRESS)  # `caller`: the VM's run, finished by the host
+    add_host_options(p, cpu_flags=("--plant-cpu", "--ecu-cpu"))
     add_json(p)
     p.set_defaults(func=_run)
 

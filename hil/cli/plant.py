@@ -18,6 +18,7 @@ from hil.cli.options import (
 )
 from hil.cli.output import add_json, emit, flat_text, progress
 from hil.errors import SimulationError
+from hil.run.rt_host import add_host_options, apply_host_options, host_options
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -47,6 +48,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--loop-only", action="store_true",
                    help="write the loop's traces and summary only: the caller finishes the "
                    "run (co-simulation check, open loop, plot; `porpoise hil` does)")
+    add_host_options(p)
     add_json(p)
     add_tuning(p)
     p.set_defaults(func=_run)
@@ -71,7 +73,9 @@ def _run(args: argparse.Namespace) -> int:
     from hil.run.run_config import hil_config
 
     check_hil_delay(args)
+    host = apply_host_options(host_options(args))  # before the bus, the loop, the compile
     rep = run_plant(args, hil_config(args), progress)
+    rep["host"] = host
     emit(rep, as_json=args.json, text=flat_text(rep))
     if rep.get("realtime_valid") is False and not args.loop_only:  # else the caller's verdict
         sys.stderr.write(f"porpoise plant: {rep['realtime_invalid_reason']}\n")

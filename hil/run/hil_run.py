@@ -58,8 +58,10 @@ _STARTED_AT = time.time()
 
 def _node_cmd(args: argparse.Namespace, node: str, extra: list[str]) -> list[str]:
     from hil.cli.options import bus_argv
+    from hil.run.rt_host import host_options
 
-    return [sys.executable, "-m", "hil", node, *bus_argv(args), *extra]
+    host = host_options(args, cpu=f"{node}_cpu").argv()  # each node refuses what it cannot
+    return [sys.executable, "-m", "hil", node, *bus_argv(args), *host, *extra]
 
 
 def _plant_args(args: argparse.Namespace, run_dir: Path) -> list[str]:
@@ -170,10 +172,13 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
            "--frame-path", args.frame_path, *run_option_argv(args), "--mode", args.mode,
            "--time-scale", str(args.time_scale), "--timeout", str(args.timeout),
            "--ecu-impl", args.ecu_impl]
-    for name in ("calibration", "schedule", "log", "log_rcvbuf"):
+    for name in ("calibration", "schedule", "log", "log_rcvbuf", "sched_fifo", "plant_cpu",
+                 "ecu_cpu"):
         value = getattr(args, name)
         if value is not None:
             out += [f"--{name.replace('_', '-')}", str(value)]
+    if getattr(args, "mlockall", False):
+        out.append("--mlockall")
     if args.json:
         out.append("--json")
     return out
