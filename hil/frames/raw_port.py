@@ -113,6 +113,8 @@ class RawPort:
             n = self.sock.recv_into(self._rx)
         except (TimeoutError, BlockingIOError):  # BlockingIOError: timeout 0, nothing there
             return None
+        if n == 0:  # a socket pair's other end closed (an AF_CAN socket never reads 0 bytes)
+            return None
         return self.parse(self._rx, n)
 
     def parse(self, rx: bytearray | memoryview | Any, n: int) -> RawFrame:
@@ -174,8 +176,13 @@ def set_rcvbuf(sock: socket.socket, size: int) -> int:
 
 
 def bus_socket(bus: Any) -> socket.socket | None:
-    """The AF_CAN socket of a python-can SocketCAN bus, or ``None``."""
+    """The AF_CAN socket of a python-can SocketCAN bus, or the ``AF_UNIX`` datagram socket of
+    an :class:`~hil.frames.fd_bus.FdBus` (``can_frame`` records too); ``None`` otherwise."""
     sock = getattr(bus, "socket", None)
-    if isinstance(sock, socket.socket) and sock.family == getattr(socket, "AF_CAN", None):
+    if not isinstance(sock, socket.socket):
+        return None
+    if sock.family == getattr(socket, "AF_CAN", None):
+        return sock
+    if sock.family == socket.AF_UNIX and sock.type in (socket.SOCK_SEQPACKET, socket.SOCK_DGRAM):
         return sock
     return None

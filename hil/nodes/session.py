@@ -23,6 +23,7 @@ import numpy as np
 from firmware_model.calibration import Calibration
 from firmware_model.schedule_cal import ScheduledCalibration
 from hil.errors import HilError
+from hil.frames.fd_bus import node_bus
 from hil.frames.null_bus import NullBus
 from hil.frames.raw_port import RawPort
 from hil.frames.run_control import LoopMode, RunCommand, RunController, wait_for_calibration_id
@@ -55,8 +56,9 @@ class Comparison:
 
 
 def open_bus(interface: str, channel: str, **kwargs: Any) -> can.BusABC:
-    """A python-can bus (classical CAN frames)."""
-    return can.Bus(interface=interface, channel=channel, **kwargs)
+    """A python-can bus (classical CAN frames); ``--interface fd``: an inherited socket
+    pair's end (:mod:`hil.frames.fd_bus`)."""
+    return node_bus(interface, channel, **kwargs)
 
 
 def scheduled_config(config: SimConfig, schedule: ScheduledCalibration | None) -> SimConfig:

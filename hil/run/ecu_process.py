@@ -13,8 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-import can
-
+from hil.frames.fd_bus import node_bus
 from hil.frames.port import FramePath
 from hil.nodes.ecu import ecu_node
 from hil.run.logger import buffer_bus
@@ -28,7 +27,7 @@ the logged timing keeps sending while the emulated machine keeps the ECU off the
 
 def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
     """Serve as the ECU until STOP or until no frame came for ``--timeout`` seconds."""
-    bus = can.Bus(interface=args.interface, channel=args.channel)
+    bus = node_bus(args.interface, args.channel)  # --interface fd: a socket pair's end
     buffer_bus(bus, seconds=RX_BUFFER_S)  # for when the ECU is off the CPU (a play at its timing)
     try:
         cal, schedule = firmware_from(args)
