@@ -23,6 +23,10 @@
   over the same vcan0 in the same VM run, the median of several interleaved pairs, and
   ``hil_logged_vs_pingpong`` for a whole ``porpoise hil`` run with its logger
   (:mod:`hil.bench.vcan`; about 10 minutes; not with ``--quick``);
+* ``realtime x1 socket pair``: a 10 kHz realtime run between the model ECU's process and a
+  plant process over an ``AF_UNIX`` socket pair on the host, no kernel CAN, plain and pinned
+  under ``SCHED_FIFO`` (:mod:`hil.bench.socketpair_rt`; not with ``--quick``): beside the
+  VM's realtime rows, whether the VM or the code is the limit;
 * ``peak_rss_mb``: this process's peak resident memory (the in-process runs), with the
   largest host subprocess and the largest process of the VM's HIL run beside it.
 
@@ -56,6 +60,7 @@ from hil.bench.nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_r
 from hil.bench.pil import bench_pil, pil_rows
 from hil.bench.receive_path import bench_receive_path, receive_path_row
 from hil.bench.schedule import bench_scheduled_offline, bench_scheduled_step, schedule_rows
+from hil.bench.socketpair_rt import bench_socketpair, socketpair_rows
 from hil.bench.vcan import bench_hil_vs_pingpong
 from hil.bench.vcan_rows import vcan_rows
 from hil.loop.simulation import SimConfig, simulate
@@ -264,6 +269,8 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
     children_rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
     vcan = ({"ratio": None, "reason": "skipped by --quick (a VM run of about 10 minutes)"}
             if quick else bench_hil_vs_pingpong(progress=progress))
+    pair = ({"plain": {"ok": False, "error": "skipped by --quick"}} if quick
+            else bench_socketpair(progress=progress))
     import control
     import numba
     import scipy
@@ -298,6 +305,7 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "pil": pil,
         "hil_vs_pingpong": vcan["ratio"],
         "hil_vs_pingpong_detail": vcan,
+        "realtime_socketpair": pair,
         "hil_logged_vs_pingpong": vcan.get("logged_ratio"),
         "hil_vs_c_pingpong": vcan.get("c_ratio"),
         "hil_logged_vs_c_pingpong": vcan.get("c_logged_ratio"),
@@ -377,6 +385,7 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         plant_row(results["plant_cycle"]),
         *pil_rows(results.get("pil") or {"ok": None, "reason": "not run"}),
         *vcan_rows(results["hil_vs_pingpong_detail"]),
+        *socketpair_rows(results.get("realtime_socketpair") or {}),
         *_rss_rows(results), "",
         "Ratios are measured side by side in the same run on a shared, noisy machine.", "",
     ]
