@@ -29,6 +29,7 @@ from firmware_model.schedule_cal import ScheduledCalibration
 from firmware_model.schedule_float import MPS_PER_COUNT, FloatScheduleTables
 from hil.errors import SimulationError
 from hil.loop.cosim_kernel import FLOAT, N_LOG, run_loop
+from hil.loop.laser_loop import no_laser_loop
 from hil.loop.plant_step import plant_init
 from hil.loop.simulation import SimConfig, SimResult, held_speed, prepare_plant, result_from_log
 from hil.loop.speed_feed import SpeedSchedule, no_schedule
@@ -96,6 +97,6 @@ def effective_run(config: SimConfig, *, cal: Calibration,
     ps = plant_init(run.x0, v0=float(run.v_half[0]), c=run.plant)
     run_loop(ps, run.v_half, run.r_half, run.noise, config.dt_s, True, run.plant,
              run.sensors, coeffs, float_init(), FLOAT, fk, fw, config.actuator.lsb_n, log,
-             counts, commands, sched_in)
+             counts, commands, sched_in, no_laser_loop())
     return result_from_log(config, log=log, counts=counts, commands=commands,
                            impacts=int(ps.impacts[0]), v_used_mps=run.v_used_mps)
