@@ -61,6 +61,8 @@ class Artefact(Enum):
     SANITIZED_DRIVER = ("porpoise_driver_sanitized", ("-O1", *SANITIZE))
     PINGPONG = ("porpoise_pingpong", ("-O2",))  # the bus's reference (hil.bench.c_pingpong)
     ECU_NODE = ("porpoise_ecu_node", ("-O2",))  # the C ECU on raw SocketCAN (firmware.c_ecu)
+    LASER_SANITIZED_DRIVER = ("porpoise_laser_driver_sanitized", ("-O1", *SANITIZE))
+    # the laser firmware's driver, built as SANITIZED_DRIVER is (firmware.laser_driver)
 
     @property
     def file_name(self) -> str:
@@ -146,20 +148,27 @@ def firmware_sources() -> list[Path]:
     return sorted(package_dir("src").glob("*.c"))
 
 
+SIL_HOST = ("porpoise_sil.c", "porpoise_sil_laser.c")
+"""The host's SIL access (the state in the model's layout, batch runs): the two-sensor
+firmware's and the laser firmware's."""
+
+
 def sources(artefact: Artefact) -> list[Path]:
     """The C files of ``artefact``: the firmware (every file of ``src/``), the SIL access,
-    and the driver's main; the ECU node's protocol and its command line and socket; the
-    ping-pong is a host tool of its own."""
+    and the driver's main (the laser driver's for the laser's); the ECU node's protocol and
+    its command line and socket; the ping-pong is a host tool of its own."""
     host = package_dir("host")
     if artefact is Artefact.PINGPONG:
         return [host / "porpoise_pingpong.c"]
     if artefact is Artefact.ECU_NODE:
         return [*firmware_sources(), host / "porpoise_ecu_node.c",
                 host / "porpoise_ecu_node_io.c"]
-    files = [*firmware_sources(), host / "porpoise_sil.c"]
-    if artefact is not Artefact.LIBRARY:
-        files.append(host / "porpoise_driver.c")
-    return files
+    if artefact is Artefact.LASER_SANITIZED_DRIVER:
+        return [*firmware_sources(), *(host / f for f in SIL_HOST),
+                host / "porpoise_laser_driver.c"]
+    if artefact is Artefact.LIBRARY:
+        return [*firmware_sources(), *(host / f for f in SIL_HOST)]
+    return [*firmware_sources(), host / "porpoise_sil.c", host / "porpoise_driver.c"]
 
 
 def include_dirs() -> list[Path]:
@@ -233,9 +242,9 @@ def build(artefact: Artefact, *, progress: Callable[[str], None] | None = None) 
 
 def build_library_at(out_dir: Path, *, flags: Sequence[str] = COVERAGE,
                      src_dir: Path | None = None, include_dir: Path | None = None) -> Path:
-    """The SIL library (the firmware and ``host/porpoise_sil.c``) built with ``flags`` in
-    ``out_dir``, uncached, its objects kept there (gcov's notes files lie beside them and
-    the instrumented code writes its counts there).
+    """The SIL library (the firmware and the host's SIL access, :data:`SIL_HOST`) built
+    with ``flags`` in ``out_dir``, uncached, its objects kept there (gcov's notes files lie
+    beside them and the instrumented code writes its counts there).
 
     ``src_dir`` and ``include_dir`` replace the package's ``src/`` and ``include/`` (a
     mutated copy of them, tests/test_sil_mutations.py); the host files and the calibration
@@ -254,7 +263,7 @@ def build_library_at(out_dir: Path, *, flags: Sequence[str] = COVERAGE,
                                 calibration_header_dir())]
     out_dir.mkdir(parents=True, exist_ok=True)
     objs = []
-    for path in [*sorted(src.glob("*.c")), package_dir("host") / "porpoise_sil.c"]:
+    for path in [*sorted(src.glob("*.c")), *(package_dir("host") / f for f in SIL_HOST)]:
         obj = out_dir / (path.stem + ".o")
         _run_compiler([gcc, *_std(path), *flags, *incs, "-c", str(path), "-o", str(obj)])
         objs.append(str(obj))

@@ -22,6 +22,7 @@
 #error "porpoise_calibration.h was generated for another porpoise_cal_t layout"
 #endif
 
+uint32_t porpoise_crc32_le(uint32_t crc, uint64_t v, uint32_t bytes);
 uint32_t porpoise_cal_crc32(const porpoise_cal_t *cal);
 porpoise_status_t porpoise_cal_check(const porpoise_cal_t *cal);
 

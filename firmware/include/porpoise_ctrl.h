@@ -41,6 +41,8 @@ typedef struct {
 porpoise_status_t porpoise_ctrl_init(porpoise_ctrl_t *S, const porpoise_cal_t *cal);
 void porpoise_ctrl_reset(porpoise_ctrl_t *S);
 int16_t porpoise_ctrl_step(porpoise_ctrl_t *S, int32_t acc_counts, int32_t pot_counts);
+int16_t porpoise_ctrl_step_fields(porpoise_ctrl_t *S, int32_t acc_counts, int32_t pot_counts,
+                                  int32_t on_estimate, int64_t e_offset, int64_t other_inc);
 porpoise_mode_t porpoise_ctrl_mode(const porpoise_ctrl_t *S);
 
 #endif /* PORPOISE_CTRL_H */

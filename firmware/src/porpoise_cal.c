@@ -49,6 +49,17 @@ static uint32_t crc32_le(uint32_t crc, uint64_t v, uint32_t bytes)
 }
 
 /*
+ * The CRC-32 register after the low `bytes` bytes of v, little endian: the serialisation
+ * step of every table's identity (this file's and porpoise_laser_cal_crc32's).
+ *
+ * Scaling and overflow: see crc32_le.
+ */
+uint32_t porpoise_crc32_le(uint32_t crc, uint64_t v, uint32_t bytes)
+{
+    return crc32_le(crc, v, bytes);
+}
+
+/*
  * CRC-32 of every field of cal but crc32, in declaration order (firmware_model/
  * cal_layout.py CAL_FIELDS), each in its C width, little endian; equal to zlib.crc32 of
  * that serialisation.

@@ -162,16 +162,23 @@ porpoise_mode_t porpoise_ctrl_mode(const porpoise_ctrl_t *S)
 }
 
 /*
- * One 100 us sample on the table k (porpoise_ctrl_step's work).
+ * One 100 us sample on the table k (porpoise_ctrl_step's and porpoise_ctrl_step_fields'
+ * work; firmware_model.controller.step_fields), with the integrator's source: on_estimate
+ * nonzero integrates the estimate's error e0 + e_offset + ce . s, else the increment
+ * other_inc (0: none).
  *
  * Scaling and overflow: the inputs are clamped to [-acc_max, acc_max] and [0, pot_max]
  * (and counted); acc_i = bias_i + sum_j a_ij s_j + sum_m b_im w_m in int64 with the row's
  * shift, bounded with 7-10 bits of headroom by the range analysis; the stores saturate
- * (proof: never); the integrator increment is e >> sh_e rounded and the integrator
- * saturates at +/-eta_max. The command is within [-u_lim, u_lim], an int16.
+ * (proof: never); e_offset has e0's format (f_eta + eta_extra + sh_e fractional bits),
+ * other_inc the integrator's (f_eta + eta_extra), their ranges in the laser calibration's
+ * proof (firmware_model/laser_proof.py); the increment (e >> sh_e rounded, or other_inc)
+ * goes through the same anti-windup and the integrator saturates at +/-eta_max. The
+ * command is within [-u_lim, u_lim], an int16.
  */
 static int16_t step(porpoise_ctrl_t *S, const porpoise_cal_t *k, int32_t acc_counts,
-                   int32_t pot_counts)
+                   int32_t pot_counts, int32_t on_estimate, int64_t e_offset,
+                   int64_t other_inc)
 {
     int64_t u = 0;
     int32_t sat_dir = 0;
@@ -204,7 +211,7 @@ static int16_t step(porpoise_ctrl_t *S, const porpoise_cal_t *k, int32_t acc_cou
         u_act = S->u_hist[0];
         u_meas = S->u_hist[1];
     }
-    e = k->e0;
+    e = k->e0 + e_offset;
     for (i = 0u; i < PORPOISE_N_STATES; i++) {
         e = porpoise_mac(e, k->ce[i], S->s[i]);
     }
@@ -222,7 +229,10 @@ static int16_t step(porpoise_ctrl_t *S, const porpoise_cal_t *k, int32_t acc_cou
     for (i = 0u; i < PORPOISE_N_STATES; i++) {
         S->s[i] = next[i];
     }
-    inc = porpoise_rshift_round(e, k->sh_e);
+    inc = other_inc;
+    if (on_estimate != 0) {
+        inc = porpoise_rshift_round(e, k->sh_e);
+    }
     if ((running != 0) && (inc != 0) && ((sat_dir == 0) || (unwinds(k->ki, inc, sat_dir) != 0))) {
         int64_t total = S->eta + inc;
         int64_t clamped = porpoise_sat(total, -k->eta_max, k->eta_max);
@@ -247,7 +257,25 @@ int16_t porpoise_ctrl_step(porpoise_ctrl_t *S, int32_t acc_counts, int32_t pot_c
 {
     int16_t u = 0;
     if (S->cal != NULL) {
-        u = step(S, S->cal, acc_counts, pot_counts);
+        u = step(S, S->cal, acc_counts, pot_counts, 1, 0, 0);
+    }
+    return u;
+}
+
+/*
+ * One 100 us sample with the integrator's source given (firmware_model.controller.
+ * step_fields; porpoise_ctrl_step is this with on_estimate 1, e_offset and other_inc 0):
+ * the two-sensor step of the laser firmware (porpoise_laser.h). The passive 0 N, and
+ * nothing else, on an instance whose init refused its table.
+ *
+ * Scaling and overflow: see step.
+ */
+int16_t porpoise_ctrl_step_fields(porpoise_ctrl_t *S, int32_t acc_counts, int32_t pot_counts,
+                                  int32_t on_estimate, int64_t e_offset, int64_t other_inc)
+{
+    int16_t u = 0;
+    if (S->cal != NULL) {
+        u = step(S, S->cal, acc_counts, pot_counts, on_estimate, e_offset, other_inc);
     }
     return u;
 }
