@@ -85,7 +85,10 @@ def test_no_overflow_on_python_ints_for_any_input_sequence():
     assert " passed" in p.stdout and "failed" not in p.stdout
 
 
-def test_the_c_port_is_refused_until_it_exists():
-    with pytest.raises(Exception, match="C port"):
-        dataclasses.replace(SimConfig(profile=parse_scenario("const:250:1")),
-                            controller=ControllerKind.C, sensor_set=SensorSet.ACC_POT_LASER)
+def test_the_c_port_is_allowed_and_a_schedule_still_refused():
+    base = SimConfig(profile=parse_scenario("const:250:1"))
+    config = dataclasses.replace(base, controller=ControllerKind.C,
+                                 sensor_set=SensorSet.ACC_POT_LASER)
+    assert config.controller is ControllerKind.C  # tests/test_c_laser_loop.py runs it
+    with pytest.raises(Exception, match="laser design runs unscheduled"):
+        dataclasses.replace(config, schedule_kmh=(150.0, 250.0))

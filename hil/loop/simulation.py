@@ -129,8 +129,10 @@ class SimConfig:
         empty: 1); not used when the run is given its schedule's tables.
     sensor_set : SensorSet
         ``ACC_POT`` (the study's) or ``ACC_POT_LASER``: the ride-height ``laser`` is read and
-        the float controller is the laser design (:mod:`firmware_model.laser_float`),
-        ``ref_raise_m`` then above the laser tuning's own raise.
+        the float controller is the laser design (:mod:`firmware_model.laser_float`), the
+        firmware its integer twin (:mod:`firmware_model.laser_fixed`; in C,
+        ``porpoise_ctrl_step_laser``), unscheduled, ``ref_raise_m`` then above the laser
+        tuning's own raise.
     laser, laser_tuning : LaserSpec, LaserTuning
         The laser sensor (its errors included) and the laser design's tuning.
     """
@@ -161,12 +163,9 @@ class SimConfig:
     laser_tuning: LaserTuning = field(default_factory=LaserTuning)
 
     def __post_init__(self) -> None:
-        if self.sensor_set is SensorSet.ACC_POT_LASER and (
-                self.controller is ControllerKind.C or self.schedule_kmh):
-            raise SimulationError("the laser design runs as the float reference or the "
-                                  "firmware model, unscheduled (its C port is to come), got "
-                                  f"controller {self.controller.value}"
-                                  + (" with a schedule" if self.schedule_kmh else ""))
+        if self.sensor_set is SensorSet.ACC_POT_LASER and self.schedule_kmh:
+            raise SimulationError("the laser design runs unscheduled, got a schedule at "
+                                  f"{len(self.schedule_kmh)} speed(s)")
         if self.schedule_kmh and self.startup is StartUp.STUDY:
             raise SimulationError("a speed schedule runs with the ECU's start-up (warm-up, "
                                   "bumpless transfer), got startup study")
@@ -430,7 +429,8 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
 
         c_state = run_c(ps, run.v_half, run.r_half, run.noise, config.dt_s, run.plant,
                         run.sensors, calibration, config.actuator.lsb_n, log, counts,
-                        commands, schedule=schedule, speed=sched_in.speed).state()
+                        commands, schedule=schedule, speed=sched_in.speed,
+                        laser=laser).state()
         fw.diag[:] = c_state[-len(Diag):]
     else:
         run_loop(
