@@ -5,7 +5,8 @@ Folders, shipped with the package (package data):
 * ``include/`` and ``src/``: the firmware, written as CMSIS-DSP writes its filters (typed
   instance structs, ``*_init`` / ``*_reset`` / ``*_step``): ``porpoise_fixed.h`` (the
   primitives of :mod:`firmware_model.fixed`), ``porpoise_ctrl`` (the controller step of
-  :mod:`firmware_model.controller`), ``porpoise_sup`` (the state machine of
+  :mod:`firmware_model.controller`), ``porpoise_laser`` (the laser firmware of
+  :mod:`firmware_model.laser_fixed`), ``porpoise_sup`` (the state machine of
   :mod:`firmware_model.supervisor`), ``porpoise_e2e`` (AUTOSAR E2E Profile 1 of
   :mod:`firmware_model.e2e`), ``porpoise_codec`` (the loop frames of
   :mod:`hil.frames.codec`), ``porpoise_ecu`` (the whole receive path of
@@ -15,11 +16,13 @@ Folders, shipped with the package (package data):
   calibration's CRC-32 and format check at init). The
   calibration table's type and numbers come from the generated header
   ``firmware_model/data/porpoise_calibration.h``;
-* ``host/``: what only the host builds: ``porpoise_sil`` (the state in the model's layout,
-  batch runs) and ``porpoise_driver.c`` (the standalone driver of the sanitizer run).
+* ``host/``: what only the host builds: ``porpoise_sil`` and ``porpoise_sil_laser`` (the
+  state in the model's layout, batch runs), ``porpoise_driver.c`` and
+  ``porpoise_laser_driver.c`` (the standalone drivers of the sanitizer runs).
 
 :mod:`firmware.build` compiles them (installing gcc where it is missing and we are root),
-:mod:`firmware.binding` loads the shared library with ctypes, :mod:`firmware.sil` runs the
+:mod:`firmware.binding` loads the shared library with ctypes (:mod:`firmware.laser_binding`
+the laser step, on the table of :mod:`firmware.laser_cal`), :mod:`firmware.sil` runs the
 bit-exactness checks of ``porpoise sil``.
 """
 
