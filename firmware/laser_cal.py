@@ -47,6 +47,7 @@ LASER_CAL_FIELDS: tuple[CField, ...] = (
     CField("e_deg", CType.I64, (), "estimate's increment offset while degraded"),
     CField("disagree", CType.I32, (), "a larger |innov| refuses the reading"),
     CField("latency", CType.U8, (), "samples from measurement to delivery"),
+    CField("period", CType.U8, (), "samples between readings (>= 1)"),
     CField("timeout", CType.U32, (), "samples without a valid reading: degraded"),
     CField("recover", CType.U32, (), "consecutive valid readings: trusted again"),
     CField("from_laser", CType.U8, (), "1: the integral on the laser"),

@@ -10,7 +10,7 @@
  *   pred   = sat32(rshift_round(cp . s, sh_p))           the floor-height estimate, same
  *   innov  = meas - c0 - pred[k - latency]               int64; used only within +/-disagree
  *   s_i   += rshift_round(lq_i innov, sh_l[i])           after the two-sensor step's store
- *   pred_j = sat32(pred_j + rshift_round(cphi[m-1] innov, sh_phi))       m = 1..latency
+ *   pred_j = sat32(pred_j + rshift_round(cphi[m-1] innov, sh_phi))       m = period, 2 period, .. <= latency
  *   inc    = rshift_round(kl (meas - cr), sh_kl)         the integrator's int64 format
  * e_deg (the further raise while degraded) has the format of the calibration's e0.
  *
@@ -66,6 +66,7 @@ typedef struct {
     int64_t e_deg;                          /* estimate's increment offset while degraded */
     int32_t disagree;                       /* a larger |innov| refuses the reading */
     uint8_t latency;                        /* samples from measurement to delivery */
+    uint8_t period;                         /* samples between readings (>= 1) */
     uint32_t timeout;                       /* samples without a valid reading: degraded */
     uint32_t recover;                       /* consecutive valid readings: trusted again */
     uint8_t from_laser;                     /* 1: the integral on the laser */

@@ -48,6 +48,7 @@ uint32_t porpoise_laser_cal_crc32(const porpoise_laser_cal_t *lcal)
     c = porpoise_crc32_le(c, (uint64_t)lcal->e_deg, 8u);
     c = porpoise_crc32_le(c, (uint64_t)(int64_t)lcal->disagree, 4u);
     c = porpoise_crc32_le(c, lcal->latency, 1u);
+    c = porpoise_crc32_le(c, lcal->period, 1u);
     c = porpoise_crc32_le(c, lcal->timeout, 4u);
     c = porpoise_crc32_le(c, lcal->recover, 4u);
     c = porpoise_crc32_le(c, lcal->from_laser, 1u);
@@ -96,7 +97,7 @@ static int32_t tables_ok(const porpoise_laser_cal_t *lcal)
  * magnitude (so meas - cr, with meas below 2^28, is an int32 operand of the laser
  * increment's product, and meas - c0 - pred stays far inside int64); 0 <= disagree < 2^30
  * (an accepted innovation is an int32 operand of the corrections' products); |e_deg| at
- * most 2^62; the latency within the ring; the flags 0 or 1.
+ * most 2^62; the latency within the ring; a period of at least 1; the flags 0 or 1.
  *
  * Scaling and overflow: comparisons only.
  */
@@ -110,8 +111,8 @@ static int32_t laser_formats_ok(const porpoise_laser_cal_t *lcal)
     if ((lcal->e_deg > E_DEG_LIMIT) || (lcal->e_deg < -E_DEG_LIMIT)) {
         ok = 0;
     }
-    if ((lcal->latency > PORPOISE_LASER_MAX_LATENCY) || (lcal->on > 1u)
-        || (lcal->from_laser > 1u)) {
+    if ((lcal->latency > PORPOISE_LASER_MAX_LATENCY) || (lcal->period == 0u)
+        || (lcal->on > 1u) || (lcal->from_laser > 1u)) {
         ok = 0;
     }
     return ok;
@@ -263,6 +264,7 @@ static void correct(porpoise_ctrl_t *S, porpoise_laser_t *L, const porpoise_lase
     uint32_t i;
     uint32_t m;
     uint32_t latency = (uint32_t)lk->latency;
+    uint32_t period = (uint32_t)lk->period;
     for (i = 0u; i < PORPOISE_N_STATES; i++) {
         int64_t x = (int64_t)S->s[i]
                     + porpoise_rshift_round(porpoise_mac(0, lk->lq[i], innov), lk->sh_l[i]);
@@ -273,7 +275,7 @@ static void correct(porpoise_ctrl_t *S, porpoise_laser_t *L, const porpoise_lase
         }
         S->s[i] = y;
     }
-    for (m = 1u; m <= latency; m++) {
+    for (m = period; m <= latency; m += period) { /* the next readings' samples only */
         uint32_t j = slot_before(at, latency - m);
         L->pred[j] = porpoise_sat32((int64_t)L->pred[j]
                                     + porpoise_rshift_round(porpoise_mac(0, lk->cphi[m - 1u],
