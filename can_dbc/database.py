@@ -96,6 +96,7 @@ class Frame(StrEnum):
     LASER_HEIGHT = "LaserHeight"
     ECU_STATUS = "EcuStatus"
     ECU_SPEED = "EcuSpeed"
+    ECU_LASER = "EcuLaser"
     PLANT_TRUTH = "PlantTruth"
     CALIBRATION_ID = "CalibrationId"
 

@@ -174,16 +174,17 @@ def test_fd_numbers_of_this_database() -> None:
     assert fd5["overloaded"]
     assert fd8["loop_time_us"] == pytest.approx(48.125 + 45.625)
     # 1M/8M: the loop pair 93.75 % of every 100 us; PlantTruth 4.8125, EcuStatus 0.48125,
-    # VehicleSpeed 0.43125, EcuSpeed 0.45625 and LaserHeight (5 bytes: 34 nominal bits +
-    # 83 data bits, 34 + 83/8 = 44.375 us every 1 ms) 4.4375 %: 104.36875 %, overloaded;
-    # without the laser frame it would be 99.93 %
+    # VehicleSpeed 0.43125, EcuSpeed 0.45625, LaserHeight (5 bytes: 34 nominal bits +
+    # 83 data bits, 34 + 83/8 = 44.375 us every 1 ms) 4.4375 % and EcuLaser 0.48125 %:
+    # 104.85 %, overloaded; without the laser frames it would be 99.93 %
     laser = fd8["frames"]["LaserHeight"]
     assert (laser["bits"], laser["time_us"], laser["load_pct"]) == \
         (34 + 83, pytest.approx(44.375), pytest.approx(4.4375))
     assert fd8["total_load_pct"] == pytest.approx(
-        93.75 + 4.8125 + 0.48125 + 0.43125 + 0.45625 + 4.4375)
+        93.75 + 4.8125 + 0.48125 + 0.43125 + 0.45625 + 4.4375 + 0.48125)
     assert fd8["overloaded"] and fd8["exceeds_design_limit"]
-    assert fd8["total_load_pct"] - laser["load_pct"] < 100.0
+    report = fd8["frames"]["EcuLaser"]
+    assert fd8["total_load_pct"] - laser["load_pct"] - report["load_pct"] < 100.0
 
 
 def test_the_laser_frame_by_hand() -> None:
@@ -270,9 +271,10 @@ def test_the_report_states_the_dbcs_loop_rate() -> None:
 
 # The frames besides the loop on 1 Mbit/s: PlantTruth 13.5 %, EcuStatus 1.35 %, the speed
 # schedule's VehicleSpeed 0.95 % and EcuSpeed 1.15 % (counted though sent only when the ECU
-# is scheduled: the worst case), LaserHeight 10.5 %: 27.45 %. Within 70 % that leaves
-# 42.55 % for the loop pair's 250 us: a cycle of 250 / 0.4255 = 587.5 us, 1702 Hz.
-OTHERS_1M_PCT = 13.5 + 1.35 + 0.95 + 1.15 + 10.5
+# is scheduled: the worst case), LaserHeight 10.5 % and EcuLaser 1.35 % (counted though sent
+# only in a laser run): 28.8 %. Within 70 % that leaves 41.2 % for the loop pair's 250 us:
+# a cycle of 250 / 0.412 = 606.8 us, 1648 Hz.
+OTHERS_1M_PCT = 13.5 + 1.35 + 0.95 + 1.15 + 10.5 + 1.35
 FASTEST_1M_HZ = 1e6 * (DESIGN_LIMIT_PCT - OTHERS_1M_PCT) / 100.0 / 250.0
 
 
@@ -285,7 +287,7 @@ def test_a_1_5_khz_loop_fits_1_mbit_within_the_design_limit_and_2_khz_does_not()
     assert bus["frames"]["PlantTruth"]["cycle_time_us"] == 1000  # its own rate
     assert bus["frames"]["LaserHeight"]["cycle_time_us"] == 1000  # its own rate
     two = busload_report(DB, configs=[CLASSICAL_1M], loop_rate_hz=2000)["buses"]["c1M"]
-    assert two["total_load_pct"] == pytest.approx(50.0 + OTHERS_1M_PCT)  # 77.45 %
+    assert two["total_load_pct"] == pytest.approx(50.0 + OTHERS_1M_PCT)  # 78.8 %
     assert two["exceeds_design_limit"]
     assert REPORT["buses"]["CAN 1M"]["max_loop_rate_hz_at_design_limit"] == \
         pytest.approx(FASTEST_1M_HZ)
@@ -350,11 +352,11 @@ def test_the_10_khz_loop_fails_the_check_on_every_bitrate(
 
 @pytest.mark.parametrize(("argv", "code"), [
     (["--bitrate", "1M", "--loop-rate", "1500"], 0),
-    (["--bitrate", "1M", "--loop-rate", "1702"], 0),  # the fastest within 70 %: 1702.0 Hz
-    (["--bitrate", "1M", "--loop-rate", "1703"], 1),
-    (["--bitrate", "1M", "--loop-rate", "2000"], 1),  # 77.45 % with the laser frame
-    (["--bitrate", "1M", "--loop-rate", "1500", "--limit", "64"], 1),  # 64.95 % > 64 %
-    (["--bitrate", "1M", "--loop-rate", "1500", "--limit", "65"], 0),
+    (["--bitrate", "1M", "--loop-rate", "1648"], 0),  # the fastest within 70 %: 1648.0 Hz
+    (["--bitrate", "1M", "--loop-rate", "1649"], 1),
+    (["--bitrate", "1M", "--loop-rate", "2000"], 1),  # 78.8 % with the laser frames
+    (["--bitrate", "1M", "--loop-rate", "1500", "--limit", "66"], 1),  # 66.3 % > 66 %
+    (["--bitrate", "1M", "--loop-rate", "1500", "--limit", "67"], 0),
     (["--bitrate", "500k", "--bitrate", "1M", "--loop-rate", "1500"], 1),  # 500k does not
     (["--loop-rate", "1500"], 0),  # the DBC's own bus, CAN 1M
     ([], 1),

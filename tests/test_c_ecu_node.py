@@ -53,10 +53,11 @@ def test_the_c_nodes_identifiers_and_version_are_the_dbcs():
     for frame, key in ((Frame.ACTUATOR_CMD, "ACTUATOR_CMD"), (Frame.SENSOR_DATA, "SENSOR_DATA"),
                        (Frame.VEHICLE_SPEED, "VEHICLE_SPEED"), (Frame.RUN_CONTROL, "RUN_CONTROL"),
                        (Frame.ECU_STATUS, "ECU_STATUS"), (Frame.ECU_SPEED, "ECU_SPEED"),
-                       (Frame.LASER_HEIGHT, "LASER_HEIGHT"), (Frame.PLANT_TRUTH, "PLANT_TRUTH"),
+                       (Frame.ECU_LASER, "ECU_LASER"), (Frame.LASER_HEIGHT, "LASER_HEIGHT"),
+                       (Frame.PLANT_TRUTH, "PLANT_TRUTH"),
                        (Frame.CALIBRATION_ID, "CALIBRATION_ID")):
         assert d[f"PORPOISE_ID_{key}"] == message(DB, frame).frame_id, key
-    assert len(DB.messages) == 9  # every frame of the DBC is known to the node
+    assert len(DB.messages) == 10  # every frame of the DBC is known to the node
     ctl = message(DB, Frame.RUN_CONTROL)
     assert d["PORPOISE_RUN_CONTROL_DLC"] == ctl.length
     assert d["PORPOISE_RUN_CONTROL_DATA_ID"] == e2e_data_id(ctl)

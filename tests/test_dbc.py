@@ -389,7 +389,7 @@ def test_ids_are_ordered_by_priority_as_designed() -> None:
     by_id = [msg.name for msg in sorted(DB.messages, key=lambda m: m.frame_id)]
     assert by_id == [Frame.ACTUATOR_CMD, Frame.SENSOR_DATA, Frame.VEHICLE_SPEED,
                      Frame.RUN_CONTROL, Frame.LASER_HEIGHT, Frame.ECU_STATUS, Frame.ECU_SPEED,
-                     Frame.PLANT_TRUTH, Frame.CALIBRATION_ID]
+                     Frame.ECU_LASER, Frame.PLANT_TRUTH, Frame.CALIBRATION_ID]
     assert all(0 <= m.frame_id <= 0x7FF and not m.is_extended_frame for m in DB.messages)
     assert all(m.length <= 8 and not m.is_fd for m in DB.messages)
 
@@ -427,7 +427,8 @@ def test_the_laser_frame_is_a_protected_1_khz_plant_frame_below_the_ecus_reports
     assert e2e_data_id(msg) == 0x1050
     assert (cycle_time_us(msg), msg.cycle_time, msg.send_type) == \
         (LASER_CYCLE_US, LASER_CYCLE_US // 1000, SEND_TYPE_CYCLIC)
-    reports = [message(DB, f).frame_id for f in (Frame.ECU_STATUS, Frame.ECU_SPEED)]
+    reports = [message(DB, f).frame_id
+               for f in (Frame.ECU_STATUS, Frame.ECU_SPEED, Frame.ECU_LASER)]
     assert message(DB, Frame.RUN_CONTROL).frame_id < msg.frame_id < min(reports)
     height = msg.get_signal_by_name("LaserHeight_Height")
     assert (height.start, height.length, height.is_signed, height.scale, height.offset,
@@ -435,6 +436,25 @@ def test_the_laser_frame_is_a_protected_1_khz_plant_frame_below_the_ecus_reports
                                                 (0, 0xFFFF))
     # the DLC is as small as fits: every signal ends in the last byte, CRC and counter first
     assert max(s.start + s.length for s in msg.signals) > 8 * (msg.length - 1)
+
+
+def test_the_laser_report_is_a_10_ms_ecu_frame_after_the_other_reports() -> None:
+    msg = message(DB, Frame.ECU_LASER)
+    assert (msg.frame_id, msg.length, msg.senders, msg.receivers) == \
+        (0x120, 8, [Node.ECU.value], {Node.HIL.value})
+    assert e2e_data_id(msg) is None
+    assert (cycle_time_us(msg), msg.cycle_time, msg.send_type) == (10_000, 10, SEND_TYPE_CYCLIC)
+    assert message(DB, Frame.ECU_SPEED).frame_id < msg.frame_id
+    widths = {s.name.removeprefix("EcuLaser_"): (s.length, raw_range(s)) for s in msg.signals}
+    assert widths == {"Degraded": (1, (0, 1)), "Degradations": (12, (0, 4095)),
+                      "Refused": (12, (0, 4095)), "Invalid": (12, (0, 4095)),
+                      "RejBadCrc": (8, (0, 255)), "RejBadDlc": (8, (0, 255)),
+                      "RejWrongSeq": (8, (0, 255))}
+    degraded = msg.get_signal_by_name("EcuLaser_Degraded")
+    assert {int(k): str(v) for k, v in degraded.choices.items()} == {0: "TRUSTED",
+                                                                     1: "DEGRADED"}
+    used = [bit for s in msg.signals for bit in range(s.start, s.start + s.length)]
+    assert len(used) == len(set(used)) and max(used) == 8 * msg.length - 1
 
 
 def test_other_frames_have_no_e2e_fields() -> None:

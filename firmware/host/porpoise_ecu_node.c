@@ -218,7 +218,8 @@ static int known_id(uint32_t id)
     return (id == PORPOISE_ID_ACTUATOR_CMD) || (id == PORPOISE_ID_SENSOR_DATA)
            || (id == PORPOISE_ID_VEHICLE_SPEED) || (id == PORPOISE_ID_RUN_CONTROL)
            || (id == PORPOISE_ID_ECU_STATUS) || (id == PORPOISE_ID_ECU_SPEED)
-           || (id == PORPOISE_ID_LASER_HEIGHT) || (id == PORPOISE_ID_PLANT_TRUTH)
+           || (id == PORPOISE_ID_ECU_LASER) || (id == PORPOISE_ID_LASER_HEIGHT)
+           || (id == PORPOISE_ID_PLANT_TRUTH)
            || (id == PORPOISE_ID_CALIBRATION_ID);
 }
 
