@@ -15,7 +15,8 @@ A frame on the bus is taken by the ECU, or refused for one reason, in this order
    ``E2E_COUNTER``; for RunControl, then its command value (``UNKNOWN_COMMAND`` outside the
    DBC's table). VehicleSpeed is checked only by a scheduled ECU (an unscheduled one ignores
    it, as another node's frame); its rejections count in the same EcuStatus counters as
-   SensorData's.
+   SensorData's. LaserHeight likewise only by a laser ECU (:mod:`hil.nodes.ecu_laser`), on
+   its own receiver.
 
 Steps 1 and 2 are :meth:`Acceptance.screen`; step 3 is :meth:`Acceptance.sensor_payload`,
 :meth:`Acceptance.speed_payload` and :meth:`Acceptance.run_control`, and
@@ -122,6 +123,9 @@ class ReceiveTable:
     speed_id: int
     speed_dlc: int
     speed_data_id: int
+    laser_id: int
+    laser_dlc: int
+    laser_data_id: int
     known_ids: frozenset[int]  # every identifier of the DBC
     own_ids: frozenset[int]  # the frames the ECU sends
     run_control: Message = field(compare=False, hash=False, repr=False)  # its decoder
@@ -131,13 +135,14 @@ def receive_table(db: Database | None = None) -> ReceiveTable:
     """The ECU's :class:`ReceiveTable` of ``db`` (default: the project's DBC)."""
     db = db or load_database()
     sensor, ctl = message(db, Frame.SENSOR_DATA), message(db, Frame.RUN_CONTROL)
-    speed = message(db, Frame.VEHICLE_SPEED)
+    speed, laser = message(db, Frame.VEHICLE_SPEED), message(db, Frame.LASER_HEIGHT)
     return ReceiveTable(
         sensor_id=sensor.frame_id, sensor_dlc=sensor.length,
         sensor_data_id=e2e_data_id(sensor) or 0, run_control_id=ctl.frame_id,
         run_control_dlc=ctl.length, run_control_data_id=e2e_data_id(ctl) or 0,
         speed_id=speed.frame_id, speed_dlc=speed.length,
-        speed_data_id=e2e_data_id(speed) or 0,
+        speed_data_id=e2e_data_id(speed) or 0, laser_id=laser.frame_id, laser_dlc=laser.length,
+        laser_data_id=e2e_data_id(laser) or 0,
         known_ids=frozenset(m.frame_id for m in db.messages),
         own_ids=frozenset(m.frame_id for m in db.messages if Node.ECU in m.senders),
         run_control=ctl)
@@ -175,6 +180,9 @@ class Acceptance:
     scheduled : bool
         Whether the ECU runs a speed schedule: only then is VehicleSpeed checked (else it
         is :attr:`Verdict.OTHER_NODE`, ignored).
+    laser : bool
+        Whether the ECU runs the laser firmware: only then is LaserHeight checked (else it
+        is :attr:`Verdict.OTHER_NODE`, ignored).
 
     Notes
     -----
@@ -184,8 +192,10 @@ class Acceptance:
     table: ReceiveTable = field(default_factory=receive_table)
     sensor_rx: E2eReceiver | None = None
     scheduled: bool = False
+    laser: bool = False
     control_rx: E2eReceiver = field(init=False)
     speed_rx: E2eReceiver = field(init=False)
+    laser_rx: E2eReceiver = field(init=False)
 
     def __post_init__(self) -> None:
         t = self.table
@@ -198,6 +208,7 @@ class Acceptance:
         self.control_rx = E2eReceiver(data_id=t.run_control_data_id,
                                       max_delta_counter=RUN_CONTROL_MAX_DELTA)
         self.speed_rx = E2eReceiver(data_id=t.speed_data_id, max_delta_counter=MAX_LOST_IN_A_ROW)
+        self.laser_rx = E2eReceiver(data_id=t.laser_data_id, max_delta_counter=MAX_LOST_IN_A_ROW)
 
     @property
     def sensor(self) -> E2eReceiver:
@@ -208,8 +219,8 @@ class Acceptance:
 
     def screen(self, msg: ReceivedFrame) -> Verdict | Frame:
         """Steps 1 and 2 (flags, identifier): the verdict when they decide it, else the
-        frame (SensorData, VehicleSpeed of a scheduled ECU, or RunControl) whose payload is
-        to be checked."""
+        frame (SensorData, VehicleSpeed of a scheduled ECU, LaserHeight of a laser ECU, or
+        RunControl) whose payload is to be checked."""
         if msg.is_error_frame:
             return Verdict.ERROR_FRAME
         if msg.is_remote_frame:
@@ -225,6 +236,8 @@ class Acceptance:
             return Frame.RUN_CONTROL
         if aid == t.speed_id and self.scheduled:
             return Frame.VEHICLE_SPEED
+        if aid == t.laser_id and self.laser:
+            return Frame.LASER_HEIGHT
         return Verdict.OTHER_NODE if aid in t.known_ids else Verdict.UNKNOWN_ID
 
     def sensor_payload(self, data: bytes | bytearray) -> Verdict:
@@ -238,6 +251,12 @@ class Acceptance:
         t, rx = self.table, self.speed_rx
         return verdict_of_code(check_loop_frame(rx.state, t.speed_data_id,
                                                 rx.max_delta_counter, t.speed_dlc, data))
+
+    def laser_payload(self, data: bytes | bytearray) -> Verdict:
+        """Step 3 for LaserHeight: ``check_loop_frame`` on the laser receiver."""
+        t, rx = self.table, self.laser_rx
+        return verdict_of_code(check_loop_frame(rx.state, t.laser_data_id,
+                                                rx.max_delta_counter, t.laser_dlc, data))
 
     def run_control(self, data: bytes | bytearray) -> Judgement:
         """Step 3 for RunControl: ``check_loop_frame`` on the control receiver, then the
@@ -264,13 +283,16 @@ class Acceptance:
             return self.run_control(msg.data)
         if kind is Frame.VEHICLE_SPEED:
             return Judgement(self.speed_payload(msg.data), Frame.VEHICLE_SPEED)
+        if kind is Frame.LASER_HEIGHT:
+            return Judgement(self.laser_payload(msg.data), Frame.LASER_HEIGHT)
         return Judgement(self.sensor_payload(msg.data), Frame.SENSOR_DATA)
 
     def reset(self) -> None:
-        """The run reset: the sensor and speed receivers forget their counters
+        """The run reset: the sensor, speed and laser receivers forget their counters
         (RunControl's does not, the HIL keeps counting across runs)."""
         self.sensor.reset()
         self.speed_rx.reset()
+        self.laser_rx.reset()
 
 
 @jit

@@ -127,6 +127,7 @@ class EcuStats:
     frames_received: int = 0
     ignored: int = 0  # error, remote and other nodes' frames; sensor frames outside a run
     speed_frames: int = 0  # valid VehicleSpeed frames given to the speed input in a run
+    laser_frames: int = 0  # valid LaserHeight frames taken by a laser ECU in a run
     task_time_s: float = 0.0  # in the compiled sensor-frame task (hil.loop.ecu_task)
     timed_cycles: int = 0  # the frames task_time_s is of (not those of the wire loop)
 
@@ -139,7 +140,7 @@ class EcuStats:
         """Received frames with a known fate: answered, rejected (``rejected``: the sensor
         receiver's counts), ignored, or run control; equals ``frames_received``."""
         return (self.cycles + sum(rejected.values()) + self.ignored + self.run_controls
-                + self.run_control_rejected + self.speed_frames)
+                + self.run_control_rejected + self.speed_frames + self.laser_frames)
 
 
 @dataclass
@@ -183,8 +184,9 @@ class EcuNode:
         # the compiled task checks on the acceptance's own receiver state, with its limit
         self._ids = np.array([c.sensor_data_id, self.sensor_rx.e2e.max_delta_counter,
                               c.actuator_data_id], dtype=np.int64)
-        self._task_args = (self.sensor_rx.e2e.state, self.supervisor.st, self.supervisor.lim,
-                           self._node, self._fw, self._k, self._ids)
+        self._task_args: tuple[Any, ...] = (
+            self.sensor_rx.e2e.state, self.supervisor.st, self.supervisor.lim, self._node,
+            self._fw, self._k, self._ids)
         self.scheduled: EcuSchedule | None = None
         if self.schedule is not None:
             if self.calibration != self.schedule.points[0]:

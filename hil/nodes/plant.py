@@ -20,6 +20,11 @@ stall flag for logs and plots. In a scheduled run (``config.schedule_kmh``) ever
 (10 ms) a ``VehicleSpeed`` frame, sent just before that cycle's SensorData, carries the
 ground speed the ECU is to hold from that cycle on: the co-simulation's held speed
 (:func:`~hil.loop.simulation.held_speed`), so that a lockstep run stays bit-identical to it.
+In a laser run (``config.sensor_set`` ``ACC_POT_LASER``) a ``LaserHeight`` frame, sent
+just before the SensorData of every cycle at which the laser delivers a reading
+(:mod:`hil.loop.laser_feed`: the co-simulation's laser, read after the cycle's sensors), so
+that the laser ECU's lockstep run stays bit-identical to the co-simulation; python-can's
+path only (the compiled wire loop refuses a laser run).
 The node talks only to a :class:`can.BusABC`.
 """
 
@@ -27,13 +32,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import can
 import numpy as np
 
 from can_dbc import Frame, load_database
 from can_dbc.database import message
+from firmware_model.tuning import SensorSet
 from hil.errors import HilError
 from hil.frames.codec import (
     ACTUATOR_SIZE,
@@ -49,6 +55,8 @@ from hil.frames.raw_port import CANFD_MTU, RawPort
 from hil.frames.run_control import LoopMode
 from hil.frames.truth_codec import TRUTH_SIZE, truth_layout
 from hil.frames.wire import frame_buffer
+from hil.loop.laser_feed import LaserFeed, laser_feed
+from hil.loop.laser_loop import no_laser_loop
 from hil.loop.plant_step import N_LOG, plant_advance, plant_init
 from hil.loop.plant_task import check_reply, sense_frame, truth_frame
 from hil.loop.plant_wire import (
@@ -145,6 +153,10 @@ class PlantNode:
                                         self._truth_layout, np.zeros(N_LOG), 0, 0)
         if self.config.schedule_kmh:  # the VehicleSpeed packer of python-can's path
             self.codec.encode_speed(counter=0, speed=0)
+        if self.config.sensor_set is SensorSet.ACC_POT_LASER:  # the laser and its packer:
+            # a first compile in begin() outlasted the ECU's idle timeout
+            LaserFeed(loop=no_laser_loop(), codec=self.codec)
+            self.codec.encode_laser(counter=0, height=0, status=0)
 
     def _send(self, arbitration_id: int, data: bytes | bytearray) -> None:
         self.port.send(arbitration_id, data)
@@ -214,6 +226,8 @@ class PlantNode:
         self._speed = held_speed(cfg) if cfg.schedule_kmh else np.zeros(0, dtype=np.int64)
         self._speed_period = speed_period_samples(cfg) if cfg.schedule_kmh else 0
         self._sent_at = np.zeros(n)
+        self.laser: LaserFeed | None = (laser_feed(cfg, prep, self.codec)
+                                        if cfg.sensor_set is SensorSet.ACC_POT_LASER else None)
         self._latencies: list[float] = []
         self._misses = 0
         self.monitor = ActuatorMonitor()
@@ -229,6 +243,9 @@ class PlantNode:
                 counter=k // period, speed=int(self._speed[k])))
         out = bytearray(SENSOR_SIZE)
         self._sense(*self._sense_args, k, self.codec.sensor_data_id, out)
+        reading = None if self.laser is None else self.laser.frame(k, self._log[k, 0])
+        if reading is not None:
+            self._send(self.codec.laser_id, reading)
         self._send(self.codec.sensor_id, out)
         self._sent_at[k] = time.perf_counter()
 
@@ -257,6 +274,8 @@ class PlantNode:
         result = result_from_log(cfg, log=log, counts=self._counts,
                                  commands=self._commands.astype(float),
                                  impacts=int(self._ps.impacts[0]), v_used_mps=prep.v_used_mps)
+        if self.laser is not None:
+            result = replace(result, laser_log=self.laser.loop.log)
         return PlantRunReport(result=result, commands=self._commands, mode=self._mode,
                               wall_s=wall,
                               rejected={r.value: v for r, v in self.actuator_rx.rejected.items()},
@@ -269,6 +288,9 @@ class PlantNode:
         """Run the whole scenario of ``config`` against the ECU on the bus."""
         self.begin(mode=mode)
         if mode is LoopMode.LOCKSTEP and isinstance(self.port, RawPort):
+            if self.laser is not None:
+                raise HilError("the compiled lockstep loop does not send LaserHeight yet: run "
+                               "a laser run with --frame-path python-can")
             self._run_on_wire(self.port, progress)
             return self.finish()
         if mode is LoopMode.REALTIME:

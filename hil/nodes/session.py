@@ -6,7 +6,9 @@ in-process tests, or ``socketcan`` on vcan0. (``porpoise ecu`` and ``porpoise pl
 same nodes as two processes.) :func:`cosim_reference` runs the in-process co-simulation of
 the same firmware, plant and seed; :func:`compare_with_cosim` checks every actuator command.
 With a ``schedule`` the ECU runs it (its first point as its calibration) and the plant sends
-the VehicleSpeed frames (:func:`scheduled_config`).
+the VehicleSpeed frames (:func:`scheduled_config`); with a ``laser`` firmware (a laser run:
+``config.sensor_set`` ``ACC_POT_LASER``) the laser ECU node (:mod:`hil.nodes.ecu_laser`)
+runs it and the plant sends the LaserHeight frames.
 """
 
 from __future__ import annotations
@@ -22,12 +24,15 @@ import numpy as np
 
 from firmware_model.calibration import Calibration
 from firmware_model.schedule_cal import ScheduledCalibration
+from firmware_model.tuning import SensorSet
 from hil.errors import HilError
 from hil.frames.null_bus import NullBus
 from hil.frames.raw_port import RawPort
 from hil.frames.run_control import LoopMode, RunCommand, RunController, wait_for_calibration_id
+from hil.loop.laser_firmware import LaserFirmware
 from hil.loop.simulation import ControllerKind, SimConfig, SimResult, simulate
 from hil.nodes.ecu import EcuNode, ecu_node
+from hil.nodes.ecu_laser import laser_ecu_node
 from hil.nodes.plant import PlantNode, PlantRunReport
 
 
@@ -69,15 +74,22 @@ def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = Lo
              interface: str = "virtual", channel: str | None = None,
              timeout_s: float = 10.0, time_scale: float = 1.0,
              schedule: ScheduledCalibration | None = None,
+             laser: LaserFirmware | None = None,
              ) -> tuple[PlantRunReport, EcuNode]:
     """Run ``config`` with the ECU node in a thread and the plant node here (realtime: at
-    ``time_scale`` times wall time); scheduled on ``schedule`` when given."""
+    ``time_scale`` times wall time); scheduled on ``schedule`` when given; the laser ECU on
+    ``laser`` (``calibration`` then not used) for a laser run."""
+    if (laser is not None) != (config.sensor_set is SensorSet.ACC_POT_LASER):
+        raise HilError(f"expected the laser firmware exactly for a laser run; got sensors "
+                       f"{config.sensor_set.value} and "
+                       f"{'a' if laser is not None else 'no'} laser firmware")
     channel = channel or f"porpoise-{uuid.uuid4().hex[:8]}"
     buses = [open_bus(interface, channel) for _ in range(3)]
     ecu_bus, plant_bus, ctl_bus = buses
     config = scheduled_config(config, schedule)
     try:
-        ecu = ecu_node(ecu_bus, calibration=calibration, schedule=schedule)
+        ecu = (laser_ecu_node(ecu_bus, firmware=laser) if laser is not None
+               else ecu_node(ecu_bus, calibration=calibration, schedule=schedule))
         thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": timeout_s},
                                   daemon=True, name="ecu")
         thread.start()
@@ -130,9 +142,12 @@ def run_socket_pair(config: SimConfig, *, calibration: Calibration, timeout_s: f
 
 def cosim_reference(config: SimConfig, *, calibration: Calibration,
                     schedule: ScheduledCalibration | None = None) -> SimResult:
-    """The in-process co-simulation with the same firmware calibration (or schedule)."""
+    """The in-process co-simulation with the same firmware calibration (or schedule; a
+    laser run builds its laser firmware from ``config``, as the laser ECU's
+    :func:`~hil.loop.laser_firmware.laser_firmware`)."""
     cfg = replace(scheduled_config(config, schedule), controller=ControllerKind.FIXED)
-    return simulate(cfg, calibration=None if schedule else calibration, schedule=schedule)
+    own = schedule is not None or cfg.sensor_set is SensorSet.ACC_POT_LASER
+    return simulate(cfg, calibration=None if own else calibration, schedule=schedule)
 
 
 def compare_with_cosim(commands: np.ndarray, reference: SimResult) -> Comparison:

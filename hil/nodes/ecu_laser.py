@@ -1,0 +1,168 @@
+"""The laser ECU node: the ECU of :mod:`hil.nodes.ecu` running the laser firmware, with the
+ride-height laser's LaserHeight frame in and its EcuLaser report out.
+
+Built as the scheduled node is (:mod:`hil.nodes.ecu_schedule`): the plain node with a few
+additions, everything else (run control, SensorData checks, state machine, EcuStatus) its.
+
+* **LaserHeight** (PLANT to ECU, after the sample's latency, before that sample's
+  SensorData): screened by the same acceptance (:mod:`hil.frames.acceptance`, ``laser``
+  on) and checked on its own E2E receiver (DLC 5, CRC, counter with up to
+  :data:`~hil.frames.acceptance.MAX_LOST_IN_A_ROW` lost frames): a rejection is counted in
+  EcuStatus's counters (as VehicleSpeed's are) and in EcuLaser's, and is never a sensor
+  fault. In a run an accepted frame becomes the newest reading (its count; valid when its
+  Status is VALID; a reading of any other status is counted as invalid).
+* **SensorData**: the compiled laser task (:func:`hil.loop.ecu_laser_task.laser_sensor_task`)
+  hands the newest reading to :func:`~firmware_model.laser_fixed.fw_step_laser`, ``fresh``
+  when a checked LaserHeight came since the previous accepted SensorData: the lockstep run
+  is then bit-identical to the co-simulation, which delivers each reading at its sample.
+* **EcuLaser** (every 10 ms, right after EcuStatus): the laser path's trust, its
+  degradations, the readings it refused for disagreeing with the estimate, the invalid
+  readings and the LaserHeight check's rejections.
+
+Its CalibrationId carries :attr:`~hil.loop.laser_firmware.LaserFirmware.hash32` (the
+calibration and the laser path together). It never runs the compiled wire loop (the
+two-sensor task is compiled there); on a raw SocketCAN port it takes every frame through
+python-can's path of the node.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import can
+import numpy as np
+
+from can_dbc import Frame, load_database
+from can_dbc.database import message
+from firmware_model.laser_fixed import laser_fw_init
+from hil.errors import HilError
+from hil.frames.acceptance import Verdict
+from hil.frames.codec import (
+    ACTUATOR_SIZE,
+    LASER_SIZE,
+    SENSOR_SIZE,
+    LaserStatus,
+    Rejection,
+    unpack_laser,
+)
+from hil.frames.port import ReceivedFrame
+from hil.loop.ecu_laser_task import LaserSlot, laser_sensor_task, laser_slots
+from hil.loop.laser_firmware import LaserFirmware
+from hil.nodes.ecu import EcuNode, Reception
+from plant_sim.jit import entry_point
+
+COUNTER_12_BIT = 4096
+"""EcuLaser's degradation, refusal and invalid counters carry their low 12 bits."""
+COUNTER_8_BIT = 256
+"""EcuLaser's rejection counters carry their low 8 bits."""
+_VALID = int(LaserStatus.VALID)
+
+
+@dataclass
+class EcuLaserNode(EcuNode):
+    """The laser ECU on a bus (see the module docstring); ``firmware`` is required."""
+
+    firmware: LaserFirmware | None = None
+    wire_task: ClassVar[bool] = False  # the wire loop compiles the two-sensor task
+
+    def __post_init__(self) -> None:
+        if self.firmware is None or self.schedule is not None:
+            raise HilError("a laser ECU runs its laser firmware, unscheduled; got "
+                             f"firmware {self.firmware!r}, schedule {self.schedule!r}")
+        if self.calibration != self.firmware.calibration:
+            raise HilError("a laser ECU runs on its laser firmware's calibration; got "
+                             "another one")
+        super().__post_init__()
+        self.acceptance.laser = True
+        self._laser_msg = message(load_database(), Frame.ECU_LASER)
+        self._ls = laser_fw_init()
+        self._lnode = laser_slots()
+        self.laser_rejected: dict[Rejection, int] = dict.fromkeys(Rejection, 0)
+        self._task_args = (*self._task_args, self._ls, self.firmware.laser, self._lnode)
+        self._task = entry_point(laser_sensor_task, *self._task_args,
+                                 bytearray(SENSOR_SIZE), bytearray(ACTUATOR_SIZE))
+        unpack_laser(bytearray(LASER_SIZE))  # compiled now, not at the run's first reading
+
+    @property
+    def identity(self) -> int:
+        """The hash the CalibrationId frame carries: the laser firmware's."""
+        return self._firmware.hash32
+
+    @property
+    def _firmware(self) -> LaserFirmware:
+        if self.firmware is None:  # for the type checker: __post_init__ refused it
+            raise HilError("expected the laser firmware, got none")
+        return self.firmware
+
+    def reset(self) -> None:
+        """As the plain ECU's, and the laser path and its counters back to power-on."""
+        for arr in self._ls:
+            arr[:] = 0  # laser_fw_init is all zeros
+        self._lnode[:] = laser_slots()
+        self.laser_rejected = dict.fromkeys(Rejection, 0)
+        super().reset()
+
+    def receive(self, msg: ReceivedFrame) -> Reception:
+        """A LaserHeight frame here; every other frame as the plain ECU takes it."""
+        if (msg.arbitration_id == self.acceptance.table.laser_id
+                and self.acceptance.screen(msg) is Frame.LASER_HEIGHT):
+            self.stats.frames_received += 1
+            return self._on_laser(msg.data)
+        return super().receive(msg)
+
+    def _on_laser(self, data: bytes | bytearray) -> Reception:
+        """Checked on the laser receiver; in a run, the newest reading."""
+        verdict = self.acceptance.laser_payload(data)
+        if verdict is not Verdict.ACCEPTED:
+            if (counter := verdict.counted_as) is not None:
+                self.laser_rejected[counter] += 1
+            return self._refused(verdict)
+        if not self.active:
+            self.stats.ignored += 1  # a valid laser frame outside a run
+            return Reception(verdict)
+        self.stats.laser_frames += 1
+        _, height, status = unpack_laser(data)
+        ln = self._lnode
+        ln[LaserSlot.COUNT] = height
+        ln[LaserSlot.FRESH] = 1
+        ln[LaserSlot.VALID] = int(status == _VALID)
+        if status != _VALID:
+            ln[LaserSlot.INVALID] += 1
+        return Reception(verdict)
+
+    def send_status(self) -> None:
+        """EcuStatus (and EcuSpeed) as the plain ECU's, then EcuLaser."""
+        super().send_status()
+        self._send(self._laser_msg.frame_id, self.laser_payload())
+
+    def laser_payload(self) -> bytes:
+        """The EcuLaser frame's payload now."""
+        r, rej = self.laser_report(), self.laser_rejected
+        return self._laser_msg.encode({
+            "EcuLaser_Degraded": r["degraded"],
+            "EcuLaser_Degradations": r["degradations"] % COUNTER_12_BIT,
+            "EcuLaser_Refused": r["refused"] % COUNTER_12_BIT,
+            "EcuLaser_Invalid": r["invalid"] % COUNTER_12_BIT,
+            "EcuLaser_RejBadCrc": rej[Rejection.BAD_CRC] % COUNTER_8_BIT,
+            "EcuLaser_RejBadDlc": rej[Rejection.BAD_DLC] % COUNTER_8_BIT,
+            "EcuLaser_RejWrongSeq": rej[Rejection.WRONG_SEQUENCE] % COUNTER_8_BIT,
+        }, scaling=False)
+
+    def laser_report(self) -> dict[str, Any]:
+        """The laser path's state for a run's report (whole counts, not wrapped)."""
+        ls, ln = self._ls, self._lnode
+        return {"degraded": int(ls.degraded[0]), "degradations": int(ln[LaserSlot.DEGRADATIONS]),
+                "refused": int(ls.diag[0]), "invalid": int(ln[LaserSlot.INVALID]),
+                "since_valid": int(ls.since_valid[0]),
+                "rejected": {r.value: n for r, n in self.laser_rejected.items()}}
+
+    @property
+    def laser_state(self) -> tuple[np.ndarray, ...]:
+        """The laser path's integer state (:class:`~firmware_model.laser_fixed.LaserFwState`)."""
+        return tuple(self._ls)
+
+
+def laser_ecu_node(bus: can.BusABC, *, firmware: LaserFirmware, **kwargs: Any) -> EcuLaserNode:
+    """The laser ECU node on ``firmware`` (its calibration is the node's)."""
+    return EcuLaserNode(bus=bus, calibration=firmware.calibration, firmware=firmware, **kwargs)
