@@ -245,3 +245,75 @@ def test_the_laser_firmware_runs_only_in_a_laser_run():
     with pytest.raises(HilError, match="its laser firmware's calibration"):
         EcuLaserNode(bus=NullBus(), calibration=laser_firmware(
             _config(ref_raise_m=0.001)).calibration, firmware=FIRMWARE)
+
+
+@pytest.fixture(scope="module")
+def laser_log(tmp_path_factory):
+    """A laser lockstep run with dropouts, logged (candump), and its co-simulation."""
+    from hil.run.bus_log import BusLog
+
+    cfg = _config(profile=parse_scenario("const:240"), duration_s=0.2, hold_s=1.05,
+                  laser=LaserSpec(dropout_rate_hz=20.0))
+    path = tmp_path_factory.mktemp("laser") / "laser.log"
+    channel = "laser-log"
+    with can.Bus(interface="virtual", channel=channel) as bus:
+        log = BusLog(bus=bus, path=path)
+        try:
+            run_pair(cfg, calibration=FIRMWARE.calibration, laser=FIRMWARE, channel=channel)
+        finally:
+            log.stop()
+    return path, cfg.n_steps
+
+
+def test_a_laser_log_replays_bit_for_bit_on_the_laser_firmware(laser_log, capsys):
+    import json
+
+    from hil.cli import main
+    from hil.logs.replay import replay
+
+    laser_log, n = laser_log
+    rep = replay(laser_log, calibration=FIRMWARE.calibration, laser=FIRMWARE)
+    assert rep.mismatches == 0 and rep.complete and rep.frames_checked == n
+    assert rep.calibration_hash32 == f"0x{FIRMWARE.hash32:08x}"
+    laser_lines = sum(f" {CODEC.laser_id:03X}#" in ln
+                      for ln in laser_log.read_text().splitlines())
+    assert rep.verdicts["accepted"] == n + laser_lines + 2  # sensor, laser, START and STOP
+    assert main(["replay", str(laser_log), "--sensors", "acc,pot,laser", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["mismatches"] == 0
+
+
+def test_a_laser_log_is_refused_without_the_laser_firmware_with_a_hint(laser_log, capsys):
+    from hil.cli import main
+    from hil.logs.replay import ReplayInputError, replay
+
+    laser_log, _ = laser_log
+    with pytest.raises(ReplayInputError, match="replay it with --sensors acc,pot,laser"):
+        replay(laser_log, calibration=FIRMWARE.calibration)
+    with pytest.raises(ReplayInputError, match="firmware model"):
+        replay(laser_log, calibration=FIRMWARE.calibration, laser=FIRMWARE, firmware="c")
+    for argv in (["--sensors", "acc,pot,laser", "--schedule"],
+                 ["--sensors", "acc,pot,laser", "--firmware", "c"]):
+        assert main(["replay", str(laser_log), *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--sensors acc,pot,laser" in err[0]
+
+
+def test_a_changed_laser_reading_in_the_log_changes_the_answers(laser_log, tmp_path):
+    """The replay's firmware takes the logged readings: one LaserHeight re-encoded a few
+    millimetres off (CRC and counter kept right) parts the answers from the log."""
+    from hil.logs.replay import replay
+
+    laser_log, _ = laser_log
+    lines = laser_log.read_text().splitlines()
+    laser_lines = [i for i, ln in enumerate(lines) if f" {CODEC.laser_id:03X}#" in ln]
+    i = laser_lines[len(laser_lines) // 2]
+    head, rest = lines[i].rsplit("#", 1)
+    data, _, flags = rest.partition(" ")
+    reading = CODEC.decode_laser(bytes.fromhex(data))
+    new = CODEC.encode_laser(counter=reading.counter, height=reading.height_counts + 300,
+                             status=LaserStatus.VALID)
+    lines[i] = f"{head}#{new.hex().upper()}" + (f" {flags}" if flags else "")
+    changed = tmp_path / "changed.log"
+    changed.write_text("\n".join(lines) + "\n")
+    rep = replay(changed, calibration=FIRMWARE.calibration, laser=FIRMWARE)
+    assert rep.mismatches > 0 and rep.first_mismatch is not None

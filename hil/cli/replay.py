@@ -9,7 +9,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_calibration, add_schedule
+from hil.cli.options import add_calibration, add_schedule, add_sensors
 from hil.cli.output import add_json, emit, metrics_text
 
 if TYPE_CHECKING:
@@ -26,6 +26,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("log", help=LOG_HELP)
     add_calibration(p)
     add_schedule(p)  # after LOG on the command line, or with its FILE
+    add_sensors(p)  # acc,pot,laser: the laser firmware (a laser run's log)
     p.add_argument("--firmware", choices=("model", "c"), default="model",
                    help="the Python firmware model, or the C firmware (firmware/) frame by "
                    "frame")
@@ -38,11 +39,13 @@ def add_subparser(subparsers: Subparsers) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from hil.logs.replay import replay
+    from hil.run.laser_config import laser_firmware_from
     from hil.run.run_config import firmware_from
 
-    cal, schedule = firmware_from(args)
+    laser = laser_firmware_from(args)
+    cal, schedule = (laser.calibration, None) if laser else firmware_from(args)
     rep = replay(Path(args.log), calibration=cal, allow_partial=args.allow_partial,
-                 firmware=args.firmware, schedule=schedule)
+                 firmware=args.firmware, schedule=schedule, laser=laser)
     out = rep.as_dict()
     emit(out, as_json=args.json, text=metrics_text(out))
     return 0 if rep.passed(allow_partial=args.allow_partial) else 1

@@ -25,7 +25,9 @@ from hil.frames.acceptance import VERDICTS, ReceiveTable, Verdict
 from hil.frames.codec import ACTUATOR_SIZE, LoopCodec
 from hil.frames.null_bus import NullBus
 from hil.frames.run_control import RunCommand
+from hil.loop.laser_firmware import LaserFirmware
 from hil.nodes.ecu import EcuNode, Reception, ecu_node
+from hil.nodes.ecu_laser import laser_ecu_node
 
 VERDICT_CODE = {v: i for i, v in enumerate(VERDICTS)}
 """A verdict's code in :attr:`Judged.verdicts`."""
@@ -120,10 +122,12 @@ class GapFinder:
 def judge_frame_by_frame(frames: list[can.Message], fed: list[int], *,
                          calibration: Calibration, table: ReceiveTable,
                          node: type[EcuNode] = EcuNode,
-                         schedule: ScheduledCalibration | None = None) -> Judged:
+                         schedule: ScheduledCalibration | None = None,
+                         laser: LaserFirmware | None = None) -> Judged:
     """Every fed frame through a fresh ECU node on a bus that keeps what it sends (``node``:
     the node's class, :class:`firmware.ecu_node.CEcuNode` for the C firmware; scheduled on
-    ``schedule`` when given, ``calibration`` then being its first point)."""
+    ``schedule`` when given, ``calibration`` then being its first point; the laser ECU node
+    of :mod:`hil.nodes.ecu_laser` on ``laser`` when given, LaserHeight frames included)."""
     bus = NullBus(keep_sent=True)
     codes = np.empty(len(fed), dtype=np.int8)
     answers: list[bytes] = []
@@ -131,7 +135,8 @@ def judge_frame_by_frame(frames: list[can.Message], fed: list[int], *,
     finder = GapFinder(table)
     commands: Counter[RunCommand] = Counter()
     try:
-        ecu = ecu_node(bus, calibration=calibration, schedule=schedule, node=node)
+        ecu = (laser_ecu_node(bus, firmware=laser) if laser is not None
+               else ecu_node(bus, calibration=calibration, schedule=schedule, node=node))
         actuator_id = ecu.codec.actuator_id
         for k, i in enumerate(fed):
             reception = ecu.receive(frames[i])

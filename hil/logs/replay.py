@@ -20,7 +20,11 @@ missing or reordered sensor frames where the answers part from the log because o
 A log of the speed-scheduled firmware (its CalibrationId names the schedule) is replayed with
 ``schedule`` (``porpoise replay LOG --schedule [FILE]``): the ECU node scheduled on it, frame
 by frame (the fast path is the unscheduled firmware's), VehicleSpeed frames included, so its
-tables follow the logged speeds as the live ECU's did.
+tables follow the logged speeds as the live ECU's did. A log of the laser firmware (its
+CalibrationId names :class:`~hil.loop.laser_firmware.LaserFirmware`) is replayed with
+``laser`` (``porpoise replay LOG --sensors acc,pot,laser``): the laser ECU node
+(:mod:`hil.nodes.ecu_laser`) frame by frame, LaserHeight frames included, each reading
+handed to the firmware at the next SensorData as the live ECU did.
 
 A frame the ECU refuses (a wrong DLC, CRC or counter, an unknown identifier) is part of the
 replay, not unusable input: the report counts the verdicts and names the first refused
@@ -58,6 +62,10 @@ from hil.logs.log_file import (
     require_log_support,
 )
 from hil.logs.replay_fast import clean_run, replay_clean
+from hil.loop.laser_firmware import LaserFirmware
+
+Firmware = Calibration | ScheduledCalibration | LaserFirmware
+"""What a log's CalibrationId names: a calibration, a schedule or the laser firmware."""
 
 __all__ = ["MF4_INSTALL", "LoadedLog", "MissingMf4SupportError", "ReplayInputError",
            "ReplayReport", "diff_commands", "judge_log", "load_log", "read_log", "replay",
@@ -92,8 +100,8 @@ class ReplayReport:
         return self.mismatches == 0 and (self.complete or allow_partial)
 
 
-def _identity(frames: list[can.Message], firmware: Calibration | ScheduledCalibration,
-              path: Path, db: Database) -> None:
+def _identity(frames: list[can.Message], firmware: Firmware, path: Path,
+              db: Database) -> None:
     ident = message(db, Frame.CALIBRATION_ID)
     for i, m in enumerate(frames):
         if m.arbitration_id != ident.frame_id or len(m.data) != ident.length:
@@ -103,7 +111,8 @@ def _identity(frames: list[can.Message], firmware: Calibration | ScheduledCalibr
             raise ReplayInputError(
                 f"{path}: frame {i}: the log was made with calibration "
                 f"0x{f['CalibrationId_CalHash']:08x}, the replay uses 0x{firmware.hash32:08x}"
-                f"{_schedule_hint(f['CalibrationId_CalHash'], firmware)}")
+                f"{_schedule_hint(f['CalibrationId_CalHash'], firmware)}"
+                f"{_laser_hint(frames, firmware, db)}")
         version = (f["CalibrationId_DbcMajor"], f["CalibrationId_DbcMinor"],
                    f["CalibrationId_DbcPatch"])
         try:
@@ -112,9 +121,19 @@ def _identity(frames: list[can.Message], firmware: Calibration | ScheduledCalibr
             raise ReplayInputError(f"{path}: frame {i}: {exc}") from exc
 
 
-def _schedule_hint(logged: int, firmware: Calibration | ScheduledCalibration) -> str:
+def _laser_hint(frames: list[can.Message], firmware: Firmware, db: Database) -> str:
+    """A hint when the log carries LaserHeight frames and the replay's firmware is not the
+    laser firmware."""
+    laser_id = message(db, Frame.LASER_HEIGHT).frame_id
+    if isinstance(firmware, LaserFirmware) or not any(m.arbitration_id == laser_id
+                                                        for m in frames):
+        return ""
+    return " (the log has LaserHeight frames: replay it with --sensors acc,pot,laser)"
+
+
+def _schedule_hint(logged: int, firmware: Firmware) -> str:
     """A hint when the log's firmware is the shipped schedule and the replay's is not."""
-    if isinstance(firmware, ScheduledCalibration):
+    if isinstance(firmware, ScheduledCalibration | LaserFirmware):
         return ""
     from firmware_model.schedule_artefact import shipped_schedule
 
@@ -141,9 +160,10 @@ class LoadedLog:
 
 def load_log(path: Path, *, calibration: Calibration, db: Database,
              allow_partial: bool = False,
-             schedule: ScheduledCalibration | None = None) -> LoadedLog:
-    """Read ``path`` and check it is usable with ``calibration`` (or ``schedule``) and this
-    DBC.
+             schedule: ScheduledCalibration | None = None,
+             laser: LaserFirmware | None = None) -> LoadedLog:
+    """Read ``path`` and check it is usable with ``calibration`` (or ``schedule``, or
+    ``laser``) and this DBC.
 
     Raises
     ------
@@ -159,7 +179,7 @@ def load_log(path: Path, *, calibration: Calibration, db: Database,
                and not o and not m.is_extended_id for m, o in zip(frames, own, strict=True)):
         raise ReplayInputError(f"{path}: no SensorData frames of this DBC "
                                f"(ID 0x{table.sensor_id:03x}, {table.sensor_dlc} bytes)")
-    _identity(frames, schedule or calibration, path, db)
+    _identity(frames, laser or schedule or calibration, path, db)
     actuator_id = message(db, Frame.ACTUATOR_CMD).frame_id
     return LoadedLog(log, table, [i for i, o in enumerate(own) if not o],
                      [i for i, o in enumerate(own) if o and frames[i].arbitration_id ==
@@ -168,17 +188,26 @@ def load_log(path: Path, *, calibration: Calibration, db: Database,
 
 def judge_log(log: LoadedLog, *, calibration: Calibration, fast: bool = True,
               firmware: str = "model",
-              schedule: ScheduledCalibration | None = None) -> Judged:
+              schedule: ScheduledCalibration | None = None,
+              laser: LaserFirmware | None = None) -> Judged:
     """The ECU's verdicts and answers on ``log``: the fast path when the log is clean (and
     ``fast``), else the ECU node frame by frame; ``firmware="c"`` runs every frame through
     the C firmware's receive path (:mod:`firmware.ecu_node`), never the fast path; with a
-    ``schedule``, the scheduled ECU node frame by frame (the model only).
+    ``schedule``, the scheduled ECU node frame by frame (the model only); with ``laser``,
+    the laser ECU node frame by frame (the model only).
 
     Raises
     ------
     ReplayInputError
-        A schedule with ``firmware="c"``.
+        A schedule or the laser firmware with ``firmware="c"``.
     """
+    if laser is not None:
+        if firmware != "model":
+            raise ReplayInputError(f"{log.file.path}: a laser log replays through the "
+                                   f"firmware model (--firmware model; the C laser step is "
+                                   f"to come), got {firmware!r}")
+        return judge_frame_by_frame(log.frames, log.fed, calibration=laser.calibration,
+                                    table=log.table, laser=laser)
     if schedule is not None:
         if firmware != "model":
             raise ReplayInputError(f"{log.file.path}: a scheduled log replays through the "
@@ -243,7 +272,7 @@ def _refuse(log: LoadedLog, gap: dict[str, Any]) -> ReplayInputError:
 
 
 def check_log(log: LoadedLog, judged: Judged, *,
-              calibration: Calibration | ScheduledCalibration,
+              calibration: Firmware,
               allow_partial: bool = False) -> ReplayReport:
     """Compare ``judged`` with ``log``'s commands (see the module docstring).
 
@@ -277,18 +306,20 @@ def check_log(log: LoadedLog, judged: Judged, *,
 
 def replay(path: Path, *, calibration: Calibration, allow_partial: bool = False,
            fast: bool = True, firmware: str = "model",
-           schedule: ScheduledCalibration | None = None) -> ReplayReport:
+           schedule: ScheduledCalibration | None = None,
+           laser: LaserFirmware | None = None) -> ReplayReport:
     """Replay ``path`` through the firmware (see the module docstring).
 
     ``fast`` takes :mod:`hil.logs.replay_fast` for a clean log (the same result, one compiled
     firmware pass instead of the ECU node frame by frame). ``firmware``: ``"model"`` (the
     Python firmware) or ``"c"`` (the C firmware's receive path, frame by frame).
-    ``schedule``: the speed-scheduled firmware (model, frame by frame).
+    ``schedule``: the speed-scheduled firmware (model, frame by frame); ``laser``: the laser
+    firmware (model, frame by frame).
     """
     db = load_database()  # once: parsing the DBC costs milliseconds, mismatches may be many
     log = load_log(path, calibration=calibration, db=db, allow_partial=allow_partial,
-                   schedule=schedule)
+                   schedule=schedule, laser=laser)
     judged = judge_log(log, calibration=calibration, fast=fast, firmware=firmware,
-                       schedule=schedule)
-    return check_log(log, judged, calibration=schedule or calibration,
+                       schedule=schedule, laser=laser)
+    return check_log(log, judged, calibration=laser or schedule or calibration,
                      allow_partial=allow_partial)

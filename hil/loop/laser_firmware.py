@@ -18,18 +18,19 @@ path, so that a plant built for another laser, tuning or raise refuses the ECU.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from firmware_model.calibration import Calibration, build_calibration, content_hash, design_info
-from firmware_model.design import ControllerDesign, design
-from firmware_model.discretise import realise
-from firmware_model.laser_fixed import LaserFixed, laser_fixed
-from firmware_model.laser_float import realise_laser
+from firmware_model.calibration import Calibration, content_hash
+from firmware_model.laser_fixed import LaserFixed
 from firmware_model.tuning import SensorSet
 from hil.errors import SimulationError
-from hil.loop.simulation import SimConfig
+
+if TYPE_CHECKING:  # the design and the simulator are imported by laser_firmware() only:
+    # the ECU and replay modules import this one and must start fast
+    from firmware_model.design import ControllerDesign
+    from hil.loop.simulation import SimConfig
 
 SCHEMA = "porpoise-laser-firmware-1"
 """The hashed content's schema name (a change of the content's layout changes it)."""
@@ -79,6 +80,12 @@ def laser_firmware(config: SimConfig, *,
     SimulationError
         ``config`` is not a laser run (``sensor_set`` ``ACC_POT_LASER``).
     """
+    from firmware_model.calibration import build_calibration, design_info
+    from firmware_model.design import design
+    from firmware_model.discretise import realise
+    from firmware_model.laser_fixed import laser_fixed
+    from firmware_model.laser_float import realise_laser
+
     if config.sensor_set is not SensorSet.ACC_POT_LASER:
         raise SimulationError(f"expected a run with the laser (sensors acc,pot,laser), got "
                               f"sensors {config.sensor_set.value}")

@@ -1,0 +1,85 @@
+"""The laser firmware a command's options ask for (``--sensors acc,pot,laser``).
+
+The laser firmware builds its calibration from the laser design
+(:func:`hil.loop.laser_firmware.laser_firmware`), so ``--calibration`` and ``--schedule``
+are refused beside it, and the C ECU (``--ecu-impl c``, ``--impl c``, ``--firmware c``) is
+refused with it until the C laser step is ported. A command with the run options (the plant,
+``porpoise cosim``) builds it from its run's :class:`~hil.loop.simulation.SimConfig`; a
+command without them (``porpoise ecu``, ``porpoise replay``) from the defaults
+(:func:`default_laser_config`: the study's design inputs and sensors, the default laser and
+laser tuning, no further raise), which is what ``porpoise hil`` runs unless told otherwise:
+a plant built otherwise finds another hash in the ECU's CalibrationId and stops.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING
+
+from firmware_model.tuning import SensorSet
+from hil.run.run_config import FirmwareOptionError
+
+if TYPE_CHECKING:
+    from hil.loop.laser_firmware import LaserFirmware
+    from hil.loop.simulation import SimConfig
+
+C_IMPLS = ("c", "c-exe")
+"""ECU implementations that are the C firmware (``--impl``, ``--ecu-impl``, ``--firmware``)."""
+
+
+def wants_laser(args: argparse.Namespace) -> bool:
+    """Whether ``args`` ask for the laser firmware (``--sensors acc,pot,laser``)."""
+    return getattr(args, "sensors", SensorSet.ACC_POT.value) == SensorSet.ACC_POT_LASER.value
+
+
+def check_laser_options(args: argparse.Namespace) -> None:
+    """Refuse what cannot go with ``--sensors acc,pot,laser``.
+
+    Raises
+    ------
+    FirmwareOptionError
+        ``--calibration``, ``--schedule`` or a C ECU beside the laser.
+    """
+    if not wants_laser(args):
+        return
+    for option in ("calibration", "schedule"):
+        if getattr(args, option, None):
+            raise FirmwareOptionError(
+                f"expected --sensors acc,pot,laser without --{option}: the laser firmware "
+                f"builds its own calibration from the laser design, got --{option} "
+                f"{getattr(args, option)}")
+    for option in ("impl", "ecu_impl", "firmware"):
+        if getattr(args, option, None) in C_IMPLS:
+            flag = "--" + option.replace("_", "-")
+            raise FirmwareOptionError(
+                f"expected the firmware model with --sensors acc,pot,laser (the C laser step "
+                f"is not ported yet), got {flag} {getattr(args, option)}")
+
+
+def default_laser_config() -> SimConfig:
+    """The laser run whose firmware a command without run options builds (module
+    docstring); its scenario does not enter the firmware."""
+    from hil.loop.simulation import ControllerKind, SimConfig
+    from hil.run.defaults import DEFAULT_SCENARIO
+    from plant_sim.scenarios import parse_scenario
+
+    return SimConfig(profile=parse_scenario(DEFAULT_SCENARIO), controller=ControllerKind.FIXED,
+                     sensor_set=SensorSet.ACC_POT_LASER)
+
+
+def laser_firmware_from(args: argparse.Namespace,
+                        config: SimConfig | None = None) -> LaserFirmware | None:
+    """The laser firmware ``args`` ask for (of ``config``, default
+    :func:`default_laser_config`), or ``None`` without ``--sensors acc,pot,laser``.
+
+    Raises
+    ------
+    FirmwareOptionError
+        See :func:`check_laser_options`.
+    """
+    if not wants_laser(args):
+        return None
+    check_laser_options(args)
+    from hil.loop.laser_firmware import laser_firmware
+
+    return laser_firmware(config or default_laser_config())
