@@ -317,3 +317,47 @@ def test_a_changed_laser_reading_in_the_log_changes_the_answers(laser_log, tmp_p
     changed.write_text("\n".join(lines) + "\n")
     rep = replay(changed, calibration=FIRMWARE.calibration, laser=FIRMWARE)
     assert rep.mismatches > 0 and rep.first_mismatch is not None
+
+
+def test_porpoise_ecu_and_plant_with_the_laser_on_the_virtual_bus(tmp_path, capsys):
+    """The two commands with ``--sensors acc,pot,laser`` (the ECU in a thread: python-can's
+    virtual bus is in-process): the plant's check against the co-simulation passes."""
+    import json
+    import threading
+    import time
+
+    from hil.cli import main
+
+    ready, channel = tmp_path / "ready", "cli-laser"
+    bus = ["--interface", "virtual", "--channel", channel, "--frame-path", "python-can"]
+    ecu = threading.Thread(target=main, daemon=True, args=(
+        ["ecu", *bus, "--sensors", "acc,pot,laser", "--timeout", "30",
+         "--ready-file", str(ready), "--json"],))
+    ecu.start()
+    deadline = time.monotonic() + 120
+    while not ready.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    code = main(["plant", *bus, "--scenario", "const:200", "--duration", "0.1", "--hold",
+                 "1.05", "--mode", "lockstep", "--sensors", "acc,pot,laser",
+                 "--out", str(tmp_path / "plant"), "--json"])
+    ecu.join(30)
+    out = capsys.readouterr().out.strip().splitlines()
+    plant = json.loads(out[-1])
+    assert code == 0 and plant["bit_identical_to_cosim"] is True
+    assert plant["calibration_hash"] == FIRMWARE.content_hash
+    assert json.loads(out[0])["laser"]["invalid"] >= 0  # the ECU's report has its laser
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["ecu", "--interface", "virtual", "--channel", "x", "--impl", "c"], "--impl c"),
+    (["ecu", "--interface", "virtual", "--channel", "x", "--calibration", "c.json"],
+     "--calibration"),
+    (["hil", "--vm", "never"], "--frame-path python-can"),
+    (["hil", "--vm", "never", "--frame-path", "python-can", "--ecu-impl", "c"], "--ecu-impl c"),
+])
+def test_what_cannot_run_the_laser_is_one_line_and_exit_2(argv, needle, capsys):
+    from hil.cli import main
+
+    assert main([*argv, "--sensors", "acc,pot,laser"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0] and "acc,pot,laser" in err[0]

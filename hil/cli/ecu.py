@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from hil.cli.options import add_bus, add_calibration, add_schedule
+from hil.cli.options import add_bus, add_calibration, add_schedule, add_sensors
 from hil.cli.output import add_json, emit, flat_text
 
 if TYPE_CHECKING:
@@ -28,6 +28,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     add_bus(p)
     add_calibration(p)
     add_schedule(p)
+    add_sensors(p)  # acc,pot,laser: the laser firmware (the model only, python-can's path)
     p.add_argument("--timeout", type=float, default=IDLE_TIMEOUT_S,
                    help="stop after this long without a frame [s]")
     p.add_argument("--ready-file", help="write this file once listening (for the runner)")
@@ -39,6 +40,10 @@ def add_subparser(subparsers: Subparsers) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from hil.run.laser_config import check_laser_frame_path, check_laser_options
+
+    check_laser_options(args)  # the C ECU, --calibration, --schedule: one line, exit 2
+    check_laser_frame_path(args)
     if args.impl == "c":
         from hil.run.c_ecu_process import run_c_ecu
 

@@ -63,10 +63,13 @@ def add_subparser(subparsers: Subparsers) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from hil.run.hil_run import run_hil
+    from hil.run.laser_config import check_laser_frame_path, check_laser_options
     from hil.run.run_config import schedule_from
 
     check_hil_delay(args)
     schedule_from(args)  # a bad --schedule (or with --calibration) before anything starts
+    check_laser_options(args)  # the laser with the C ECU, a calibration or a schedule
+    check_laser_frame_path(args)  # the compiled wire loops do not carry LaserHeight yet
     if args.ecu_impl == "c":
         from hil.run.c_ecu_process import check_calibration, check_schedule
 

@@ -196,6 +196,8 @@ def firmware_argv(args: argparse.Namespace) -> list[str]:
     for name in ("calibration", "schedule"):
         if (value := getattr(args, name, None)) is not None:
             out += [f"--{name}", str(value)]
+    if getattr(args, "sensors", SensorSet.ACC_POT.value) != SensorSet.ACC_POT.value:
+        out += ["--sensors", args.sensors]  # the laser firmware
     return out
 
 

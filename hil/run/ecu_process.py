@@ -16,7 +16,9 @@ from typing import Any
 import can
 
 from hil.frames.port import FramePath
-from hil.nodes.ecu import ecu_node
+from hil.nodes.ecu import EcuNode, ecu_node
+from hil.nodes.ecu_laser import EcuLaserNode, laser_ecu_node
+from hil.run.laser_config import laser_firmware_from
 from hil.run.logger import buffer_bus
 from hil.run.run_config import firmware_from
 
@@ -31,9 +33,14 @@ def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
     bus = can.Bus(interface=args.interface, channel=args.channel)
     buffer_bus(bus, seconds=RX_BUFFER_S)  # for when the ECU is off the CPU (a play at its timing)
     try:
-        cal, schedule = firmware_from(args)
-        ecu = ecu_node(bus, calibration=cal, schedule=schedule,
-                       frame_path=FramePath(args.frame_path))
+        laser = laser_firmware_from(args)
+        ecu: EcuNode
+        if laser is not None:
+            ecu = laser_ecu_node(bus, firmware=laser, frame_path=FramePath(args.frame_path))
+        else:
+            cal, schedule = firmware_from(args)
+            ecu = ecu_node(bus, calibration=cal, schedule=schedule,
+                           frame_path=FramePath(args.frame_path))
         if args.ready_file:  # the runner starts the plant once the ECU listens
             Path(args.ready_file).write_text(f"{time.time()}\n")
         sys.stderr.write(f"  .. ecu: ready on {args.interface}:{args.channel}, "
@@ -47,6 +54,7 @@ def run_ecu(args: argparse.Namespace) -> dict[str, Any]:
             "rejected_frames": {r.value: n for r, n in ecu.sensor_rx.rejected.items()},
             "sensor_task_us": (ecu.stats.task_time_s / ecu.stats.timed_cycles * 1e6
                                if ecu.stats.timed_cycles else None),  # python-can's path
-            "calibration_hash": (ecu.schedule or ecu.calibration).content_hash,
+            "calibration_hash": (laser or ecu.schedule or ecu.calibration).content_hash,
             "scheduled": ecu.scheduled is not None,
+            **({"laser": ecu.laser_report()} if isinstance(ecu, EcuLaserNode) else {}),
             **({"speed": ecu.scheduled.report()} if ecu.scheduled else {})}

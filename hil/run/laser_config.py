@@ -23,6 +23,8 @@ if TYPE_CHECKING:
     from hil.loop.laser_firmware import LaserFirmware
     from hil.loop.simulation import SimConfig
 
+PYTHON_CAN = "python-can"
+"""The frame path a laser run takes (:class:`hil.frames.port.FramePath`'s value)."""
 C_IMPLS = ("c", "c-exe")
 """ECU implementations that are the C firmware (``--impl``, ``--ecu-impl``, ``--firmware``)."""
 
@@ -54,6 +56,22 @@ def check_laser_options(args: argparse.Namespace) -> None:
             raise FirmwareOptionError(
                 f"expected the firmware model with --sensors acc,pot,laser (the C laser step "
                 f"is not ported yet), got {flag} {getattr(args, option)}")
+
+
+def check_laser_frame_path(args: argparse.Namespace) -> None:
+    """Refuse ``--sensors acc,pot,laser`` on the compiled wire loops (``--frame-path auto``
+    on SocketCAN): they do not carry LaserHeight yet.
+
+    Raises
+    ------
+    FirmwareOptionError
+        A laser run on another frame path than python-can's.
+    """
+    path = getattr(args, "frame_path", PYTHON_CAN)
+    if wants_laser(args) and path != PYTHON_CAN:
+        raise FirmwareOptionError(
+            f"expected --frame-path {PYTHON_CAN} with --sensors acc,pot,laser (the compiled "
+            f"wire loops do not carry LaserHeight yet), got --frame-path {path}")
 
 
 def default_laser_config() -> SimConfig:

@@ -33,6 +33,7 @@ from hil.loop.simulation import SimConfig
 from hil.nodes.plant import PlantNode, PlantRunReport
 from hil.nodes.session import CalibrationMismatchError, open_bus
 from hil.run.finish import finish_run, save_loop
+from hil.run.laser_config import check_laser_frame_path, laser_firmware_from
 from hil.run.realtime import judge_report
 from hil.run.run_config import firmware_from
 
@@ -75,8 +76,10 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
               progress: Callable[[str], None]) -> dict[str, Any]:
     """Drive one run against the ECU on the bus; write the run folder."""
     mode = LoopMode.REALTIME if args.mode == "realtime" else LoopMode.LOCKSTEP
-    cal, schedule = firmware_from(args)
-    identity = schedule or cal  # what the ECU must announce
+    check_laser_frame_path(args)
+    laser = laser_firmware_from(args, config)
+    cal, schedule = (laser.calibration, None) if laser else firmware_from(args)
+    identity = laser or schedule or cal  # what the ECU must announce
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bus = open_bus(args.interface, args.channel)
@@ -86,8 +89,9 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
                          frame_path=FramePath(args.frame_path), time_scale=args.time_scale)
         announced = _start(ctl, bus, run_id=args.run_id, mode=mode, timeout_s=args.timeout)
         if announced != identity.hash32:
+            what = "schedule" if schedule else "laser firmware" if laser else "calibration"
             raise CalibrationMismatchError(
-                f"expected {'schedule' if schedule else 'calibration'} 0x{identity.hash32:08x}, "
+                f"expected {what} 0x{identity.hash32:08x}, "
                 f"the ECU announced 0x{announced:08x}")
         n = config.n_steps
         progress(f"plant: {mode.name.lower()} run of {n} cycles ({n * config.dt_s:.1f} s "
@@ -100,21 +104,22 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
     finally:
         bus.shutdown()
     return _summarise(args, config, cal, schedule, report, ecu_status, out, progress,
-                      loop_started_at=loop_started_at)
+                      loop_started_at=loop_started_at, identity_hash=identity.content_hash)
 
 
 def _summarise(args: argparse.Namespace, config: SimConfig, cal: Calibration,
                schedule: ScheduledCalibration | None, report: PlantRunReport,
                ecu_status: dict[str, int] | None, out: Path,
-               progress: Callable[[str], None], *, loop_started_at: float
-               ) -> dict[str, Any]:
+               progress: Callable[[str], None], *, loop_started_at: float,
+               identity_hash: str) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "mode": report.mode.name.lower(), "interface": args.interface, "channel": args.channel,
         "frame_path": report.frame_path,
         "scenario": config.profile.name, "environment": config.environment.describe(),
         "cycles": int(report.commands.size),
         "cycles_per_s": report.cycles_per_s, "wall_time_s": report.wall_s,
-        "calibration_hash": (schedule or cal).content_hash,
+        "calibration_hash": identity_hash,  # the laser firmware's in a laser run
+        "sensors": config.sensor_set.value,
         "schedule_kmh": list(config.schedule_kmh),
         "ecu_status": ecu_status,
         "ecu_rejected_frames": (sum(v for k, v in ecu_status.items() if k.startswith("Rej"))
