@@ -69,9 +69,13 @@ hil-vm: vcan-ready-vm setup
 cosim: setup
 	$(PORPOISE) cosim $(RUN_ARGS)
 
-# Offline firmware checks: discretisation, quantisation, overflow, fixed vs float.
+# Offline firmware checks: discretisation, quantisation, overflow, fixed vs float; then
+# robustness as a gate (docs/laser.md): the campaign over the issue's scenario mix, 1 000
+# samples (about 15-30 minutes on 2 cores, resumable in out/check/), on the laser design, the
+# design to ship (the shipped study's design fails it: a third of its cars stall).
 check: setup
 	$(PORPOISE) check --plot out/check/controller_bode.png
+	$(PORPOISE) check --robust --sensors acc,pot,laser
 
 # The study's chapter 3 reproduced, every lap and straight: out/report/index.html with PNG
 # figures and computed verdicts (docs/report.md).
