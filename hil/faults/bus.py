@@ -20,6 +20,7 @@ from typing import Any
 
 import can
 
+from hil.faults.laser import LASER_BUS_FAULTS, LaserMemory, rewrite_laser
 from hil.faults.spec import FaultKind, FaultSpec
 from hil.frames.codec import LoopCodec
 
@@ -42,10 +43,12 @@ class _Memory:
     counter: int | None = None  # frozen alive counter
     group: list[can.Message] = field(default_factory=list)  # reorder
     held: list[tuple[int, can.Message]] = field(default_factory=list)  # delay: (due, frame)
+    laser: LaserMemory = field(default_factory=LaserMemory)  # the laser's faults
 
 
 class FaultyBus(can.BusABC):
-    """``inner`` with the ``faults`` acting on frames with identifier ``target_id``."""
+    """``inner`` with the ``faults`` acting on frames with identifier ``target_id``, the
+    laser's (:data:`~hil.faults.laser.LASER_BUS_FAULTS`) on the codec's LaserHeight."""
 
     def __init__(self, inner: can.BusABC, *, faults: Sequence[FaultSpec], target_id: int,
                  codec: LoopCodec, **kwargs: Any) -> None:
@@ -59,8 +62,10 @@ class FaultyBus(can.BusABC):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         """Send ``msg`` through the faults active in the current cycle."""
         frames = [msg]
-        if msg.arbitration_id == self.target_id:
-            for fault in self.faults:
+        for fault in self.faults:
+            target = (self.codec.laser_id if fault.kind in LASER_BUS_FAULTS
+                      else self.target_id)
+            if msg.arbitration_id == target:
                 frames = [out for f in frames for out in self._apply(fault, f)]
         for frame in frames:
             self._wire(frame)
@@ -96,6 +101,8 @@ class FaultyBus(can.BusABC):
             return [*self._flush_group(mem), msg]
         if kind in (FaultKind.DROP, FaultKind.SENSOR_TIMEOUT, FaultKind.ACTUATOR_TIMEOUT):
             return []
+        if kind in LASER_BUS_FAULTS:
+            return rewrite_laser(fault, mem.laser, msg, self.codec)
         if kind is FaultKind.DELAY:
             mem.held.append((k + fault.value, msg))
             return []

@@ -30,15 +30,19 @@ from can_dbc import Frame, load_database
 from can_dbc.database import message
 from firmware_model.calibration import Calibration
 from firmware_model.supervisor import EcuState, SupervisorLimits
+from firmware_model.tuning import SensorSet
 from hil.errors import HilError
 from hil.faults.bus import ACTUATOR_FAULTS, SENSOR_FAULTS, FaultyBus
 from hil.faults.external_ecu import EXTERNAL_ECU, check_external
+from hil.faults.laser import LASER_BUS_FAULTS, LaserTrace, inject_plant
 from hil.faults.spec import FaultKind, FaultSpec
 from hil.frames.codec import Rejection, loop_codec
 from hil.frames.port import FramePath
 from hil.frames.run_control import RunCommand, RunController, decode_raw
+from hil.loop.laser_firmware import LaserFirmware, laser_firmware
 from hil.loop.simulation import SimConfig
 from hil.nodes.ecu import EcuNode
+from hil.nodes.ecu_laser import EcuLaserNode, laser_ecu_node
 from hil.nodes.plant import PlantNode, PlantRunReport
 
 DRAIN_TIMEOUT_S = 2.0
@@ -58,6 +62,7 @@ class CycleTrace:
     passive: np.ndarray  # the plant applied its passive fallback
     command: np.ndarray  # force of the last ActuatorCmd on the wire in the cycle (NaN: none)
     unknown_counted: list[tuple[int, int]] = field(default_factory=list)  # (cycle, RejUnknownId)
+    laser: LaserTrace | None = None  # a laser run's laser path, readings and reports
 
 
 @dataclass
@@ -86,7 +91,9 @@ class _Receiver:
 
 
 class FaultHarness:
-    """See the module docstring."""
+    """See the module docstring. A laser run (``config.sensor_set`` ``ACC_POT_LASER``) runs
+    the laser ECU node on the laser firmware of ``config`` (``calibration`` then unused),
+    the model's only: the C ECU has no laser path on the bus yet."""
 
     def __init__(self, config: SimConfig, *, calibration: Calibration, fault: FaultSpec | None,
                  interface: str = "virtual", channel: str = "porpoise-faults",
@@ -100,11 +107,20 @@ class FaultHarness:
         self._status = message(db, Frame.ECU_STATUS)
         self._log_path = log_path
         faults = [fault] if fault is not None else []
-        self._sensor_faults = [f for f in faults if f.kind in SENSOR_FAULTS]
+        self._sensor_faults = [f for f in faults if f.kind in SENSOR_FAULTS | LASER_BUS_FAULTS]
         self._actuator_faults = [f for f in faults if f.kind in ACTUATOR_FAULTS]
         self._buses: list[FaultyBus] = []  # every bus of the run, for the frame ledger
         self._dead: list[FaultyBus] = []  # buses already shut down (a killed ECU's)
         self._external: Counter[int] = Counter()  # what an ECU process sent (c-exe)
+        self.laser: LaserFirmware | None = None
+        if config.sensor_set is SensorSet.ACC_POT_LASER:
+            if ecu != "model" or interface != "virtual":
+                raise HilError(f"a laser run needs the model ECU on python-can's virtual bus "
+                               f"(the C ECU and the wire loops carry no laser yet); got --ecu "
+                               f"{ecu} on {interface}")
+            self.laser = laser_firmware(config)
+            self.calibration = self.laser.calibration
+        self._laser_msg = message(db, Frame.ECU_LASER)
 
     # -- buses --------------------------------------------------------------------------------
     def _bus(self, faults: list[FaultSpec], target_id: int) -> FaultyBus:
@@ -146,6 +162,9 @@ class FaultHarness:
         from firmware.ecu_node import ecu_node_class
 
         # python-can's path: every frame passes the fault layer (FaultyBus)
+        if self.laser is not None:
+            return laser_ecu_node(bus, firmware=self.laser, limits=self.limits,
+                                  frame_path=FramePath.PYTHON_CAN), rx
         node = ecu_node_class(self.ecu)(bus=bus, calibration=self.calibration,
                                         limits=self.limits, frame_path=FramePath.PYTHON_CAN)
         return node, rx
@@ -182,6 +201,8 @@ class FaultHarness:
         ctl = RunController(injector)
         trace = CycleTrace(np.zeros(n, dtype=np.int8), np.zeros(n, dtype=bool),
                            np.full(n, np.nan))
+        if self.laser is not None:
+            trace.laser = LaserTrace.empty(n, self.laser.laser)
         receivers = [ecu_rx_first]
         logged: Counter[int] = Counter()
         max_cmd = 0
@@ -189,6 +210,8 @@ class FaultHarness:
         ctl.send(RunCommand.START, run_id=1)
         try:
             plant.begin()
+            if self.fault is not None and plant.laser is not None:
+                inject_plant(self.fault, plant.laser.loop)
             for k in range(n):
                 for bus in self._buses:
                     bus.cycle = k
@@ -210,6 +233,8 @@ class FaultHarness:
                     for msg in self._pending(ecu_rx):
                         ecu.handle(msg)
                     ecu.timer_tick()
+                if trace.laser is not None and isinstance(ecu, EcuLaserNode):
+                    trace.laser.record(k, ecu.laser_state)
                 trace.ecu_state[k] = int(ecu.state) if ecu_rx is not None else EcuState.INIT
                 max_cmd = max(max_cmd, self._end_cycle(k, plant, plant_rx, mon_rx, trace,
                                                        logged, writer))
@@ -314,4 +339,15 @@ class FaultHarness:
         if msg.arbitration_id == self._status.frame_id and len(msg.data) == self._status.length:
             raw = decode_raw(self._status, msg.data)
             trace.unknown_counted.append((k, raw["EcuStatus_RejUnknownId"]))
+        if trace.laser is not None:
+            self._observe_laser(msg, k, trace.laser)
         return 0
+
+    def _observe_laser(self, msg: can.Message, k: int, trace: LaserTrace) -> None:
+        """LaserHeight readings and EcuLaser reports into the laser trace."""
+        if msg.arbitration_id == self.codec.laser_id:
+            r = self.codec.decode_laser(msg.data)
+            trace.readings.append((k, r.height_counts, r.status))
+        elif (msg.arbitration_id == self._laser_msg.frame_id
+              and len(msg.data) == self._laser_msg.length):
+            trace.reports.append((k, decode_raw(self._laser_msg, msg.data)))

@@ -16,8 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from firmware_model.discretise import ActuatorSpec
+from hil.errors import HilError
 from hil.faults.external_ecu import EXTERNAL_ECU, ExternalEcuError, check_external
-from hil.faults.spec import CATALOGUE, FaultKind, FaultSpec, parse_fault
+from hil.faults.laser import LASER_FAULTS, is_laser
+from hil.faults.spec import CATALOGUE, FaultKind, FaultSpec, default_spec, parse_fault
 from hil.faults.suite import FaultResult, run_suite
 
 
@@ -74,6 +76,24 @@ def _check_external(specs: list[FaultSpec] | None, *, interface: str,
     progress(f"C ECU: {c_ecu_executable()}")
 
 
+def _without_laser(specs: list[FaultSpec] | None, *, interface: str, ecu: str,
+                   progress: Callable[[str], None]) -> list[FaultSpec] | None:
+    """The laser faults run on the model ECU on python-can's virtual bus only (the C ECU
+    and the compiled wire loops carry no laser yet): refused when asked for elsewhere, left
+    out of the whole suite there (said so)."""
+    if interface == "virtual" and ecu == "model":
+        return specs
+    where = f"--ecu {ecu}" if ecu != "model" else f"--interface {interface}"
+    if specs is None:
+        progress(f"the laser faults left out: {where} has no laser path yet")
+        return [default_spec(k) for k in FaultKind if k not in LASER_FAULTS]
+    if laser := [s.name for s in specs if is_laser(s)]:
+        raise HilError(f"{', '.join(laser)}: the laser faults run on the model ECU on the "
+                       f"virtual bus only; expected --interface virtual --ecu model, got "
+                       f"{where} (the C ECU and the wire loops carry no laser yet)")
+    return specs
+
+
 def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
                ) -> tuple[dict[str, Any], str] | int:
     """The suite (or the ``--only`` faults): the JSON report and the markdown table; an
@@ -87,6 +107,7 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
     specs = [parse_fault(s) for s in args.only] if args.only else None  # bad input first
     if args.interface is None:
         args.interface = "socketcan" if args.channel else "virtual"
+    specs = _without_laser(specs, interface=args.interface, ecu=args.ecu, progress=progress)
     if args.ecu == EXTERNAL_ECU:
         _check_external(specs, interface=args.interface, progress=progress)
     channel = args.channel or ("vcan0" if args.interface == "socketcan"

@@ -15,11 +15,32 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from enum import StrEnum
 
+from firmware_model.discretise import SAMPLE_TIME_S
 from firmware_model.supervisor import SupervisorLimits
+from firmware_model.tuning import LaserTuning
 from hil.errors import HilError
+from plant_sim.laser import LaserSpec
 
 FAULT_START = 12_000
 """Default first faulty cycle: 1.2 s, 0.2 s after the controller took over."""
+
+
+_TUNING, _LASER = LaserTuning(), LaserSpec()
+LASER_PERIOD = _LASER.period_samples(SAMPLE_TIME_S)
+"""Cycles between two laser readings (``plant_sim.laser.LaserSpec``: 1 kHz at 10 kHz)."""
+LASER_LATENCY = int(_LASER.latency_samples)
+"""Cycles from a laser measurement to its delivery (``LaserSpec``: 35, 3.5 ms)."""
+LASER_TIMEOUT = _TUNING.timeout_readings * LASER_PERIOD
+"""Samples without a valid reading after which the laser path degrades (``LaserTuning``:
+3 readings, 30 samples): the deadline of a laser fault that silences the laser."""
+LASER_COUNT_M = _LASER.lsb_m
+"""Metres per laser count (0.01 mm)."""
+OFFSET_AMBIGUOUS_COUNTS = round(5 * _LASER.texture_rms_m / _LASER.lsb_m)
+"""Half-width of the band around the disagree bound (``LaserTuning.disagree_m``, 15 mm)
+where an offset jump is refused or taken by the draw of the texture: 5 texture sigmas
+(0.3 mm rms each, ``LaserSpec``), 150 counts."""
+DISAGREE_COUNTS = round(_TUNING.disagree_m / _LASER.lsb_m)
+"""The disagree bound in laser counts (1500)."""
 
 
 class FaultSpecError(HilError):
@@ -43,6 +64,11 @@ class FaultKind(StrEnum):
     SENSOR_SATURATED = "sensor-saturated"
     SENSOR_TIMEOUT = "sensor-timeout"
     ACTUATOR_TIMEOUT = "actuator-timeout"
+    LASER_DROPOUT = "laser-dropout"
+    LASER_STUCK = "laser-stuck"
+    LASER_NOISE_BURST = "laser-noise-burst"
+    LASER_OFFSET_JUMP = "laser-offset-jump"
+    LASER_FRAME_TIMEOUT = "laser-frame-timeout"
 
 
 class Reaction(StrEnum):
@@ -52,6 +78,9 @@ class Reaction(StrEnum):
     SAFE = "SAFE"
     PASSIVE = "PASSIVE"  # the plant's fallback to 0 N
     COUNTED = "COUNTED"  # the ECU stays in RUN and reports the frames in EcuStatus
+    LASER_DEGRADED = "LASER-DEGRADED"  # EcuLaser's Degraded (the laser's trust rule)
+    LASER_REFUSED = "LASER-REFUSED"  # readings refused (EcuLaser_Refused), laser trusted
+    LASER_TRUSTED = "LASER-TRUSTED"  # nothing catches it: the laser stays trusted
 
 
 @dataclass(frozen=True)
@@ -110,6 +139,24 @@ CATALOGUE: dict[FaultKind, Expectation] = {
     FaultKind.ACTUATOR_TIMEOUT: Expectation(
         1, "(unused)", 100, Reaction.PASSIVE, 3, True,
         "the ECU's actuator commands lost"),
+    # the laser's faults (a laser run, hil/faults/laser.py); their deadlines are the trust
+    # rule's (LaserTuning: timeout 3 readings = 30 samples), see LASER_DEADLINE
+    FaultKind.LASER_DROPOUT: Expectation(
+        1, "(unused)", 5000, Reaction.LASER_DEGRADED, LASER_TIMEOUT, True,
+        "the laser flags DROPOUT"),
+    FaultKind.LASER_STUCK: Expectation(
+        1, "(unused)", 5000, Reaction.LASER_TRUSTED, 0, True,
+        "the laser repeats one valid count"),
+    FaultKind.LASER_NOISE_BURST: Expectation(
+        20, "times the surface texture", 5000, Reaction.LASER_REFUSED, LASER_LATENCY + 5000,
+        True,
+        "the laser's surface texture multiplied"),
+    FaultKind.LASER_OFFSET_JUMP: Expectation(
+        2000, "laser counts (0.01 mm) added to the reading", 5000, Reaction.LASER_REFUSED,
+        LASER_PERIOD, True, "the laser's reading steps by an offset"),
+    FaultKind.LASER_FRAME_TIMEOUT: Expectation(
+        1, "(unused)", 5000, Reaction.LASER_DEGRADED, LASER_TIMEOUT, True,
+        "the LaserHeight frames stop on the bus"),
 }
 
 
@@ -138,6 +185,10 @@ class FaultSpec:
         sequence too), or every frame corrupted for ``timeout_cycles``, is a sensor
         timeout: SAFE within ``timeout_cycles``."""
         e, timeout = CATALOGUE[self.kind], SupervisorLimits().timeout_cycles
+        if self.kind is FaultKind.LASER_OFFSET_JUMP and self.value < DISAGREE_COUNTS:
+            return replace(e, reaction=Reaction.LASER_TRUSTED, deadline_cycles=0)
+        if self.kind is FaultKind.LASER_NOISE_BURST:
+            return replace(e, deadline_cycles=LASER_LATENCY + self.duration)
         if (self.kind is FaultKind.DROP and self.value >= timeout - 1) or (
                 self.kind is FaultKind.CORRUPT_CRC and self.value == 1
                 and self.duration >= timeout):
@@ -205,11 +256,14 @@ _VALUE_RANGES = {FaultKind.DROP: (1, 10_000), FaultKind.DELAY: (1, 4),
                  FaultKind.DUPLICATE: (1, 100), FaultKind.REORDER: (2, 15),
                  FaultKind.CORRUPT_CRC: (1, 10_000), FaultKind.WRONG_DLC: (0, 7),
                  FaultKind.UNKNOWN_ID: (1, 1000), FaultKind.FLOOD: (1, 1000),
-                 FaultKind.ECU_RESTART: (1, 100_000), FaultKind.SENSOR_SATURATED: (1, 32767)}
+                 FaultKind.ECU_RESTART: (1, 100_000), FaultKind.SENSOR_SATURATED: (1, 32767),
+                 FaultKind.LASER_NOISE_BURST: (2, 100),
+                 FaultKind.LASER_OFFSET_JUMP: (1, 10_000)}
 _DETECTION_WINDOW = {FaultKind.STALE_COUNTER: "timeout_cycles",
                      FaultKind.SENSOR_TIMEOUT: "timeout_cycles",
                      FaultKind.SENSOR_STUCK: "stuck_cycles",
                      FaultKind.SENSOR_SATURATED: "saturated_cycles"}
+_LASER_SILENCING = frozenset({FaultKind.LASER_DROPOUT, FaultKind.LASER_FRAME_TIMEOUT})
 
 
 def _check_regime(spec: FaultSpec, text: str, *, has_value: bool, has_duration: bool) -> None:
@@ -232,3 +286,20 @@ def _check_regime(spec: FaultSpec, text: str, *, has_value: bool, has_duration: 
         if spec.duration < least:
             raise FaultSpecError(f"{text!r}: the ECU detects {kind.value} after {least} "
                                  f"cycles; duration must be >= {least}, got {spec.duration}")
+    _check_laser(spec, text)
+
+
+def _check_laser(spec: FaultSpec, text: str) -> None:
+    """A silencing laser fault must outlast the trust rule's timeout; an offset jump must
+    not sit where the texture's draw decides between refused and taken."""
+    if spec.kind in _LASER_SILENCING and spec.duration <= LASER_TIMEOUT:
+        raise FaultSpecError(f"{text!r}: the laser degrades after {LASER_TIMEOUT} samples "
+                             f"without a valid reading; duration must be > {LASER_TIMEOUT}, "
+                             f"got {spec.duration}")
+    if (spec.kind is FaultKind.LASER_OFFSET_JUMP
+            and abs(spec.value - DISAGREE_COUNTS) <= OFFSET_AMBIGUOUS_COUNTS):
+        raise FaultSpecError(
+            f"{text!r}: within {OFFSET_AMBIGUOUS_COUNTS} counts (5 texture sigmas) of the "
+            f"{DISAGREE_COUNTS}-count disagree bound the texture decides; expected at most "
+            f"{DISAGREE_COUNTS - OFFSET_AMBIGUOUS_COUNTS - 1} or at least "
+            f"{DISAGREE_COUNTS + OFFSET_AMBIGUOUS_COUNTS + 1}, got {spec.value}")

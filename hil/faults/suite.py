@@ -27,8 +27,18 @@ import numpy as np
 from can_dbc import load_database
 from firmware_model.calibration import Calibration
 from firmware_model.supervisor import EcuState, SupervisorLimits
+from firmware_model.tuning import LaserTuning
 from hil.faults.harness import FaultHarness, HarnessRun
-from hil.faults.spec import FaultKind, FaultSpec, Reaction, default_spec
+from hil.faults.laser import RESYNC_FRAMES, is_laser, laser_config, summary
+from hil.faults.laser_verdict import floor_shift_mm, laser_reaction
+from hil.faults.spec import (
+    LASER_LATENCY,
+    LASER_PERIOD,
+    FaultKind,
+    FaultSpec,
+    Reaction,
+    default_spec,
+)
 from hil.loop.metrics import true_runs
 from hil.loop.simulation import ControllerKind, SimConfig
 from plant_sim.scenarios import parse_scenario
@@ -56,6 +66,7 @@ class FaultResult:
     cycles: int
     problems: tuple[str, ...]
     log: str | None
+    laser: dict[str, Any] | None = None  # a laser fault: the laser path's counts, the floor
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -64,9 +75,13 @@ class FaultResult:
         return d
 
 
-def run_cycles(spec: FaultSpec, limits: SupervisorLimits, warmup: int) -> int:
+def run_cycles(spec: FaultSpec, limits: SupervisorLimits, warmup: int, *,
+               laser_recover: int = LaserTuning().recover_readings) -> int:
     """How long a run must last to see the reaction and the recovery."""
     end = spec.end
+    if is_laser(spec):  # delivered, taken back after a counter jump, trusted again
+        return end + LASER_LATENCY + (RESYNC_FRAMES + laser_recover) * LASER_PERIOD \
+            + SETTLE_CYCLES
     if spec.expectation.reaction is Reaction.SAFE:
         return end + limits.safe_recover_cycles + warmup + SETTLE_CYCLES
     if spec.kind is FaultKind.ECU_RESTART:
@@ -77,8 +92,9 @@ def run_cycles(spec: FaultSpec, limits: SupervisorLimits, warmup: int) -> int:
 def fault_config(spec: FaultSpec, *, calibration: Calibration, seed: int = 0) -> SimConfig:
     """The run of one fault: constant 280 km/h from its equilibrium, fixed-point firmware."""
     n = run_cycles(spec, SupervisorLimits(), calibration.coefficients().warmup)
-    return SimConfig(profile=parse_scenario(SCENARIO), controller=ControllerKind.FIXED,
-                     duration_s=n * 1e-4, hold_s=0.0, run_up_from_kmh=300.0, seed=seed)
+    cfg = SimConfig(profile=parse_scenario(SCENARIO), controller=ControllerKind.FIXED,
+                    duration_s=n * 1e-4, hold_s=0.0, run_up_from_kmh=300.0, seed=seed)
+    return laser_config(cfg) if is_laser(spec) else cfg
 
 
 def _first(mask: np.ndarray, start: int) -> int | None:
@@ -87,7 +103,9 @@ def _first(mask: np.ndarray, start: int) -> int | None:
 
 
 ALLOWED_WORST = {Reaction.SAFE: EcuState.SAFE, Reaction.DEGRADED: EcuState.DEGRADED,
-                 Reaction.PASSIVE: EcuState.DEGRADED, Reaction.COUNTED: EcuState.RUN}
+                 Reaction.PASSIVE: EcuState.DEGRADED, Reaction.COUNTED: EcuState.RUN,
+                 Reaction.LASER_DEGRADED: EcuState.RUN, Reaction.LASER_REFUSED: EcuState.RUN,
+                 Reaction.LASER_TRUSTED: EcuState.RUN}
 """The most severe ECU state each kind of reaction may pass through (INIT < RUN < DEGRADED
 < SAFE; a restarted ECU's INIT is its power-on, not a reaction)."""
 
@@ -106,6 +124,8 @@ def _reaction(spec: FaultSpec, run: HarnessRun) -> tuple[int | None, str, EcuSta
         base = before[-1] if before else 0
         after = [k - k0 for k, c in run.trace.unknown_counted if k >= k0 and c != base]
         return (after[0] if after else None), worst.name, worst
+    if reaction.value not in EcuState.__members__:  # the laser's: judged on the laser trace
+        return None, worst.name, worst
     target = EcuState[reaction.value]
     return _first(st == target, k0), worst.name, worst
 
@@ -165,21 +185,29 @@ def judge(spec: FaultSpec, run: HarnessRun, *, force_limit_n: float, lsb_n: floa
     """Apply the survival rules of the module docstring to a run."""
     e = spec.expectation
     detect, reached, worst = _reaction(spec, run)
+    laser_found: list[str] = []
+    if run.trace.laser is not None:
+        detect, reached, laser_found = laser_reaction(spec, run.trace.laser,
+                                                      run.plant.result.floor_height_m)
     max_force = max(run.max_command_counts * lsb_n, float(np.abs(run.plant.result.force_n).max()))
     problems = []
     if max_force > force_limit_n:
         problems.append(f"force {max_force:.0f} N beyond the {force_limit_n:.0f} N limit")
-    if detect is None or detect > e.deadline_cycles:
+    problems += laser_found
+    if e.reaction is not Reaction.LASER_TRUSTED and (detect is None
+                                                    or detect > e.deadline_cycles):
         problems.append(f"expected {e.reaction.value} within {e.deadline_cycles} cycles, "
                         f"got {'none' if detect is None else f'{detect} cycles'}")
     if worst > ALLOWED_WORST[e.reaction]:
         problems.append(f"over-reaction: the ECU reached {worst.name}, at most "
                         f"{ALLOWED_WORST[e.reaction].name} expected")
-    recovered = (int(run.trace.ecu_state[-1]) == EcuState.RUN and not run.trace.passive[-1])
+    recovered = (int(run.trace.ecu_state[-1]) == EcuState.RUN and not run.trace.passive[-1]
+                 and (run.trace.laser is None or not run.trace.laser.degraded[-1]))
     if e.recovers and not recovered:
         problems.append(f"not back in RUN at the end (state "
                         f"{EcuState(int(run.trace.ecu_state[-1])).name}, passive "
-                        f"{bool(run.trace.passive[-1])})")
+                        f"{bool(run.trace.passive[-1])}, laser trusted "
+                        f"{run.trace.laser is None or not run.trace.laser.degraded[-1]})")
     limits = limits or SupervisorLimits()
     problems += dwell_problems(run.trace.ecu_state, limits)
     problems += ramp_problems(run.trace.ecu_state, run.trace.command, limits)
@@ -193,7 +221,10 @@ def judge(spec: FaultSpec, run: HarnessRun, *, force_limit_n: float, lsb_n: floa
         recovered=recovered, accounted=accounted,
         passive_cycles=int(run.plant.actuator.get("passive_cycles") or 0),
         min_floor_height_mm=float(res.floor_height_m.min() * 1e3), cycles=res.t_s.size,
-        problems=tuple(problems), log=str(run.log_path) if run.log_path else None)
+        problems=tuple(problems), log=str(run.log_path) if run.log_path else None,
+        laser=None if run.trace.laser is None else {
+            **summary(run.trace.laser),
+            "floor_shift_mm": floor_shift_mm(spec, res.floor_height_m)})
 
 
 def crashed(spec: FaultSpec, exc: Exception) -> FaultResult:
