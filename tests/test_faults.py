@@ -12,15 +12,17 @@ from firmware_model.calibration import shipped_calibration
 from firmware_model.supervisor import SupervisorLimits
 from hil.cli import main
 from hil.faults.harness import FaultHarness
+from hil.faults.laser import LASER_FAULTS
 from hil.faults.spec import CATALOGUE, FaultKind, FaultSpecError, default_spec, parse_fault
 from hil.faults.suite import fault_config, judge, run_fault, run_suite
 from hil.logs.replay import replay
 from hil.nodes.session import cosim_reference
 
 CAL = shipped_calibration()
+BUS_AND_ECU = [k for k in FaultKind if k not in LASER_FAULTS]  # the laser's: test_faults_laser
 
 
-@pytest.mark.parametrize("kind", list(FaultKind))
+@pytest.mark.parametrize("kind", BUS_AND_ECU)
 def test_every_fault_is_survived_with_its_reaction_in_time(kind, tmp_path):
     result = run_fault(default_spec(kind), calibration=CAL, interface="virtual",
                        channel=f"t-{kind.value}", log_dir=tmp_path)
@@ -184,7 +186,7 @@ REACTION = ("survived", "reached_state", "detect_cycles", "recovered", "accounte
             "passive_cycles", "max_force_n", "min_floor_height_mm", "cycles", "problems")
 
 
-@pytest.mark.parametrize("kind", list(FaultKind))
+@pytest.mark.parametrize("kind", BUS_AND_ECU)
 def test_every_fault_gets_the_same_verdict_from_the_c_receive_path(kind):
     """``porpoise faults --ecu c``: the ECU node with the C receive path (through the
     binding) reacts to every fault as the model's does, cycle for cycle."""
