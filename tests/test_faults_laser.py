@@ -77,7 +77,7 @@ def test_a_stuck_laser_and_a_small_offset_are_not_caught():
     """The finding: a stuck laser (or an offset below 15 mm) stays trusted; the integral
     drives the floor by the offset's bias instead."""
     for text in ("laser-stuck", "laser-offset-jump:500"):
-        spec, run, result = _run(text)
+        _, run, result = _run(text)
         assert result.reached_state == "LASER-TRUSTED" and result.survived
         assert run.trace.laser.refused[-1] == 0
     assert _run("laser-offset-jump:500")[2].laser["floor_shift_mm"] < -1.0  # 5 mm low, moving
