@@ -1,6 +1,6 @@
 """``porpoise sil``: the C firmware against the model, bit for bit, and under the sanitizers.
 
-Eleven kinds of comparison, each counting the samples it compared and the mismatches:
+Twelve kinds of comparison, each counting the samples it compared and the mismatches:
 
 * ``sequence``: :func:`firmware.sil_model.named_sequences` through the C receive path
   (:class:`firmware.binding.CEcu`) and the model's (:class:`firmware.sil_model.ModelEcu`):
@@ -32,6 +32,11 @@ Eleven kinds of comparison, each counting the samples it compared and the mismat
   (``porpoise_sched_at``) against the model's (``coefficients_at``) at and around every grid
   speed and at random speeds, and a closed-loop run on it (``max-accel``: 0 to 300 km/h and
   more) with the C firmware against the model's, every command;
+* ``laser`` (:mod:`firmware.sil_laser`): the C laser step against ``fw_step_laser`` on
+  trials at and beside each limit of the laser table (timeout, recovery, refusal bound,
+  latency, period, count range, the ring and the counters), both integral sources: every
+  command and the whole state after every sample; the laser table's refusals (kind
+  ``refusals``) and the sanitizer-built laser driver on the same trials;
 * ``sanitizer``: the standalone driver built with ``-fsanitize=undefined,address`` fed the
   sequences, the controller readings and the first log's frames; its outputs compared with
   the model's, its sanitizer reports counted.
@@ -385,6 +390,9 @@ def run_sil(*, logs: list[Path] | None = None, scenario: str = "baku-lap",
 
     say(f"the speed schedule at {', '.join(f'{v:g}' for v in SCHEDULE_KMH)} km/h")
     out += schedule_comparisons(schedule_scenario)
+    from firmware.sil_laser import laser_comparisons
+
+    out += laser_comparisons(say)
     parts = [DriverInput.of_events(e) for e in [*seqs.values(), *own]]
     parts += [DriverInput.of_steps(a, p) for a, p in ctrl.values()]
     if logs:

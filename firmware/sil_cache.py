@@ -1,12 +1,14 @@
 """What ``porpoise sil`` builds from the model and can keep between runs: the boundary
-sequences (steered on the model ECU, about 10 s) and the delay-0 calibration (designed and
-quantised, about 5 s).
+sequences (steered on the model ECU, about 10 s), the delay-0 calibration (designed and
+quantised, about 5 s), and the laser firmware's tables with the model's results on the laser
+trials (:mod:`firmware.sil_laser`: designed, then stepped in the model, about 8 s).
 
-Both depend only on Python code and data of this checkout, so they are cached, like the
+All depend only on Python code and data of this checkout, so they are cached, like the
 firmware builds of :mod:`firmware.build`, in a folder keyed by a hash of every file they
 could depend on (:data:`INPUTS`: the model, the SIL's own modules, the nodes, frames and
-loop code the model ECU runs, the plant parameters of the design, the DBC, the shipped
-artefacts): ``$XDG_CACHE_HOME/porpoise/sil/<hash>``. An edit of any of them builds afresh;
+loop code the model ECU runs, the laser run's defaults of ``hil/run``, the plant
+parameters of the design, the DBC, the shipped artefacts):
+``$XDG_CACHE_HOME/porpoise/sil/<hash>``. An edit of any of them builds afresh;
 a file is written under a temporary name and renamed into place, so parallel runs never
 read half a file. ``PORPOISE_SIL_NO_CACHE=1`` builds afresh every time (and writes
 nothing).
@@ -27,8 +29,8 @@ import numpy as np
 from firmware.sil_model import Events
 
 ROOT = Path(__file__).resolve().parents[1]
-INPUTS = ("firmware_model", "firmware", "hil/nodes", "hil/frames", "hil/loop", "plant_sim",
-          "can_dbc")
+INPUTS = ("firmware_model", "firmware", "hil/nodes", "hil/frames", "hil/loop", "hil/run",
+          "plant_sim", "can_dbc")
 """Folders (under the checkout) whose ``.py``, ``.json`` and ``.dbc`` files key the cache."""
 NO_CACHE_ENV = "PORPOISE_SIL_NO_CACHE"
 T = TypeVar("T")
@@ -95,3 +97,16 @@ def cached_events(name: str, make: Callable[[], dict[str, Events]]) -> dict[str,
                            f"{i}_frames": ev.frames})
         _write_atomic(path, lambda p: np.savez(p, **arrays))  # type: ignore[arg-type]
     return seqs
+
+
+def cached_arrays(name: str, make: Callable[[], dict[str, np.ndarray]]
+                  ) -> dict[str, np.ndarray]:
+    """The named arrays ``name`` from the cache, else ``make()`` (and stored)."""
+    path = cache_folder() / f"{name}.npz"
+    if os.environ.get(NO_CACHE_ENV) != "1" and path.is_file():
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    arrays = make()
+    if os.environ.get(NO_CACHE_ENV) != "1":
+        _write_atomic(path, lambda p: np.savez(p, **arrays))  # type: ignore[arg-type]
+    return arrays
