@@ -1,9 +1,10 @@
 """Mutation tests of ``porpoise sil``: a firmware whose boundary moved by one sample (or one
 count) fails the SIL's comparison. Each mutation is applied to a temporary copy of the
 firmware's sources (never to the tree), the SIL library built from it, and the boundary
-comparisons of :func:`firmware.sil.boundary_comparisons` run on it in a child process
-(:mod:`firmware.sil_child`): they must report mismatches, while the unmutated build reports
-none."""
+comparisons of :func:`firmware.sil.boundary_comparisons` (for the laser step's boundaries:
+the laser trials of :func:`firmware.sil_laser.laser_comparisons`) run on it in a child
+process (:mod:`firmware.sil_child`): they must report mismatches, while the unmutated build
+reports none."""
 
 from __future__ import annotations
 
@@ -35,7 +36,16 @@ MUTATIONS = [
      "#define PORPOISE_SPEED_TIMEOUT_TICKS 4u", "speed"),
     ("src/porpoise_speed.c", "if ((counts > PORPOISE_SPEED_MAX_COUNTS)",
      "if ((counts >= PORPOISE_SPEED_MAX_COUNTS)", "speed"),
+    ("src/porpoise_laser.c", "(L->since_valid > lk->timeout)",
+     "(L->since_valid >= lk->timeout)", "laser:laser_timeout"),
+    ("src/porpoise_laser.c", "(L->good_run >= lk->recover)",
+     "(L->good_run > lk->recover)", "laser:laser_recover"),
+    ("src/porpoise_laser.c", "(innov <= (int64_t)lk->disagree)",
+     "(innov < (int64_t)lk->disagree)", "laser:laser_disagree"),
+    ("src/porpoise_laser.c", "for (m = period; m <= latency; m += period)",
+     "for (m = period; m < latency; m += period)", "laser:laser_latency"),
 ]
+"""A maker ``laser:PREFIX``: the laser trials whose names start with PREFIX."""
 
 
 def _mismatches(tmp_path, maker, mutation=None):
@@ -48,13 +58,15 @@ def _mismatches(tmp_path, maker, mutation=None):
         (tmp_path / path).write_text(text.replace(old, new))
     lib = build_library_at(tmp_path / "obj", flags=("-O0", "-fPIC"), src_dir=tmp_path / "src",
                            include_dir=tmp_path / "include")
-    report = run_child(lib, tmp_path / "out.json", only="boundary", makers=[maker])
+    only, _, name = maker.rpartition(":")
+    report = run_child(lib, tmp_path / "out.json", only=only or "boundary", makers=[name])
     assert report["comparisons"], "no comparison ran"
     return {c["name"]: c["mismatches"] for c in report["comparisons"]}
 
 
-def test_the_unmutated_sources_copied_and_rebuilt_match(tmp_path):
-    found = _mismatches(tmp_path, "recovery_sequences")
+@pytest.mark.parametrize("maker", ["recovery_sequences", "laser:laser_"])
+def test_the_unmutated_sources_copied_and_rebuilt_match(tmp_path, maker):
+    found = _mismatches(tmp_path, maker)
     assert found and set(found.values()) == {0}
 
 
