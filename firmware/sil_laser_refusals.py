@@ -16,7 +16,8 @@ Python refusal of a table is the table builder's
 beside the latency cases. A table changed after its CRC-32 was sealed, or sealed one bit
 off, must be refused for its CRC; every other case is sealed (CRC recomputed), so that it
 reaches the rule it breaks. A refused instance (the laser's or the controller's) must
-command the passive 0 N and change nothing.
+command the passive 0 N and change nothing, through the laser step and through the
+two-sensor step with the integrator's source given (``porpoise_ctrl_step_fields``).
 """
 
 from __future__ import annotations
@@ -162,6 +163,14 @@ def instance_cases(cal: Calibration, lk: LaserFixed) -> list[Case]:
                     Status.E_CAL_CRC, int(refusal_library().porpoise_ctrl_init(
                         refused_ctrl.ctrl.buf, ctypes.byref(bad_cal)))))
     rest = lk.c0 >> LASER_FRAC_BITS
+    fields = lib.porpoise_ctrl_step_fields
+    fields.restype = ctypes.c_int16
+    fields.argtypes = [ctypes.c_void_p, ctypes.c_int32, ctypes.c_int32, ctypes.c_int32,
+                       ctypes.c_int64, ctypes.c_int64]
+    before = refused_ctrl.state()
+    u = [int(fields(refused_ctrl.ctrl.buf, 20000, 0, on, 0, 0)) for on in (0, 1)]
+    out.append(holds("porpoise_ctrl_step_fields", "controller refused: 0 N, no change",
+                     u == [0, 0] and refused_ctrl.state().tolist() == before.tolist()))
     for what, inst in (("laser refused", refused_laser), ("controller refused", refused_ctrl)):
         before = inst.state()
         steps = [inst.step(20000, 0, rest, True, True) for _ in range(3)]

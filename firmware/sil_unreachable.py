@@ -38,6 +38,14 @@ UNREACHABLE: tuple[Unreachable, ...] = (
         'the integrator reaches eta_max only outside the offline range proof (`porpoise '
         'check`): never for a calibration that passed it'),
     Unreachable(
+        'porpoise_laser.c', 'correct',
+        'if ((int64_t)y != x) {',
+        0,
+        "a laser correction saturates a state only outside the laser's offline proof "
+        '(firmware_model/laser_proof.py prove_laser: every state bounded for any counts, '
+        'a correction at every sample with |innov| <= disagree): never for a table that '
+        'passed it'),
+    Unreachable(
         'porpoise_sched.c', 'same_fixed_part',
         'if ((p->format != first->format) || (p->hash32 != first->hash32)',
         1,
