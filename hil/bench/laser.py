@@ -14,10 +14,8 @@ Goals (issue 24): the step within 1.5x, the closed loop within 1.3x.
 
 from __future__ import annotations
 
-import statistics
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +24,7 @@ import numpy as np
 from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import FirmwareState, fw_init, fw_step_many
 from firmware_model.laser_fixed import LaserFixed, LaserFwState, fw_step_laser, laser_fw_init
+from hil.bench.schedule import median_wall
 from plant_sim.jit import jit
 
 
@@ -37,15 +36,6 @@ def fw_step_many_laser(state: FirmwareState, ls: LaserFwState, acc: np.ndarray,
     valid)."""
     for i in range(acc.shape[0]):
         out[i] = fw_step_laser(state, ls, acc[i], pot[i], laser[i], fresh[i], True, k, lk)
-
-
-def _median_wall(fn: Callable[[], object], repeats: int) -> float:
-    walls = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        walls.append(time.perf_counter() - t0)
-    return statistics.median(walls)
 
 
 def _tables() -> tuple[Any, LaserFixed]:
@@ -80,8 +70,8 @@ def bench_laser_step(*, n: int, repeats: int) -> dict[str, float]:
     ls = laser_fw_init()
     fw_step_many(state, acc[:10], pot[:10], k, out[:10])  # compile / load
     fw_step_many_laser(state, ls, acc[:10], pot[:10], laser[:10], fresh[:10], k, lk, out[:10])
-    plain = _median_wall(lambda: fw_step_many(state, acc, pot, k, out), repeats)
-    with_laser = _median_wall(lambda: fw_step_many_laser(state, ls, acc, pot, laser, fresh, k,
+    plain = median_wall(lambda: fw_step_many(state, acc, pot, k, out), repeats)
+    with_laser = median_wall(lambda: fw_step_many_laser(state, ls, acc, pot, laser, fresh, k,
                                                          lk, out), repeats)
     return {"plain_us": plain / n * 1e6, "laser_us": with_laser / n * 1e6,
             "ratio": with_laser / plain, "samples": float(n)}
@@ -100,8 +90,8 @@ def bench_laser_offline(*, scenario: str, repeats: int) -> dict[str, float]:
     laser = replace(plain, sensor_set=SensorSet.ACC_POT_LASER)
     simulate(plain)
     simulate(laser)  # compile / load both
-    t_plain = _median_wall(lambda: simulate(plain), repeats)
-    t_laser = _median_wall(lambda: simulate(laser), repeats)
+    t_plain = median_wall(lambda: simulate(plain), repeats)
+    t_laser = median_wall(lambda: simulate(laser), repeats)
     return {"plain_wall_s": t_plain, "laser_wall_s": t_laser, "ratio": t_laser / t_plain}
 
 

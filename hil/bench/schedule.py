@@ -40,7 +40,8 @@ def fw_step_many_scheduled(state: FirmwareState, acc: np.ndarray, pot: np.ndarra
         out[i] = fw_step(state, acc[i], pot[i], k)
 
 
-def _median_wall(fn: Callable[[], object], repeats: int) -> float:
+def median_wall(fn: Callable[[], object], repeats: int) -> float:
+    """The median wall time of ``repeats`` calls of ``fn`` [s]."""
     walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -64,10 +65,10 @@ def bench_scheduled_step(*, n: int, repeats: int) -> dict[str, float]:
     state.ticks[0] = k.warmup + 1  # the RUN path
     fw_step_many(state, acc[:10], pot[:10], k, out[:10])  # compile / load
     fw_step_many_scheduled(state, acc[:10], pot[:10], frame[:10], tables, base, out[:10])
-    plain = _median_wall(lambda: fw_step_many(state, acc, pot, k, out), repeats)
-    per_frame = _median_wall(lambda: fw_step_many_scheduled(state, acc, pot, frame, tables,
+    plain = median_wall(lambda: fw_step_many(state, acc, pot, k, out), repeats)
+    per_frame = median_wall(lambda: fw_step_many_scheduled(state, acc, pot, frame, tables,
                                                             base, out), repeats)
-    every = _median_wall(lambda: fw_step_many_scheduled(state, acc, pot, ramp, tables, base,
+    every = median_wall(lambda: fw_step_many_scheduled(state, acc, pot, ramp, tables, base,
                                                         out), repeats)
     return {"unscheduled_us": plain / n * 1e6, "scheduled_us": per_frame / n * 1e6,
             "scheduled_every_sample_us": every / n * 1e6, "ratio": per_frame / plain,
@@ -89,8 +90,8 @@ def bench_scheduled_offline(*, scenario: str, repeats: int) -> dict[str, float]:
     sched_cfg = replace(plain_cfg, schedule_kmh=sched.speeds_kmh)
     simulate(plain_cfg, calibration=cal)
     simulate(sched_cfg, schedule=sched)  # compile / load both
-    plain = _median_wall(lambda: simulate(plain_cfg, calibration=cal), repeats)
-    scheduled = _median_wall(lambda: simulate(sched_cfg, schedule=sched), repeats)
+    plain = median_wall(lambda: simulate(plain_cfg, calibration=cal), repeats)
+    scheduled = median_wall(lambda: simulate(sched_cfg, schedule=sched), repeats)
     return {"unscheduled_wall_s": plain, "scheduled_wall_s": scheduled,
             "ratio": scheduled / plain}
 
