@@ -98,9 +98,11 @@ def test_the_loop_rate_of_frames_comes_from_the_dbc():
     from hil.run.logger import loop_frames_per_s
 
     # SensorData and ActuatorCmd every 100 us (20 000/s), PlantTruth every 1 ms, EcuStatus,
-    # and a scheduled run's VehicleSpeed and EcuSpeed, every 10 ms: the DBC's cycle times,
-    # summed (the buffers are sized for the worst case)
-    assert loop_frames_per_s() == pytest.approx(20_000 + 1_000 + 100 + 100 + 100)
+    # a scheduled run's VehicleSpeed and EcuSpeed, every 10 ms, a laser run's LaserHeight
+    # every 1 ms and EcuLaser every 10 ms: the DBC's cycle times, summed (the buffers are
+    # sized for the worst case)
+    assert loop_frames_per_s() == pytest.approx(20_000 + 1_000 + 100 + 100 + 100
+                                                + 1_000 + 100)
 
 
 def test_porpoise_hil_exits_1_with_the_reason_when_its_log_is_incomplete(monkeypatch, capsys):

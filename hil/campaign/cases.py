@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from hil.campaign.store import CampaignError
+from hil.campaign.errors import CampaignError
 from plant_sim.atmosphere import Atmosphere
 from plant_sim.environment import Environment
 from plant_sim.wind import Wind

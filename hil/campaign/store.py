@@ -16,21 +16,13 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from hil.campaign.errors import CampaignError, CampaignSpecError  # re-exported: their old home
 from hil.campaign.worker import SampleResult, SampleSpec
-from hil.errors import HilError
 
 SPEC_FILE, RESULTS_FILE, LOCK_FILE = "campaign.json", "results.jsonl", ".lock"
 OUTPUT_FILES = ("results.csv", "summary.json", "stall_probability.png", "margin.png",
                 "peak_accel.png")
 """Files derived from the results, removed with them by ``force``."""
-
-
-class CampaignError(HilError):
-    """A campaign request is invalid or its output folder cannot be used."""
-
-
-class CampaignSpecError(CampaignError):
-    """The output folder holds results of another campaign spec."""
 
 
 def record(sample: SampleSpec, result: SampleResult) -> dict[str, Any]:

@@ -107,6 +107,8 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
     specs = [parse_fault(s) for s in args.only] if args.only else None  # bad input first
     if args.interface is None:
         args.interface = "socketcan" if args.channel else "virtual"
+    if args.ecu == EXTERNAL_ECU and specs is None:  # the whole suite: refused as it was
+        _check_external(specs, interface=args.interface, progress=progress)
     specs = _without_laser(specs, interface=args.interface, ecu=args.ecu, progress=progress)
     if args.ecu == EXTERNAL_ECU:
         _check_external(specs, interface=args.interface, progress=progress)

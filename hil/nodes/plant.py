@@ -299,7 +299,8 @@ class PlantNode:
             if isinstance(self.port, RawPort):  # compiled, as the lockstep wire loop
                 from hil.nodes.plant_realtime import run_realtime_on_wire
 
-                run_realtime_on_wire(self, self.port, progress)
+                run_realtime_on_wire(self, self.port, progress,
+                                     progress_every=PROGRESS_EVERY)
             else:
                 self._run_realtime(progress)
             return self.finish()

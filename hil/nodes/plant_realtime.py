@@ -7,14 +7,14 @@ node's Python realtime loop, on the same arrays (plant state, log, counts, comma
 times), its monitor and counters handed back to the node afterwards, so that
 :meth:`~hil.nodes.plant.PlantNode.finish` reports both alike. Without ``progress`` the whole
 run is one compiled call (no Python between two cycles); with it, runs of
-:data:`~hil.nodes.plant.PROGRESS_EVERY` cycles.
+``progress_every`` cycles.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -28,8 +28,8 @@ from hil.loop.plant_realtime import RealtimeSlot, realtime_cycles, realtime_stat
 from hil.loop.plant_wire import WireSlot, WireStatus
 from plant_sim.jit import entry_point
 
-if TYPE_CHECKING:
-    from hil.nodes.plant import PlantNode
+PlantNode = Any
+"""A :class:`hil.nodes.plant.PlantNode` (not imported: that module imports this one)."""
 
 READ_TIMEOUT_S = 1.0
 """The socket's ``SO_RCVTIMEO`` meanwhile (the loop never waits in a read: it polls)."""
@@ -68,7 +68,8 @@ def _hand_back(node: PlantNode, mon: np.ndarray, fallback_cycles: np.ndarray,
 
 
 def run_realtime_on_wire(node: PlantNode, raw: RawPort,
-                         progress: Callable[[int, int], None] | None) -> None:
+                         progress: Callable[[int, int], None] | None, *,
+                         progress_every: int) -> None:
     """The realtime run of ``node`` (begun: :meth:`~hil.nodes.plant.PlantNode.begin`) on
     ``raw``, in compiled code (see the module docstring).
 
@@ -77,8 +78,6 @@ def run_realtime_on_wire(node: PlantNode, raw: RawPort,
     HilError
         The socket refused a frame, or more valid answers came than cycles were run.
     """
-    from hil.nodes.plant import PROGRESS_EVERY
-
     prep, cfg, c = node._prep, node.config, node.codec
     n = cfg.n_steps
     fd = raw.wire(read_timeout_s=READ_TIMEOUT_S)
@@ -95,7 +94,7 @@ def run_realtime_on_wire(node: PlantNode, raw: RawPort,
             frame_buffer(c.speed_id, SPEED_SIZE), sent_at_ns, latencies_ns)
     cycles = entry_point(realtime_cycles, fd, 0, 0, 0, 0, *args)
     period_ns = round(cfg.dt_s / node.time_scale * NS_PER_S)
-    step = PROGRESS_EVERY if progress else max(n, 1)
+    step = progress_every if progress else max(n, 1)
     node._t_start = time.perf_counter()  # the run starts now, its loop resolved (as begin's)
     t0_ns = round(node._t_start * NS_PER_S)  # perf_counter: CLOCK_MONOTONIC, as the loop's
     k = 0
@@ -103,6 +102,6 @@ def run_realtime_on_wire(node: PlantNode, raw: RawPort,
         k, status = cycles(fd, k, min(n, k + step), t0_ns, period_ns, *args)
         if status == WireStatus.WRITE_FAILED:
             raise HilError(f"cycle {k}: the socket refused a frame")
-        if progress and k % PROGRESS_EVERY == 0:
+        if progress and k % progress_every == 0:
             progress(k, n)
     _hand_back(node, mon, fallback_cycles, latencies_ns, rejected)
