@@ -10,7 +10,7 @@ model states compare as int64 arrays.
 ``porpoise_ecu_init_scheduled`` on a speed schedule (by default the compiled-in one,
 ``porpoise_schedule``): its VehicleSpeed entry point (``porpoise_ecu_on_speed_frame``), its
 10 ms task (``porpoise_ecu_on_status_tick``), and its speed input and working table read
-back through ``porpoise_sil_ecu_speed``.
+back through ``porpoise_sil_ecu_speed``, its table fill through ``porpoise_sil_ecu_fill``.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from firmware.binding import (
 )
 from firmware.schedule_binding import CSchedule, SchedStruct
 from firmware_model.e2e import DEFAULT_MAX_NO_NEW_OR_REPEATED_DATA, DEFAULT_SYNC_COUNTER_INIT
+from firmware_model.schedule_fill import FillSlot
 from firmware_model.speed_input import SpeedSlot
 from firmware_model.supervisor import SupervisorLimits
 
@@ -75,6 +76,7 @@ def speed_library() -> ctypes.CDLL:
                                                        ctypes.c_int32]),
         "porpoise_ecu_on_status_tick": (None, [_VP]),
         "porpoise_sil_ecu_speed": (None, [_VP, _VP, _VP]),
+        "porpoise_sil_ecu_fill": (None, [_VP, _VP]),
     }
     for name, (restype, argtypes) in sigs.items():
         fn = getattr(lib, name)
@@ -184,6 +186,13 @@ class CScheduledEcu(CEcu):
         s, t = SpeedStruct(), CalStruct()
         self.lib.porpoise_sil_ecu_speed(self.buf, ctypes.byref(s), ctypes.byref(t))
         return speed_values(s)
+
+    def fill(self) -> np.ndarray:
+        """The table fill's state in the model's layout
+        (:class:`~firmware_model.schedule_fill.FillSlot` order)."""
+        out = np.zeros(len(FillSlot), np.int64)
+        self.lib.porpoise_sil_ecu_fill(self.buf, out.ctypes.data)
+        return out
 
     def table(self) -> CalStruct:
         """A copy of the table the controller runs on (the schedule's at the held speed)."""

@@ -18,7 +18,7 @@ import json
 import socket
 import subprocess
 import threading
-from dataclasses import dataclass, fields
+from dataclasses import fields
 
 import can
 import numpy as np
@@ -35,25 +35,21 @@ from can_dbc.database import e2e_data_id, message
 from firmware.binding import ECU_LAYOUT, CalibrationRefusedError, struct_fields
 from firmware.build import Artefact, build
 from firmware.schedule_binding import CSchedule
-from firmware.sil_model import REST, EventBuilder, ModelEcu
+from firmware.sil_model import REST, EventBuilder
+from firmware.sil_sched_model import ModelScheduledEcu
 from firmware.speed_binding import CScheduledEcu
 from firmware_model.cal_layout import flat_fields
 from firmware_model.calibration import shipped_calibration
-from firmware_model.e2e import protect, rx_state
-from firmware_model.fixed import count_up
+from firmware_model.e2e import protect
 from firmware_model.schedule_artefact import shipped_schedule
 from firmware_model.schedule_cal import ScheduledCalibration, coefficients_at
+from firmware_model.schedule_fill import FILL_SLICES, FillSlot
 from firmware_model.speed_input import (
     SPEED_MAX_COUNTS,
     SpeedSlot,
-    SpeedVerdict,
-    speed_frame,
-    speed_reset,
-    speed_state,
-    speed_tick,
 )
 from firmware_model.supervisor import EcuState, Sup
-from hil.frames.codec import RxCode, check_loop_frame, loop_codec
+from hil.frames.codec import RxCode, loop_codec
 from hil.frames.run_control import RunCommand
 from hil.nodes.ecu import MAX_LOST_IN_A_ROW, supervisor_limits
 
@@ -77,49 +73,6 @@ def speed_payload(counter: int, speed: int, *, crc_xor: int = 0, dlc: int = 4) -
     protect(SPEED_DATA_ID, data, counter)
     data[0] ^= crc_xor
     return bytes(data[:dlc]) if dlc <= 4 else bytes(data) + bytes(dlc - 4)
-
-
-@dataclass
-class ModelScheduledEcu(ModelEcu):
-    """:class:`~firmware.sil_model.ModelEcu` scheduled on ``sched``: the table at the held
-    speed of the model's speed input, a VehicleSpeed receiver of its own (the spec of
-    hil/nodes/ecu.py with a schedule)."""
-
-    sched: ScheduledCalibration | None = None
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        assert self.sched is not None
-        self.tables = self.sched.tables()
-        self.base = self.sched.points[0].coefficients()
-        self.speed = speed_state(self.sched.speeds[0])
-        self.speed_rx = rx_state()
-        self._use()
-
-    def _use(self) -> None:
-        self.k = coefficients_at(self.tables, int(self.speed[SpeedSlot.HELD]), self.base)
-        self._args = (*self._args[:5], self.k, self._args[6])
-
-    def reset(self) -> None:
-        super().reset()
-        assert self.sched is not None
-        speed_reset(self.speed, self.sched.speeds[0])
-        self.speed_rx[:] = rx_state()
-        self._use()
-
-    def on_speed_frame(self, data: bytes, *, in_run: bool) -> int:
-        code = int(check_loop_frame(self.speed_rx, SPEED_DATA_ID, MAX_LOST_IN_A_ROW, SPEED_DLC,
-                                    bytearray(data)))
-        if code > RxCode.OK_SOME_LOST:
-            i = code - RxCode.BAD_DLC
-            self.rejected[i] = count_up(self.rejected[i])
-        elif in_run and speed_frame(self.speed, int.from_bytes(data[2:4], "little")) == \
-                SpeedVerdict.CHANGED:
-            self._use()
-        return code
-
-    def status_tick(self) -> None:
-        speed_tick(self.speed)
 
 
 def _pair(sched: ScheduledCalibration, c_sched: CSchedule | None):
@@ -177,6 +130,7 @@ class Driver:
         m, c = self.model.state(), self.c.state()
         assert m.tolist() == c.tolist(), f"{what}: ECU state\n{m}\n{c}"
         assert self.model.speed.tolist() == self.c.speed().tolist(), what
+        assert self.model.fill.tolist() == self.c.fill().tolist(), what
 
     def sensor_frames(self, n: int, rng: np.random.Generator, **kw) -> None:
         for _ in range(n):
@@ -220,8 +174,9 @@ class Driver:
         self.compare("reset")
 
     def check_table(self) -> None:
-        held = int(self.model.speed[SpeedSlot.HELD])
-        assert struct_fields(self.c.table()) == _model_table(self.sched, held), held
+        """The C table the controller runs is the model's at the fill's running speed."""
+        running = int(self.model.fill[FillSlot.ACTIVE])
+        assert struct_fields(self.c.table()) == _model_table(self.sched, running), running
 
 
 def test_a_scheduled_ecu_steps_on_the_table_at_the_held_speed(warm):
@@ -245,16 +200,22 @@ def test_a_scheduled_ecu_steps_on_the_table_at_the_held_speed(warm):
 
 
 def test_the_forces_are_fw_step_on_coefficients_at_the_held_speed(warm):
-    """The answer is the model's fw_step on coefficients_at(tables, held, base), with the
-    firmware's state carried over from the table before: checked directly on a copy of
-    the model's firmware state."""
+    """The answer is the model's fw_step on coefficients_at(tables, held, base) once the
+    fill's FILL_SLICES frames have passed (the old table until then, in C as in the
+    model), with the firmware's state carried over from the table before: checked directly
+    on a copy of the model's firmware state."""
     from firmware_model.controller import fw_step
 
     d = Driver(warm)
     rng = np.random.default_rng(9)
+    old = int(d.model.fill[FillSlot.ACTIVE])
     d.speed(d.sent + 350)
-    d.sensor_frames(1, rng)
     held = int(d.model.speed[SpeedSlot.HELD])
+    for n in range(1, FILL_SLICES):
+        d.sensor_frames(1, rng)
+        assert d.c.fill().tolist() == [old, held, n]
+    d.sensor_frames(1, rng)
+    assert d.c.fill().tolist() == [held, held, 0]
     k = coefficients_at(d.sched.tables(), held, d.sched.points[0].coefficients())
     fw = d.model.fw
     before = [a.copy() for a in fw]

@@ -15,6 +15,7 @@ from can_dbc.database import message
 from firmware_model.calibration import shipped_calibration
 from firmware_model.schedule_artefact import shipped_schedule
 from firmware_model.schedule_cal import coefficients_at
+from firmware_model.schedule_fill import FILL_SLICES
 from firmware_model.speed_input import SPEED_STEP_MAX_COUNTS
 from hil.errors import HilError
 from hil.frames.acceptance import Verdict
@@ -154,8 +155,11 @@ def test_a_valid_speed_moves_the_tables_and_the_state_carries_over():
     assert _same(ecu.coefficients, SCHEDULE.points[0].coefficients())  # first grid speed
     for cycle in range(5):
         ecu.receive(_sensor(cycle))
-    state = [x.copy() for x in ecu._fw]  # the firmware state, to see it carry over
     assert ecu.receive(_speed(0, 10_350)).verdict is Verdict.ACCEPTED
+    for cycle in range(5, 5 + FILL_SLICES):  # the fill: the old table until its last slice
+        assert _same(ecu.coefficients, SCHEDULE.points[0].coefficients())
+        ecu.receive(_sensor(cycle))
+    state = [x.copy() for x in ecu._fw]  # the firmware state, to see it carry over
     assert _same(ecu.coefficients, _k_at(10_350))
     assert _same(ecu._fw, state)
     assert int(state[0].any()) == 1  # it had moved: a reset would have zeroed it
@@ -186,6 +190,8 @@ def test_without_speed_for_more_than_30_ms_the_input_is_stale_and_holds_the_last
     assert reports[-1]["EcuSpeed_Timeouts"] == 1 and reports[-1]["EcuSpeed_Held"] == 22_000
     assert _same(ecu.coefficients, _k_at(22_000))
     ecu.receive(_speed(1, 22_100))  # fresh again, the jump within 4 ticks' limit
+    for cycle in range(600, 600 + FILL_SLICES):
+        ecu.receive(_sensor(cycle))
     assert _same(ecu.coefficients, _k_at(22_100))
 
 

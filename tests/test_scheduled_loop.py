@@ -10,6 +10,7 @@ from schedules import GRID_KMH, study_schedule
 from firmware_model.calibration import shipped_calibration
 from firmware_model.controller import fw_init, fw_step
 from firmware_model.schedule_cal import ScheduledCalibration, coefficients_at
+from firmware_model.schedule_fill import FILL_SLICES
 from hil.errors import SimulationError
 from hil.loop.simulation import ControllerKind, SimConfig, scheduled_firmware, simulate
 from hil.loop.speed_feed import held_speed_counts
@@ -38,8 +39,11 @@ def test_a_schedule_of_one_table_everywhere_runs_as_the_unscheduled_firmware():
 
 
 def test_the_loop_steps_the_firmware_on_the_tables_at_the_speed_it_holds():
-    """The run's own sensor counts through fw_step, tables interpolated in Python at every
-    change of the held speed: the loop's commands, to the count."""
+    """The run's own sensor counts through fw_step, tables interpolated in Python as the
+    ECU's table fill passes the held speed on (a fill of FILL_SLICES samples started by the
+    first sample that holds a speed the running table is not at, the switch after its last
+    slice; written out here, not the model's function): the loop's commands, to the
+    count."""
     sched = study_schedule()
     run = simulate(RAMP, schedule=sched)
     _, feed = scheduled_firmware(RAMP, sched)
@@ -47,12 +51,21 @@ def test_the_loop_steps_the_firmware_on_the_tables_at_the_speed_it_holds():
     assert len(set(speeds.tolist())) > 100 and speeds[0] < 16000 < 29000 < speeds[-1]
     state, _ = fw_init(sched.points[0])
     k0, tables = sched.points[0].coefficients(), sched.tables()
-    k, out = None, np.empty(run.commands.size)
+    out = np.empty(run.commands.size)
+    running = target = sched.speeds[0]
+    done, k = 0, coefficients_at(tables, running, k0)
     for i in range(run.commands.size):
-        if i == 0 or speeds[i] != speeds[i - 1]:
-            k = coefficients_at(tables, int(speeds[i]), k0)
         out[i] = fw_step(state, int(run.acc_counts[i]), int(run.pot_counts[i]), k)
+        if done == 0 and speeds[i] != running:
+            target = int(speeds[i])
+        if done or speeds[i] != running:
+            done += 1
+        if done == FILL_SLICES:
+            running, done = target, 0
+            k = coefficients_at(tables, running, k0)
     assert np.array_equal(out, run.commands)
+    assert np.array_equal(feed.table_speed[FILL_SLICES:FILL_SLICES + 100],
+                          speeds[:100])  # the held speed FILL_SLICES samples late
 
 
 def test_the_scheduled_run_differs_from_the_unscheduled_one():

@@ -403,6 +403,19 @@ void porpoise_sil_ecu_speed(const porpoise_ecu_t *S, porpoise_speed_t *speed,
 }
 
 /*
+ * A scheduled ECU's table fill as the model's int64 state (firmware_model.schedule_fill.
+ * FillSlot order): the running table's speed, the speed being filled, the slices done.
+ *
+ * Scaling and overflow: widening copies.
+ */
+void porpoise_sil_ecu_fill(const porpoise_ecu_t *S, int64_t out[3])
+{
+    out[0] = (int64_t)S->fill.active;
+    out[1] = (int64_t)S->fill.target;
+    out[2] = (int64_t)S->fill.done;
+}
+
+/*
  * One primitive of porpoise_fixed.h (they are static inline, so not in the library
  * otherwise), for the tests against firmware_model/fixed.py: op 0 asr64(x, y), 1 sat(x, y,
  * z), 2 sat32(x), 3 mac(x, y, z), 4 rshift_round(x, y), 5 div_round(x, y), 6

@@ -48,6 +48,7 @@ void porpoise_sil_ecu_run(porpoise_ecu_t *S, const uint8_t *kinds, const uint8_t
                           int64_t *states);
 void porpoise_sil_ecu_speed(const porpoise_ecu_t *S, porpoise_speed_t *speed,
                             porpoise_cal_t *table);
+void porpoise_sil_ecu_fill(const porpoise_ecu_t *S, int64_t out[3]);
 int64_t porpoise_sil_fixed(uint32_t op, int64_t x, int64_t y, int64_t z);
 void porpoise_sil_defaults(int64_t lim[PORPOISE_SIL_LIM_LEN], int64_t cfg[5]);
 int32_t porpoise_sil_sensor_task(int64_t *rx, int64_t *sup, const int64_t *lim, int64_t *node,

@@ -22,6 +22,21 @@
 #error "porpoise_calibration.h was generated for another porpoise_cal_t layout"
 #endif
 
+/* The CRC-32's start value and final XOR. */
+#define PORPOISE_CAL_CRC_INIT 0xFFFFFFFFu
+
+/* The parts of a table's CRC-32, in serialisation order (porpoise_cal_crc32_part): the
+ * fields up to ce, a's top two rows, its bottom two, b, and u0 to bias. */
+typedef enum {
+    PORPOISE_CAL_CRC_HEAD = 0,
+    PORPOISE_CAL_CRC_A_TOP = 1,
+    PORPOISE_CAL_CRC_A_BOTTOM = 2,
+    PORPOISE_CAL_CRC_B = 3,
+    PORPOISE_CAL_CRC_TAIL = 4
+} porpoise_cal_crc_part_t;
+#define PORPOISE_CAL_CRC_PARTS 5u
+
+uint32_t porpoise_cal_crc32_part(uint32_t crc, const porpoise_cal_t *cal, uint32_t part);
 uint32_t porpoise_cal_crc32(const porpoise_cal_t *cal);
 porpoise_status_t porpoise_cal_check(const porpoise_cal_t *cal);
 

@@ -67,7 +67,7 @@ typedef struct {
     uint32_t rejected[3];       /* porpoise_rejection_t counts, saturating, kept by reset */
     porpoise_ecu_config_t cfg;
     const porpoise_sched_t *sched; /* the speed schedule; NULL: unscheduled (one table) */
-    porpoise_cal_t table;          /* scheduled: the table at the held speed (ctrl runs it) */
+    porpoise_sched_fill_t fill;    /* scheduled: the running table and the one being filled */
     porpoise_e2e_rx_t speed_rx;    /* scheduled: the VehicleSpeed receiver */
     porpoise_speed_t speed;        /* scheduled: the speed input */
 } porpoise_ecu_t;

@@ -49,55 +49,84 @@ static uint32_t crc32_le(uint32_t crc, uint64_t v, uint32_t bytes)
 }
 
 /*
- * CRC-32 of every field of cal but crc32, in declaration order (firmware_model/
- * cal_layout.py CAL_FIELDS), each in its C width, little endian; equal to zlib.crc32 of
- * that serialisation.
+ * The CRC-32 register after one part of cal's serialisation (porpoise_cal_crc_part_t, in
+ * declaration order: firmware_model/cal_layout.py CAL_FIELDS), from crc: the parts in
+ * order from 0xFFFFFFFF, then a final XOR with 0xFFFFFFFF, are porpoise_cal_crc32. A
+ * part out of range leaves crc as it is. The schedule's table fill (porpoise_sched.c)
+ * runs one part per 100 us slice.
  *
  * Scaling and overflow: bit patterns only (signed fields converted to uint64, defined
  * modulo 2^64), uint32 register.
  */
-uint32_t porpoise_cal_crc32(const porpoise_cal_t *cal)
+uint32_t porpoise_cal_crc32_part(uint32_t crc, const porpoise_cal_t *cal, uint32_t part)
 {
-    uint32_t c = 0xFFFFFFFFu;
+    uint32_t c = crc;
     uint32_t i;
     uint32_t j;
-    c = crc32_le(c, cal->format, 4u);
-    c = crc32_le(c, cal->hash32, 4u);
-    c = crc32_le(c, cal->warmup, 4u);
-    c = crc32_le(c, cal->delay, 1u);
-    c = crc32_le(c, cal->eta_extra, 1u);
-    c = crc32_le(c, cal->sh_u, 1u);
-    c = crc32_le(c, cal->sh_e, 1u);
-    for (i = 0u; i < PORPOISE_N_STATES; i++) {
-        c = crc32_le(c, cal->sh_x[i], 1u);
-    }
-    c = crc32_le(c, (uint64_t)(int64_t)cal->u_lim, 2u);
-    c = crc32_le(c, (uint64_t)(int64_t)cal->acc_max, 2u);
-    c = crc32_le(c, cal->pot_max, 2u);
-    c = crc32_le(c, (uint64_t)(int64_t)cal->ki, 4u);
-    for (i = 0u; i < PORPOISE_N_STATES; i++) {
-        c = crc32_le(c, (uint64_t)(int64_t)cal->ks[i], 4u);
-    }
-    for (i = 0u; i < PORPOISE_N_STATES; i++) {
-        c = crc32_le(c, (uint64_t)(int64_t)cal->ce[i], 4u);
-    }
-    for (i = 0u; i < PORPOISE_N_STATES; i++) {
-        for (j = 0u; j < PORPOISE_N_STATES; j++) {
-            c = crc32_le(c, (uint64_t)(int64_t)cal->a[i][j], 4u);
+    if (part == (uint32_t)PORPOISE_CAL_CRC_HEAD) {
+        c = crc32_le(c, cal->format, 4u);
+        c = crc32_le(c, cal->hash32, 4u);
+        c = crc32_le(c, cal->warmup, 4u);
+        c = crc32_le(c, cal->delay, 1u);
+        c = crc32_le(c, cal->eta_extra, 1u);
+        c = crc32_le(c, cal->sh_u, 1u);
+        c = crc32_le(c, cal->sh_e, 1u);
+        for (i = 0u; i < PORPOISE_N_STATES; i++) {
+            c = crc32_le(c, cal->sh_x[i], 1u);
         }
-    }
-    for (i = 0u; i < PORPOISE_N_STATES; i++) {
-        for (j = 0u; j < PORPOISE_N_INPUTS; j++) {
-            c = crc32_le(c, (uint64_t)(int64_t)cal->b[i][j], 4u);
+        c = crc32_le(c, (uint64_t)(int64_t)cal->u_lim, 2u);
+        c = crc32_le(c, (uint64_t)(int64_t)cal->acc_max, 2u);
+        c = crc32_le(c, cal->pot_max, 2u);
+        c = crc32_le(c, (uint64_t)(int64_t)cal->ki, 4u);
+        for (i = 0u; i < PORPOISE_N_STATES; i++) {
+            c = crc32_le(c, (uint64_t)(int64_t)cal->ks[i], 4u);
         }
+        for (i = 0u; i < PORPOISE_N_STATES; i++) {
+            c = crc32_le(c, (uint64_t)(int64_t)cal->ce[i], 4u);
+        }
+    } else if ((part == (uint32_t)PORPOISE_CAL_CRC_A_TOP)
+               || (part == (uint32_t)PORPOISE_CAL_CRC_A_BOTTOM)) {
+        uint32_t first = (part == (uint32_t)PORPOISE_CAL_CRC_A_TOP) ? 0u
+                                                                    : (PORPOISE_N_STATES / 2u);
+        for (i = first; i < (first + (PORPOISE_N_STATES / 2u)); i++) {
+            for (j = 0u; j < PORPOISE_N_STATES; j++) {
+                c = crc32_le(c, (uint64_t)(int64_t)cal->a[i][j], 4u);
+            }
+        }
+    } else if (part == (uint32_t)PORPOISE_CAL_CRC_B) {
+        for (i = 0u; i < PORPOISE_N_STATES; i++) {
+            for (j = 0u; j < PORPOISE_N_INPUTS; j++) {
+                c = crc32_le(c, (uint64_t)(int64_t)cal->b[i][j], 4u);
+            }
+        }
+    } else if (part == (uint32_t)PORPOISE_CAL_CRC_TAIL) {
+        c = crc32_le(c, (uint64_t)cal->u0, 8u);
+        c = crc32_le(c, (uint64_t)cal->e0, 8u);
+        c = crc32_le(c, (uint64_t)cal->eta_max, 8u);
+        for (i = 0u; i < PORPOISE_N_STATES; i++) {
+            c = crc32_le(c, (uint64_t)cal->bias[i], 8u);
+        }
+    } else {
+        /* no such part: the register as it is */
     }
-    c = crc32_le(c, (uint64_t)cal->u0, 8u);
-    c = crc32_le(c, (uint64_t)cal->e0, 8u);
-    c = crc32_le(c, (uint64_t)cal->eta_max, 8u);
-    for (i = 0u; i < PORPOISE_N_STATES; i++) {
-        c = crc32_le(c, (uint64_t)cal->bias[i], 8u);
+    return c;
+}
+
+/*
+ * CRC-32 of every field of cal but crc32, in declaration order (firmware_model/
+ * cal_layout.py CAL_FIELDS), each in its C width, little endian; equal to zlib.crc32 of
+ * that serialisation: every part of porpoise_cal_crc32_part in order.
+ *
+ * Scaling and overflow: see porpoise_cal_crc32_part.
+ */
+uint32_t porpoise_cal_crc32(const porpoise_cal_t *cal)
+{
+    uint32_t c = PORPOISE_CAL_CRC_INIT;
+    uint32_t part;
+    for (part = 0u; part < PORPOISE_CAL_CRC_PARTS; part++) {
+        c = porpoise_cal_crc32_part(c, cal, part);
     }
-    return c ^ 0xFFFFFFFFu;
+    return c ^ PORPOISE_CAL_CRC_INIT;
 }
 
 /*

@@ -62,12 +62,13 @@ porpoise_status_t porpoise_ecu_init(porpoise_ecu_t *S, const porpoise_cal_t *cal
 }
 
 /*
- * A scheduled ECU: check the schedule (porpoise_sched_check), put the controller on the
- * ECU's working table at the schedule's first grid speed, then as porpoise_ecu_init. A
+ * A scheduled ECU: check the schedule (porpoise_sched_check), make the fill's two tables
+ * (porpoise_sched_fill_init), put the controller on the first grid point's table (the table
+ * at the first grid speed), then as porpoise_ecu_init. A
  * refused schedule (or calibration, limits) leaves the ECU unscheduled and refusing to
  * run: it answers no frame (PORPOISE_RX_NOT_READY).
  *
- * Scaling and overflow: see porpoise_sched_check, porpoise_sched_at and the two inits.
+ * Scaling and overflow: see porpoise_sched_check, porpoise_sched_fill_init and the inits.
  */
 porpoise_status_t porpoise_ecu_init_scheduled(porpoise_ecu_t *S, const porpoise_sched_t *sched,
                                               const porpoise_sup_limits_t *lim,
@@ -79,9 +80,9 @@ porpoise_status_t porpoise_ecu_init_scheduled(porpoise_ecu_t *S, const porpoise_
         S->ready = 0u;
         st = porpoise_sched_check(sched);
         if (st == PORPOISE_OK) {
-            porpoise_sched_at(sched, sched->speed[0], &S->table);
+            porpoise_sched_fill_init(&S->fill, sched);
             S->sched = sched;
-            st = init_on(S, &S->table, lim, cfg);
+            st = init_on(S, &sched->point[0], lim, cfg);
             if (st != PORPOISE_OK) {
                 S->sched = NULL;
             }
@@ -94,16 +95,18 @@ porpoise_status_t porpoise_ecu_init_scheduled(porpoise_ecu_t *S, const porpoise_
  * RunControl START or RESET: firmware, receiver, state machine and the node's own state
  * back to power-on (hil/nodes/ecu.py EcuNode.reset); the rejection counts are kept. A
  * scheduled ECU also resets its VehicleSpeed receiver and its speed input, which holds the
- * schedule's first grid speed, and its working table is that speed's again (the
- * controller's state is reset as an unscheduled one's: it does not depend on the table).
+ * schedule's first grid speed, and the controller runs the first grid point's table again
+ * (a pointer: no table is computed here), a fill in progress dropped (the controller's
+ * state is reset as an unscheduled one's: it does not depend on the table).
  *
- * Scaling and overflow: stores of constants only; see porpoise_sched_at.
+ * Scaling and overflow: stores of constants only.
  */
 void porpoise_ecu_reset(porpoise_ecu_t *S)
 {
     if (S->sched != NULL) {
         uint16_t first = S->sched->speed[0];
-        porpoise_sched_at(S->sched, first, &S->table);
+        porpoise_sched_fill_reset(&S->fill, S->sched);
+        S->ctrl.cal = &S->sched->point[0];
         porpoise_speed_reset(&S->speed, first);
         porpoise_e2e_rx_reset(&S->speed_rx);
     }
@@ -172,11 +175,14 @@ static void answer(porpoise_ecu_t *S, const uint8_t *data, uint8_t out[PORPOISE_
  * porpoise_rx_code_t; on OK or OK_SOME_LOST the ActuatorCmd answer is in out (6 bytes).
  * A rejected frame is a frame error for the state machine (and counted); an accepted one
  * first reports the cycles lost since the previous one (at most the timeout), then takes
- * the state machine's command. The command echoes the frame's cycle index.
+ * the state machine's command. The command echoes the frame's cycle index. A scheduled
+ * ECU then runs one slice of its table fill (porpoise_sched_slice, after the answer is in
+ * out); the slice that completes a fill switches the controller to the new table, from
+ * the next frame on.
  *
  * Scaling and overflow: the cycles lost are (cycle - last - 1) mod 2^16, formed in int32
  * from two values in 0..65535 and -1; the counters saturate; the answer's E2E counter
- * runs 0..14.
+ * runs 0..14; see porpoise_sched_slice.
  */
 porpoise_rx_code_t porpoise_ecu_on_sensor_frame(porpoise_ecu_t *S, const uint8_t *data,
                                                 uint32_t dlc,
@@ -192,6 +198,13 @@ porpoise_rx_code_t porpoise_ecu_on_sensor_frame(porpoise_ecu_t *S, const uint8_t
             porpoise_sup_frame_error(&S->sup);
         } else {
             answer(S, data, out);
+            if (S->sched != NULL) {
+                const porpoise_cal_t *filled = porpoise_sched_slice(&S->fill, S->sched,
+                                                                    S->speed.held);
+                if (filled != NULL) {
+                    S->ctrl.cal = filled; /* the switch-over: one aligned pointer store */
+                }
+            }
         }
     }
     return code;
@@ -258,12 +271,12 @@ void porpoise_ecu_on_tick(porpoise_ecu_t *S)
  * on the speed receiver (MaxDeltaCounterInit PORPOISE_MAX_LOST_IN_A_ROW), whether or not a
  * run is active; a refused frame is counted with the SensorData rejections and is not
  * reported to the state machine (it is not a sensor fault). A valid one goes to the speed
- * input when in_run is nonzero (outside a run it is ignored); a new held speed rewrites
- * the working table (porpoise_sched_at) and the controller's state carries over. An
+ * input when in_run is nonzero (outside a run it is ignored): a new held speed is only
+ * held here, its table filled by the next SensorData frames' slices. An
  * unscheduled ECU, or one that refused its init, changes nothing: PORPOISE_RX_NOT_READY.
  *
- * Scaling and overflow: the speed is a uint16 count of 0.01 km/h; see porpoise_speed_frame
- * and porpoise_sched_at; the rejection counts saturate.
+ * Scaling and overflow: the speed is a uint16 count of 0.01 km/h; see porpoise_speed_frame;
+ * the rejection counts saturate.
  */
 porpoise_rx_code_t porpoise_ecu_on_speed_frame(porpoise_ecu_t *S, const uint8_t *data,
                                                uint32_t dlc, int32_t in_run)
@@ -278,9 +291,7 @@ porpoise_rx_code_t porpoise_ecu_on_speed_frame(porpoise_ecu_t *S, const uint8_t 
         } else if (in_run != 0) {
             porpoise_vehicle_speed_t frame;
             porpoise_unpack_vehicle_speed(data, &frame);
-            if (porpoise_speed_frame(&S->speed, frame.speed) == PORPOISE_SPEED_CHANGED) {
-                porpoise_sched_at(S->sched, S->speed.held, &S->table);
-            }
+            (void)porpoise_speed_frame(&S->speed, frame.speed);
         } else {
             /* a valid frame outside a run: ignored */
         }

@@ -134,62 +134,175 @@ static int32_t lerp32(int32_t lo, int32_t hi, uint32_t w)
 }
 
 /*
- * out = lo with every scheduled field interpolated towards hi at weight w.
+ * The scheduled fields of one part of out (porpoise_cal_crc_part_t: the fields that part
+ * of the CRC-32 covers) interpolated from lo towards hi at weight w; the other fields of
+ * out as they are. A part out of range changes nothing.
  *
  * Scaling and overflow: each field keeps its format (the same in lo and hi); see
  * porpoise_lerp and lerp32.
  */
-static void lerp_table(const porpoise_cal_t *lo, const porpoise_cal_t *hi, uint32_t w,
-                       porpoise_cal_t *out)
+static void lerp_part(const porpoise_cal_t *lo, const porpoise_cal_t *hi, uint32_t w,
+                      porpoise_cal_t *out, uint32_t part)
 {
     uint32_t i;
     uint32_t j;
-    *out = *lo;
-    out->ki = lerp32(lo->ki, hi->ki, w);
-    out->u0 = porpoise_lerp(lo->u0, hi->u0, w);
-    out->e0 = porpoise_lerp(lo->e0, hi->e0, w);
-    for (i = 0u; i < PORPOISE_N_STATES; i++) {
-        out->ks[i] = lerp32(lo->ks[i], hi->ks[i], w);
-        out->ce[i] = lerp32(lo->ce[i], hi->ce[i], w);
-        out->bias[i] = porpoise_lerp(lo->bias[i], hi->bias[i], w);
-        for (j = 0u; j < PORPOISE_N_STATES; j++) {
-            out->a[i][j] = lerp32(lo->a[i][j], hi->a[i][j], w);
+    if (part == (uint32_t)PORPOISE_CAL_CRC_HEAD) {
+        out->ki = lerp32(lo->ki, hi->ki, w);
+        for (i = 0u; i < PORPOISE_N_STATES; i++) {
+            out->ks[i] = lerp32(lo->ks[i], hi->ks[i], w);
+            out->ce[i] = lerp32(lo->ce[i], hi->ce[i], w);
         }
-        for (j = 0u; j < PORPOISE_N_INPUTS; j++) {
-            out->b[i][j] = lerp32(lo->b[i][j], hi->b[i][j], w);
+    } else if ((part == (uint32_t)PORPOISE_CAL_CRC_A_TOP)
+               || (part == (uint32_t)PORPOISE_CAL_CRC_A_BOTTOM)) {
+        uint32_t first = (part == (uint32_t)PORPOISE_CAL_CRC_A_TOP) ? 0u
+                                                                    : (PORPOISE_N_STATES / 2u);
+        for (i = first; i < (first + (PORPOISE_N_STATES / 2u)); i++) {
+            for (j = 0u; j < PORPOISE_N_STATES; j++) {
+                out->a[i][j] = lerp32(lo->a[i][j], hi->a[i][j], w);
+            }
         }
+    } else if (part == (uint32_t)PORPOISE_CAL_CRC_B) {
+        for (i = 0u; i < PORPOISE_N_STATES; i++) {
+            for (j = 0u; j < PORPOISE_N_INPUTS; j++) {
+                out->b[i][j] = lerp32(lo->b[i][j], hi->b[i][j], w);
+            }
+        }
+    } else if (part == (uint32_t)PORPOISE_CAL_CRC_TAIL) {
+        out->u0 = porpoise_lerp(lo->u0, hi->u0, w);
+        out->e0 = porpoise_lerp(lo->e0, hi->e0, w);
+        for (i = 0u; i < PORPOISE_N_STATES; i++) {
+            out->bias[i] = porpoise_lerp(lo->bias[i], hi->bias[i], w);
+        }
+    } else {
+        /* no such part */
     }
 }
 
 /*
- * The table at `speed` [counts] into out, for a T that passed porpoise_sched_check: the
- * grid interval around speed (held at the ends: the first table at or below the first
- * speed, the last at or above the last), its Q15 weight, every scheduled field
- * interpolated, and out's crc32 recomputed. Equal to firmware_model.schedule_cal.
- * coefficients_at. A NULL T or out changes nothing.
+ * The grid interval around speed [counts] of a T that passed porpoise_sched_check (held at
+ * the ends: the first interval at weight 0 at or below the first speed, the last at
+ * weight 2^15 at or above the last) into *lo and *hi, and its Q15 weight, returned.
  *
  * Scaling and overflow: speeds are uint16 counts; the weight has PORPOISE_WEIGHT_BITS
- * fractional bits (porpoise_interp_weight, unsigned); the fields as lerp_table. The
- * bracket search stops at the last interval: speed < T->speed[n - 1] there.
+ * fractional bits (porpoise_interp_weight, unsigned). The search stops at the last
+ * interval: speed < T->speed[n - 1] there.
+ */
+static uint32_t bracket(const porpoise_sched_t *T, uint16_t speed, const porpoise_cal_t **lo,
+                        const porpoise_cal_t **hi)
+{
+    uint32_t last = T->n - 1u;
+    uint32_t i = 0u;
+    uint32_t w;
+    if (speed <= T->speed[0]) {
+        w = 0u;
+    } else if (speed >= T->speed[last]) {
+        i = last - 1u;
+        w = PORPOISE_WEIGHT_ONE;
+    } else {
+        while (T->speed[i + 1u] <= speed) {
+            i++;
+        }
+        w = porpoise_interp_weight(speed, T->speed[i], T->speed[i + 1u]);
+    }
+    *lo = &T->point[i];
+    *hi = &T->point[i + 1u];
+    return w;
+}
+
+/*
+ * The table at `speed` [counts] into out, whole, for a T that passed porpoise_sched_check:
+ * the grid interval around speed and its weight (bracket), every scheduled field
+ * interpolated, and out's crc32 recomputed: the same parts, in the same order, as a fill's
+ * slices (porpoise_sched_slice). Equal to firmware_model.schedule_cal.coefficients_at. A
+ * NULL T or out changes nothing. Not for a 100 us path (PIL: about 5 000 instructions on
+ * the M4): boot, tests, and the SIL driver's standalone controller.
+ *
+ * Scaling and overflow: see bracket, lerp_part and porpoise_cal_crc32_part.
  */
 void porpoise_sched_at(const porpoise_sched_t *T, uint16_t speed, porpoise_cal_t *out)
 {
     if ((T != NULL) && (out != NULL)) {
-        uint32_t last = T->n - 1u;
-        uint32_t i = 0u;
-        uint32_t w;
-        if (speed <= T->speed[0]) {
-            w = 0u;
-        } else if (speed >= T->speed[last]) {
-            i = last - 1u;
-            w = PORPOISE_WEIGHT_ONE;
-        } else {
-            while (T->speed[i + 1u] <= speed) {
-                i++;
-            }
-            w = porpoise_interp_weight(speed, T->speed[i], T->speed[i + 1u]);
+        const porpoise_cal_t *lo = NULL;
+        const porpoise_cal_t *hi = NULL;
+        uint32_t w = bracket(T, speed, &lo, &hi);
+        uint32_t crc = PORPOISE_CAL_CRC_INIT;
+        uint32_t part;
+        *out = *lo;
+        for (part = 0u; part < PORPOISE_SCHED_SLICES; part++) {
+            lerp_part(lo, hi, w, out, part);
+            crc = porpoise_cal_crc32_part(crc, out, part);
         }
-        lerp_table(&T->point[i], &T->point[i + 1u], w, out);
-        out->crc32 = porpoise_cal_crc32(out);
+        out->crc32 = crc ^ PORPOISE_CAL_CRC_INIT;
     }
+}
+
+/*
+ * A fill's two tables made the first point's (its fixed fields are every point's: the
+ * fills write only the scheduled fields and the CRC), then porpoise_sched_fill_reset. At
+ * boot, for a T that passed porpoise_sched_check.
+ *
+ * Scaling and overflow: copies.
+ */
+void porpoise_sched_fill_init(porpoise_sched_fill_t *F, const porpoise_sched_t *T)
+{
+    F->buf[0] = T->point[0];
+    F->buf[1] = T->point[0];
+    porpoise_sched_fill_reset(F, T);
+}
+
+/*
+ * No fill in progress, the running table the first grid point's (which is the table at
+ * the first grid speed exactly; the caller points the controller at T->point[0]).
+ *
+ * Scaling and overflow: stores of constants.
+ */
+void porpoise_sched_fill_reset(porpoise_sched_fill_t *F, const porpoise_sched_t *T)
+{
+    F->lo = &T->point[0];
+    F->hi = &T->point[1];
+    F->w = 0u;
+    F->crc = PORPOISE_CAL_CRC_INIT;
+    F->active = T->speed[0];
+    F->target = T->speed[0];
+    F->done = 0u;
+    F->back = 0u;
+}
+
+/*
+ * One slice of the table fill, run once per period after the frame's answer (see the
+ * header): with no fill in progress and `held` [counts] not the running table's speed, a
+ * fill of the back table starts at held (its interval and weight); a fill in progress does
+ * its next part (the scheduled fields porpoise_cal_crc32_part's part covers, then that part
+ * of the CRC). The slice that completes the fill (the PORPOISE_SCHED_SLICES-th) stores the
+ * CRC and returns the filled table, now the running one (the other becomes the back one);
+ * every other slice returns NULL. A fill runs at the speed it started at; a speed held
+ * meanwhile starts the next fill.
+ *
+ * Scaling and overflow: see bracket, lerp_part and porpoise_cal_crc32_part; done counts
+ * 0..PORPOISE_SCHED_SLICES, back is 0 or 1.
+ */
+const porpoise_cal_t *porpoise_sched_slice(porpoise_sched_fill_t *F, const porpoise_sched_t *T,
+                                           uint16_t held)
+{
+    const porpoise_cal_t *filled = NULL;
+    if ((F->done == 0u) && (held != F->active)) {
+        F->target = held;
+        F->w = bracket(T, held, &F->lo, &F->hi);
+        F->crc = PORPOISE_CAL_CRC_INIT;
+    }
+    if ((F->done != 0u) || (held != F->active)) {
+        porpoise_cal_t *out = &F->buf[F->back];
+        uint32_t part = F->done;
+        lerp_part(F->lo, F->hi, F->w, out, part);
+        F->crc = porpoise_cal_crc32_part(F->crc, out, part);
+        F->done = (uint8_t)(part + 1u);
+        if (F->done == PORPOISE_SCHED_SLICES) {
+            out->crc32 = F->crc ^ PORPOISE_CAL_CRC_INIT;
+            filled = out;
+            F->active = F->target;
+            F->back = (uint8_t)(1u - F->back);
+            F->done = 0u;
+        }
+    }
+    return filled;
 }

@@ -4,8 +4,8 @@ One loop iteration is one ECU sample ``k`` at ``t_k = k dt``:
 
 1. the sensors read the plant at ``t_k`` (:func:`hil.loop.plant_step.plant_sense`);
 2. closed loop: the controller (float reference or fixed-point firmware) turns the counts
-   into a force (a scheduled firmware first takes its tables at the speed it holds then,
-   :mod:`hil.loop.speed_feed`, when that changed); with ``k.delay = 1`` that force acts
+   into a force (a scheduled firmware first takes its tables at the speed of the table it
+   runs then, :mod:`hil.loop.speed_feed`, when that changed); with ``k.delay = 1`` that force acts
    from ``t_{k+1}`` (the ECU's computation and bus delay), with ``delay = 0`` at once;
 3. the plant advances to ``t_{k+1}`` (:func:`hil.loop.plant_step.plant_advance`).
 
@@ -77,8 +77,9 @@ def run_loop(
         firmware, N for the float controller), before the actuation delay.
     sched : SpeedSchedule
         With ``sched.on``: the firmware's tables (``FIXED``) or the float realisation
-        (``FLOAT``) follow the held speed (``fk`` or ``k`` is replaced by the one at
-        ``sched.speed[0]`` before the first sample).
+        (``FLOAT``) follow ``sched.table_speed``, the held speed as the ECU's table fill
+        passes it on (``fk`` or ``k`` is replaced by the one at ``sched.table_speed[0]``
+        before the first sample).
     """
     pending = np.zeros(1)  # force commanded, acting from the next sample (delay 1)
     n = log.shape[0]
@@ -86,17 +87,18 @@ def run_loop(
         _segment(ps, v_half, r_half, noise, dt, closed_loop, c, s, k, ctrl, kind, fk, fw,
                  force_lsb, log, counts, commands, 0, n, pending)
         return
+    speed = sched.table_speed
     begin = 0
-    while begin < n:  # one segment per held speed, its tables taken once
+    while begin < n:  # one segment per table speed, its tables taken once
         end = begin + 1
-        while end < n and sched.speed[end] == sched.speed[begin]:
+        while end < n and speed[end] == speed[begin]:
             end += 1
         if kind == FIXED:
-            fk_here = coefficients_at(sched.tables, sched.speed[begin], sched.base)
+            fk_here = coefficients_at(sched.tables, speed[begin], sched.base)
             _segment(ps, v_half, r_half, noise, dt, closed_loop, c, s, k, ctrl, kind, fk_here,
                      fw, force_lsb, log, counts, commands, begin, end, pending)
         else:
-            k_here = controller_at(sched.ftables, sched.speed[begin], sched.fbase)
+            k_here = controller_at(sched.ftables, speed[begin], sched.fbase)
             _segment(ps, v_half, r_half, noise, dt, closed_loop, c, s, k_here, ctrl, kind, fk,
                      fw, force_lsb, log, counts, commands, begin, end, pending)
         begin = end

@@ -10,7 +10,9 @@ the node, which then judges it as on python-can's path (:mod:`hil.frames.accepta
   (``OTHER``, the frame left in ``rx``);
 * a SensorData frame the task refuses (wrong DLC, CRC, counter: ``REFUSED`` with the
   :class:`~hil.frames.codec.RxCode`);
-* the cycle an EcuStatus frame is due (``STATUS_DUE``), a read timeout (``TIMEOUT``: the
+* the cycle an EcuStatus frame is due (``STATUS_DUE``), the frame after which a scheduled
+  ECU's table fill completes (``SWITCH_DUE``: the node switches its tables before the next
+  frame, :mod:`firmware_model.schedule_fill`), a read timeout (``TIMEOUT``: the
   socket's ``SO_RCVTIMEO``, the node's idle timeout, or the socket shut down) and a failed
   write.
 """
@@ -37,17 +39,21 @@ class EcuWireStatus(IntEnum):
     REFUSED = 2
     STATUS_DUE = 3
     WRITE_FAILED = 4
+    SWITCH_DUE = 5
 
 
 @jit
 def serve_sensor_frames(fd: int, rx_state: np.ndarray, sup: np.ndarray, lim: np.ndarray,
                         node: np.ndarray, fw: FirmwareState, k: FixedCoefficients,
                         ids: np.ndarray, sensor_id: int, rx: np.ndarray, tx: np.ndarray,
-                        cycles: int, status_every: int) -> tuple[int, int, int]:
+                        cycles: int, status_every: int, switch_after: int
+                        ) -> tuple[int, int, int]:
     """Serve SensorData frames until one of the returns of the module docstring: (an
     :class:`EcuWireStatus`, the frame's size for ``OTHER`` or the code for ``REFUSED``, the
     frames answered). ``cycles`` is the node's count of answered frames so far (for the
-    EcuStatus every ``status_every``); ``tx`` is the ActuatorCmd's ``can_frame``, its header
+    EcuStatus every ``status_every``); ``switch_after`` the frames after which the node's
+    tables switch (0: none due; ``STATUS_DUE`` is returned first when both fall on one
+    frame, the node's count tells it); ``tx`` is the ActuatorCmd's ``can_frame``, its header
     filled in."""
     answered = 0
     while True:
@@ -67,3 +73,5 @@ def serve_sensor_frames(fd: int, rx_state: np.ndarray, sup: np.ndarray, lim: np.
         answered += 1
         if (cycles + answered) % status_every == 0:
             return EcuWireStatus.STATUS_DUE, 0, answered
+        if answered == switch_after:
+            return EcuWireStatus.SWITCH_DUE, 0, answered

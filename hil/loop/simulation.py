@@ -386,7 +386,7 @@ def simulate(config: SimConfig, *, controller: ControllerDesign | None = None,
 
         c_state = run_c(ps, run.v_half, run.r_half, run.noise, config.dt_s, run.plant,
                         run.sensors, calibration, config.actuator.lsb_n, log, counts,
-                        commands, schedule=schedule, speed=sched_in.speed).state()
+                        commands, schedule=schedule, speed=sched_in.table_speed).state()
         fw.diag[:] = c_state[-len(Diag):]
     else:
         run_loop(

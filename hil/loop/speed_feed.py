@@ -5,8 +5,12 @@ the aerodynamics see: a headwind is unknown to it), in counts of
 :data:`firmware_model.schedule_cal.SPEED_LSB_KMH`. :func:`held_speed_counts` gives, for
 every sample, the count it holds then: the ground speed at the last frame, rounded and held
 (zero-order) until the next. :class:`SpeedSchedule` carries them with the schedule's
-tables into :func:`hil.loop.cosim_kernel.run_loop`, which re-interpolates the firmware's
-tables (:func:`firmware_model.schedule_cal.coefficients_at`) at every sample whose count
+tables into :func:`hil.loop.cosim_kernel.run_loop`, with the speed of the table each sample
+steps on (:func:`firmware_model.schedule_fill.table_speeds`: the ECU fills a new held
+speed's table in slices, one per sample, and switches when the last is done, so a new count
+reaches the controller :data:`~firmware_model.schedule_fill.FILL_SLICES` samples after the
+sample that holds it); the loop re-interpolates the firmware's tables
+(:func:`firmware_model.schedule_cal.coefficients_at`) at every sample whose table speed
 differs from the one before; the firmware's state carries over.
 """
 
@@ -25,6 +29,7 @@ from firmware_model.schedule_cal import (
     ScheduledCalibration,
     ScheduleTables,
 )
+from firmware_model.schedule_fill import table_speeds
 from firmware_model.schedule_float import FloatScheduleTables, float_tables
 
 if TYPE_CHECKING:
@@ -42,9 +47,10 @@ class SpeedSchedule(NamedTuple):
     on: bool
     tables: ScheduleTables
     base: FixedCoefficients
-    speed: np.ndarray  # int64 counts, one per sample (unused when not on)
+    speed: np.ndarray  # int64 counts held, one per sample (unused when not on)
     ftables: FloatScheduleTables
     fbase: DiscreteController
+    table_speed: np.ndarray  # int64 counts of the table each sample steps on
 
 
 def held_speed_counts(ground_mps: np.ndarray, *, period_samples: int) -> np.ndarray:
@@ -62,9 +68,10 @@ def speed_schedule(sched: ScheduledCalibration, speed_counts: np.ndarray, *,
     """The scheduled firmware's inputs to the loop (and the float reference's, from the
     float schedule ``floats``, when it is to run)."""
     ft, fb = (float_tables(floats), floats.controllers[0]) if floats else _no_floats()
+    held = np.ascontiguousarray(speed_counts, dtype=np.int64)
     return SpeedSchedule(on=True, tables=sched.tables(), base=sched.points[0].coefficients(),
-                         speed=np.ascontiguousarray(speed_counts, dtype=np.int64),
-                         ftables=ft, fbase=fb)
+                         speed=held, ftables=ft, fbase=fb,
+                         table_speed=table_speeds(held, sched.speeds[0]))
 
 
 def _no_floats() -> tuple[FloatScheduleTables, DiscreteController]:
@@ -83,4 +90,4 @@ def no_schedule() -> SpeedSchedule:
                             u0=z(2, i64), ce=z((2, 4), i64), e0=z(2, i64))
     ft, fb = _no_floats()
     return SpeedSchedule(on=False, tables=tables, base=k, speed=z(1, i64), ftables=ft,
-                         fbase=fb)
+                         fbase=fb, table_speed=z(1, i64))

@@ -30,9 +30,10 @@ frame reports the state, the last fault, the fault count and the rejection count
 A **scheduled** ECU (``schedule``: a :class:`~firmware_model.schedule_cal.ScheduledCalibration`)
 also takes the ``VehicleSpeed`` frame: checked as SensorData is (its rejections count in the
 same EcuStatus counters, and are not sensor faults), then, during a run, given to the speed
-input (:mod:`firmware_model.speed_input`: plausibility, timeout, the held speed); when the
-held speed changes the firmware's tables are interpolated anew
-(:func:`~firmware_model.schedule_cal.coefficients_at`) and its state carries over. Its 10 ms
+input (:mod:`firmware_model.speed_input`: plausibility, timeout, the held speed), nothing
+more: a new held speed's table is filled in slices, one after each answered SensorData frame,
+and the firmware steps on it from the frame after the last slice, its state carried over
+(:mod:`firmware_model.schedule_fill`, as C ``porpoise_sched_slice``). Its 10 ms
 tick is the EcuStatus one: the speed input's tick, EcuStatus, then ``EcuSpeed`` (the held
 speed and the input's counters). START and RESET hold the schedule's first grid speed until
 the first valid frame. Its CalibrationId carries the schedule's hash. An unscheduled ECU
@@ -206,7 +207,7 @@ class EcuNode:
         self._raw = self.port if self.wire_task and isinstance(self.port, RawPort) else None
         self._wire = (None if self._raw is None else entry_point(
             serve_sensor_frames, 0, *self._task_args, c.sensor_id, self._wire_rx,
-            self._wire_tx, 0, STATUS_EVERY))
+            self._wire_tx, 0, STATUS_EVERY, 0))
 
     @property
     def identity(self) -> int:
@@ -323,6 +324,7 @@ class EcuNode:
             return self._refused(verdict)
         self._send(self.codec.actuator_id, out)
         self.stats.cycles += 1
+        self._slices(1)
         if not self._timer_driven and self.stats.cycles % STATUS_EVERY == 0:
             self._tick_10ms()
         return _ANSWERED
@@ -337,9 +339,14 @@ class EcuNode:
             self.stats.ignored += 1  # a valid speed frame outside a run
             return _PLAIN[verdict]
         self.stats.speed_frames += 1
-        if (k := self.scheduled.on_frame(unpack_speed(data)[1])) is not None:
-            self._use(k)
+        self.scheduled.on_frame(unpack_speed(data)[1])
         return _PLAIN[verdict]
+
+    def _slices(self, n: int) -> None:
+        """A scheduled ECU's table-fill slices after ``n`` answered frames; the tables
+        switched when a fill completed."""
+        if self.scheduled is not None and (k := self.scheduled.after_frames(n)) is not None:
+            self._use(k)
 
     def timer_tick(self) -> None:
         """The ECU's 100 us timer (see the module docstring): detects a silent sensor."""
@@ -397,11 +404,13 @@ class EcuNode:
         (whether ``timeout_s`` passed without a frame, the frame for :meth:`handle` or
         ``None`` when what was needed is done here: an EcuStatus sent, a refused frame
         counted)."""
+        switch = 0 if self.scheduled is None else self.scheduled.frames_to_switch()
         status, arg, answered = wire(raw.wire(read_timeout_s=timeout_s), *self._task_args,
                                      self.codec.sensor_id, self._wire_rx, self._wire_tx,
-                                     self.stats.cycles, STATUS_EVERY)
+                                     self.stats.cycles, STATUS_EVERY, switch)
         self.stats.cycles += answered
         self.stats.frames_received += answered
+        self._slices(answered)
         if status == EcuWireStatus.TIMEOUT:
             return True, None
         if status == EcuWireStatus.OTHER:
@@ -412,8 +421,10 @@ class EcuNode:
         if status == EcuWireStatus.REFUSED:
             self.stats.frames_received += 1
             self._refused(verdict_of_code(arg))
-        else:  # STATUS_DUE
+        elif status == EcuWireStatus.STATUS_DUE:
             self._tick_10ms()
+        else:  # SWITCH_DUE: the tables switched (above), the next frame steps on the new
+            pass
         return False, None
 
 
