@@ -60,6 +60,23 @@ TARGET = ("-mcpu=cortex-m4", "-mthumb", "-O2", "-ffunction-sections")
 MACHINE = "mps2-an386"
 CPU_HZ = 168e6
 PERIOD_S = 1e-4
+BUDGET_SHARE = 0.2
+"""The share of a 100 us period any one frame's work may take (issue 25)."""
+BUDGET_INSTRUCTIONS = round(BUDGET_SHARE * CPU_HZ * PERIOD_S)
+"""3 360: 20 % of a 100 us period at 168 MHz, at one cycle per instruction."""
+RECORD_KINDS = {0: "sensor", 7: "sensor", 5: "speed", 6: "run_control", 2: "run_control",
+                1: "tick", 8: "status_tick", 3: "ctrl_step", 4: "sched_at"}
+"""The driver's record kinds (``porpoise_driver.c``) as the kinds of work reported: a
+SensorData frame (unscheduled or scheduled ECU), a VehicleSpeed frame, a RunControl frame
+(the log's START as a reset, the scheduled run's frames checked and acted on), the 100 us
+timer tick, the 10 ms task, and the standalone controller's step and whole table."""
+BUDGETED = ("sensor", "speed", "run_control", "tick", "status_tick")
+"""The kinds of an ECU's periodic and receive paths, held to :data:`BUDGET_INSTRUCTIONS`
+(not the standalone controller's records, which are the SIL's, not an ECU's)."""
+TIMER_TICKS = 20
+"""100 us timer ticks without a frame after the log (silence: DEGRADED, then SAFE)."""
+SCHEDULED_FRAMES = 10_300
+"""SensorData frames of the scheduled run: the 10 000 of the warm-up and 300 in RUN."""
 ENTRY_POINTS = ("porpoise_ecu_on_sensor_frame", "porpoise_ecu_on_tick", "porpoise_ecu_reset",
                 "porpoise_ecu_init", "porpoise_ctrl_init", "porpoise_sched_at")
 """The firmware functions the driver calls on a log's events: each starts a new count in the
@@ -232,6 +249,36 @@ def trace_ranges(functions: dict[str, Symbol], names: set[str]) -> str:
 _PC = re.compile(r"^Trace \d+: 0x[0-9a-f]+ \[[0-9a-f]+/([0-9a-f]+)/")
 
 
+def instructions_per_record(log: Path, functions: dict[str, Symbol], harness: set[str],
+                            *, marker: str = "porpoise_sil_ecu_export") -> list[int]:
+    """The firmware's instructions per driver record: the log's lines outside the
+    ``harness``'s functions between two entries of ``marker`` (the state export the driver
+    runs once before the first record and once after each), whatever firmware functions the
+    record called (a RunControl record's frame check and reset, a frame's slice)."""
+    spans = sorted((functions[n].address, functions[n].address + functions[n].size)
+                   for n in harness if n in functions)
+    starts = np.array([a for a, _ in spans], np.int64)
+    ends = np.array([b for _, b in spans], np.int64)
+    mark = functions[marker].address
+    counts: list[int] = []
+    n, seen = 0, False
+    with log.open() as f:
+        for line in f:
+            m = _PC.match(line)
+            if m is None:
+                continue
+            pc = int(m[1], 16)
+            if pc == mark:
+                if seen:
+                    counts.append(n)
+                seen, n = True, 0
+                continue
+            j = int(np.searchsorted(starts, pc, side="right")) - 1
+            if j < 0 or pc >= ends[j]:
+                n += 1
+    return counts
+
+
 def instructions_per_call(log: Path, functions: dict[str, Symbol],
                           harness: set[str]) -> dict[str, list[int]]:
     """Instructions executed per call of each entry point (:data:`ENTRY_POINTS`): the log's
@@ -293,15 +340,36 @@ class PilReport:
     notes: list[str] = field(default_factory=list)
     scheduled_steps: int = 0  # the standalone controller's steps on the schedule
     instructions_per_sched_at_max: int | None = None  # one table taken at a new speed
+    instructions_per_frame: dict[str, dict[str, float]] = field(default_factory=dict)
+    worst_frame_instructions: int | None = None  # the worst of any BUDGETED kind
+    budget_instructions: int = BUDGET_INSTRUCTIONS
+
+    @property
+    def within_budget(self) -> bool | None:
+        """The worst frame of any budgeted kind within :data:`BUDGET_INSTRUCTIONS` (None
+        when not counted)."""
+        w = self.worst_frame_instructions
+        return None if w is None else w <= self.budget_instructions
 
     @property
     def ok(self) -> bool:
-        """Every event equal to the model's and the host's, and QEMU exited 0."""
-        return self.exit_code == 0 and self.mismatches == 0 and self.mismatches_vs_host == 0
+        """Every event equal to the model's and the host's, QEMU exited 0, and (counted)
+        the worst frame within the budget."""
+        return (self.exit_code == 0 and self.mismatches == 0 and self.mismatches_vs_host == 0
+                and self.within_budget is not False)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
-        return {**self.__dict__, "ok": self.ok}
+        return {**self.__dict__, "within_budget": self.within_budget, "ok": self.ok}
+
+
+def per_kind(kinds: np.ndarray, counts: list[int]) -> dict[str, dict[str, float]]:
+    """Worst and mean instructions per record of each kind (:data:`RECORD_KINDS`)."""
+    out: dict[str, list[int]] = {}
+    for k, n in zip(kinds.tolist(), counts, strict=False):
+        out.setdefault(RECORD_KINDS.get(int(k), str(k)), []).append(n)
+    return {name: {"worst": max(v), "mean": round(statistics.fmean(v), 1), "records": len(v)}
+            for name, v in sorted(out.items())}
 
 
 def _first_frames(events: Any, n: int | None) -> Any:
@@ -332,13 +400,18 @@ def run_pil(log: Path, *, max_frames: int | None = None, count_instructions: boo
     """
     from firmware.sil import expected_outputs, log_events
     from firmware.sil_driver import CTRL_STEP, DriverInput, read_output, run_driver
+    from firmware.sil_model import Kind
+    from firmware.sil_sched_model import scheduled_run_input
     from firmware.sil_schedule import scheduled_driver_input
     from firmware_model.calibration import shipped_calibration
 
     say = progress or (lambda _m: None)
     events = _first_frames(log_events(log)[0], max_frames)
     scheduled = scheduled_driver_input(n=2000)
-    inputs = DriverInput.concat([DriverInput.of_events(events), scheduled])
+    ticks = DriverInput(np.full(TIMER_TICKS, Kind.TICK, np.uint8), np.zeros(TIMER_TICKS, np.uint8),
+                        np.zeros((TIMER_TICKS, 8), np.uint8))
+    inputs = DriverInput.concat([DriverInput.of_events(events), ticks, scheduled,
+                                 scheduled_run_input(frames=SCHEDULED_FRAMES)])
     pil = build_pil(progress=progress)
     functions = elf_functions(pil.elf, progress=progress)
     harness = object_functions([pil.elf.parent / "porpoise_sil.o"], progress=progress)
@@ -356,6 +429,9 @@ def run_pil(log: Path, *, max_frames: int | None = None, count_instructions: boo
     bad = _differing(got, model, m)
     per = instructions_per_call(trace, functions, harness) if trace else {}
     frames = per.get(FRAME_ENTRY, [])
+    kinds = per_kind(inputs.kinds, instructions_per_record(trace, functions, harness)
+                     ) if trace else {}
+    worst = max((kinds[k]["worst"] for k in BUDGETED if k in kinds), default=None)
     notes = [] if m == n else [f"the target wrote {m} of {n} records: "
                                f"{done.stderr.strip()[-300:]}"]
     if trace is not None:
@@ -373,4 +449,6 @@ def run_pil(log: Path, *, max_frames: int | None = None, count_instructions: boo
         exit_code=done.returncode, qemu=".".join(map(str, _qemu_version(
             _tool("qemu-system-arm", progress)))), notes=notes,
         scheduled_steps=int((scheduled.kinds == CTRL_STEP).sum()),
-        instructions_per_sched_at_max=max(per.get("porpoise_sched_at", []), default=None))
+        instructions_per_sched_at_max=max(per.get("porpoise_sched_at", []), default=None),
+        instructions_per_frame=kinds, worst_frame_instructions=None if worst is None
+        else int(worst))

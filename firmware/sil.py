@@ -43,7 +43,7 @@ import numpy as np
 from can_dbc import Frame, load_database
 from can_dbc.database import message
 from firmware.binding import CController, CEcu, model_fw_state
-from firmware.sil_driver import SCHED_AT, DriverInput, run_driver
+from firmware.sil_driver import SCHED_AT, SCHEDULED_KINDS, DriverInput, run_driver
 from firmware.sil_model import EventBuilder, Events, Kind, ModelEcu, named_sequences
 from firmware_model.calibration import Calibration, shipped_calibration
 from firmware_model.controller import fw_init, fw_step
@@ -239,11 +239,16 @@ def compare_lap(scenario: str, cal: Calibration) -> Comparison:
 
 
 def expected_outputs(inputs: DriverInput, cal: Calibration) -> tuple[np.ndarray, ...]:
-    """What the driver must write for ``inputs``: the model's ECU and controller, each one
+    """What the driver must write for ``inputs``: the model's ECU, scheduled ECU
+    (:class:`firmware.sil_sched_model.ModelScheduledRecords`) and controller, each one
     instance for the whole input as in the driver."""
+    from firmware.sil_sched_model import ModelScheduledEcu, ModelScheduledRecords
+
     ecu = ModelEcu(cal, **ecu_kwargs(cal))
     ctrl = fw_init(cal)
     sched = shipped_schedule()
+    secu = ModelScheduledRecords(ModelScheduledEcu(sched.points[0], sched=sched,
+                                                   **ecu_kwargs(sched.points[0])))
     tables, base, on_schedule = sched.tables(), sched.points[0].coefficients(), False
     n = inputs.kinds.size
     codes = np.full(n, 255, np.uint8)
@@ -253,6 +258,11 @@ def expected_outputs(inputs: DriverInput, cal: Calibration) -> tuple[np.ndarray,
     steps = inputs.frames.view("<i4").reshape(n, 2)
     for i in range(n):
         kind = int(inputs.kinds[i])
+        if kind in SCHEDULED_KINDS:
+            code, out = secu.record(kind, bytes(inputs.frames[i, :inputs.dlcs[i]]))
+            codes[i], outs[i] = code, np.frombuffer(out, np.uint8)
+            ecu_states[i], ctrl_states[i] = secu.ecu.state(), model_fw_state(ctrl[0])
+            continue
         if kind == Kind.FRAME:
             code, out = ecu.on_sensor_frame(bytes(inputs.frames[i, :inputs.dlcs[i]]))
             codes[i], outs[i] = code, np.frombuffer(out, np.uint8)

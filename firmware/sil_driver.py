@@ -33,6 +33,17 @@ CTRL_STEP = 3
 SCHED_AT = 4
 """The driver's event kind that puts its standalone controller on the shipped schedule's
 table at a speed (the first one also re-initialises it on the schedule's working table)."""
+SPEED_FRAME = 5
+"""The driver's event kind for a VehicleSpeed payload to its scheduled ECU."""
+RUN_CONTROL = 6
+"""... a RunControl payload to its scheduled ECU (START and RESET reset it, STOP ends the run)."""
+SCHED_FRAME = 7
+"""... a SensorData payload to its scheduled ECU."""
+STATUS_TICK = 8
+"""... its scheduled ECU's 10 ms task (``porpoise_ecu_on_status_tick``)."""
+SCHEDULED_KINDS = (SPEED_FRAME, RUN_CONTROL, SCHED_FRAME, STATUS_TICK)
+NO_COMMAND = 0xFF
+"""The command value a refused or unknown RunControl record answers with."""
 RECORD = 10
 OUT_RECORD = 1 + 6 + 8 * (ECU_LEN + FW_LEN)
 SANITIZER_ENV = {"ASAN_OPTIONS": "detect_leaks=1:halt_on_error=0:abort_on_error=0",

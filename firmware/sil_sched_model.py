@@ -17,17 +17,28 @@ import numpy as np
 
 from can_dbc import Frame, load_database
 from can_dbc.database import e2e_data_id, message
+from firmware.sil_driver import (
+    NO_COMMAND,
+    RUN_CONTROL,
+    SCHED_FRAME,
+    SPEED_FRAME,
+    STATUS_TICK,
+    DriverInput,
+)
 from firmware.sil_model import ModelEcu
 from firmware_model.e2e import rx_state
 from firmware_model.fixed import count_up
 from firmware_model.schedule_cal import ScheduledCalibration, coefficients_at
 from firmware_model.schedule_fill import FillSlot, fill_reset, fill_slice, fill_state
 from firmware_model.speed_input import SpeedSlot, speed_frame, speed_reset, speed_state, speed_tick
-from hil.frames.acceptance import MAX_LOST_IN_A_ROW
-from hil.frames.codec import RxCode, check_loop_frame
+from hil.frames.acceptance import MAX_LOST_IN_A_ROW, RUN_CONTROL_MAX_DELTA
+from hil.frames.codec import SENSOR_SIZE, RxCode, check_loop_frame
+from hil.frames.run_control import RunCommand
 
 _SPEED = message(load_database(), Frame.VEHICLE_SPEED)
-SPEED_DATA_ID, SPEED_DLC = e2e_data_id(_SPEED), _SPEED.length
+SPEED_DATA_ID, SPEED_DLC = e2e_data_id(_SPEED) or 0, _SPEED.length
+_CONTROL = message(load_database(), Frame.RUN_CONTROL)
+CONTROL_DATA_ID, CONTROL_DLC = e2e_data_id(_CONTROL) or 0, _CONTROL.length
 
 
 @dataclass
@@ -91,3 +102,97 @@ class ModelScheduledEcu(ModelEcu):
     def fill_values(self) -> np.ndarray:
         """The fill's state (:class:`~firmware_model.schedule_fill.FillSlot` order)."""
         return self.fill.copy()
+
+
+@dataclass
+class ModelScheduledRecords:
+    """The driver's scheduled ECU (records of kinds 5-8, ``porpoise_driver.c``) in the
+    model: :class:`ModelScheduledEcu`, a RunControl receiver of its own (never reset, as the
+    C ECU node's) and the run flag."""
+
+    ecu: ModelScheduledEcu
+
+    def __post_init__(self) -> None:
+        self.control_rx = rx_state()
+        self.in_run = False
+
+    def run_control(self, data: bytes) -> tuple[int, int]:
+        """A RunControl payload: its RxCode and command value (:data:`NO_COMMAND` when
+        refused or unknown)."""
+        code = int(check_loop_frame(self.control_rx, CONTROL_DATA_ID, RUN_CONTROL_MAX_DELTA,
+                                    CONTROL_DLC, bytearray(data)))
+        value = data[2] & 0x0F if code <= RxCode.OK_SOME_LOST else NO_COMMAND
+        if value in (RunCommand.START, RunCommand.RESET):
+            self.ecu.reset()
+            self.in_run = True
+        elif value == RunCommand.STOP:
+            self.in_run = False
+        return code, value if value <= RunCommand.RESET else NO_COMMAND
+
+    def record(self, kind: int, data: bytes) -> tuple[int, bytes]:
+        """One record: its code (255 for the 10 ms task) and its 6 answer bytes."""
+        if kind == SPEED_FRAME:
+            return self.ecu.on_speed_frame(data, in_run=self.in_run), bytes(6)
+        if kind == RUN_CONTROL:
+            code, value = self.run_control(data)
+            return code, bytes([value, 0, 0, 0, 0, 0])
+        if kind == SCHED_FRAME:
+            if self.in_run:
+                return self.ecu.on_sensor_frame(data)
+            return int(check_loop_frame(self.ecu.rx, self.ecu.sensor_data_id,
+                                        self.ecu.max_delta_counter, SENSOR_SIZE,
+                                        bytearray(data))), bytes(6)
+        if kind != STATUS_TICK:
+            raise ValueError(f"expected a scheduled record kind 5-8, got {kind}")
+        self.ecu.status_tick()
+        return 255, bytes(6)
+
+
+def scheduled_run_input(*, frames: int, every: int = 100, seed: int = 4) -> DriverInput:
+    """A scheduled run for the driver's scheduled ECU, as the plant sends it: RunControl
+    START, then ``frames`` SensorData frames (readings near rest), a VehicleSpeed frame
+    before every ``every``-th (the 10 ms period; the speed sweeping between the first and
+    the last grid speed at 4 km/h per period: the plausible limit, so a table fill starts
+    after every speed frame) and the 10 ms task after each 100th, then STOP."""
+    from firmware.sil_model import REST, EventBuilder
+    from firmware_model.e2e import protect
+    from firmware_model.schedule_artefact import shipped_schedule
+    from firmware_model.speed_input import SPEED_STEP_MAX_COUNTS
+    from hil.frames.codec import loop_codec
+
+    rng = np.random.default_rng(seed)
+    sensor = EventBuilder(data_id=loop_codec().sensor_data_id, ticks=False)
+    kinds, data = [RUN_CONTROL], [_control(RunCommand.START, 0)]
+    grid = shipped_schedule().speeds
+    speed, step, counter = grid[0], SPEED_STEP_MAX_COUNTS, 0
+    for i in range(frames):
+        if i % every == 0:
+            payload = bytearray(SPEED_DLC)
+            payload[2:4] = min(speed, 0xFFFF).to_bytes(2, "little")
+            protect(SPEED_DATA_ID, payload, counter)
+            kinds.append(SPEED_FRAME)
+            data.append(bytes(payload))
+            counter = (counter + 1) % 15
+            step = -step if not grid[0] <= speed + step <= grid[-1] else step
+            speed += step
+        sensor.frame(int(rng.normal(REST[0], 40)), int(rng.normal(REST[1], 5)))
+        kinds.append(SCHED_FRAME)
+        data.append(sensor._frames[-1][:sensor._dlcs[-1]])
+        if (i + 1) % every == 0:
+            kinds.append(STATUS_TICK)
+            data.append(b"")
+    kinds.append(RUN_CONTROL)
+    data.append(_control(RunCommand.STOP, 1))
+    dlcs = np.array([len(d) for d in data], np.uint8)
+    raw = np.frombuffer(b"".join(d.ljust(8, b"\0") for d in data), np.uint8)
+    return DriverInput(np.array(kinds, np.uint8), dlcs, raw.reshape(len(kinds), 8).copy())
+
+
+def _control(command: RunCommand, counter: int) -> bytes:
+    from firmware_model.e2e import protect
+
+    data = bytearray(_CONTROL.encode({
+        "RunControl_CRC": 0, "RunControl_Counter": 0, "RunControl_Command": int(command),
+        "RunControl_Mode": 0, "RunControl_RunId": 0}))
+    protect(CONTROL_DATA_ID, data, counter)
+    return bytes(data)

@@ -37,7 +37,20 @@ def pil_rows(p: dict[str, Any]) -> list[str]:
         f"code; the worst frame is {100 * p['share_of_period_at_168mhz']:.1f} % of a 100 us "
         f"period at 168 MHz at one cycle per instruction (QEMU counts instructions, not "
         f"cycles: docs/firmware.md) |",
+        *kind_rows(p),
         f"| pil_size_bytes | text {p['text_bytes']}, data {p['data_bytes']}, bss "
         f"{p['bss_bytes']}, stack {p['stack_bytes']} | - | the firmware's objects; the worst "
         f"stack from `porpoise_ecu_on_sensor_frame` (GCC's call-graph info) |",
     ]
+
+
+def kind_rows(p: dict[str, Any]) -> list[str]:
+    """One BENCHMARKS.md row per kind of work (``instructions_per_frame``), each against the
+    budget (20 % of a 100 us period at 168 MHz) where it is an ECU path's."""
+    from firmware.pil import BUDGETED
+
+    budget = p.get("budget_instructions")
+    return [f"| pil_instructions_{kind} | {v['worst']} worst, {v['mean']:.0f} mean over "
+            f"{v['records']} | {f'<= {budget}' if kind in BUDGETED else '-'} | the firmware's "
+            f"instructions per driver record of this kind (QEMU's execution log) |"
+            for kind, v in p.get("instructions_per_frame", {}).items()]
