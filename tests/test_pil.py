@@ -8,9 +8,17 @@ import os
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from firmware.pil import FRAME_ENTRY, Symbol, instructions_per_call
+from firmware.pil import (
+    BUDGET_INSTRUCTIONS,
+    FRAME_ENTRY,
+    Symbol,
+    instructions_per_call,
+    instructions_per_record,
+    per_kind,
+)
 from firmware.pil_stack import PilError, worst_stack
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,6 +43,31 @@ def test_instructions_are_counted_from_each_entry_to_the_next(tmp_path):
     assert counts["porpoise_ecu_on_sensor_frame"] == [5, 2]
     assert counts["porpoise_ecu_reset"] == [2]
     assert counts["porpoise_sil_ecu_export"] == [3]
+
+
+def test_instructions_are_counted_per_record_between_the_exports(tmp_path):
+    """Every firmware instruction between two state exports is the record's, whatever it
+    called (here a RunControl record: a frame check, then a reset); the harness's own
+    instructions and those before the first export are no record's."""
+    fns = {"porpoise_check_loop_frame": Symbol("porpoise_check_loop_frame", 0x100, 64),
+           "porpoise_ecu_reset": Symbol("porpoise_ecu_reset", 0x200, 16),
+           "porpoise_sil_ecu_export": Symbol("porpoise_sil_ecu_export", 0x300, 32),
+           "porpoise_sil_ctrl_export": Symbol("porpoise_sil_ctrl_export", 0x340, 16)}
+    harness = {"porpoise_sil_ecu_export", "porpoise_sil_ctrl_export"}
+    pcs = [0x200, 0x202,                        # init: before the first cut
+           0x300, 0x302,                        # the first export
+           0x100, 0x104, 0x400, 0x200, 0x202,   # record 0: check, helper, reset: 5
+           0x300, 0x340, 0x344,                 # its exports
+           0x100,                               # record 1: 1
+           0x300, 0x304]
+    log = tmp_path / "exec.log"
+    log.write_text("".join(_line(pc) for pc in pcs))
+    counts = instructions_per_record(log, fns, harness)
+    assert counts == [5, 1]
+    kinds = per_kind(np.array([6, 7], np.uint8), counts)
+    assert kinds == {"run_control": {"worst": 5, "mean": 5.0, "records": 1},
+                     "sensor": {"worst": 1, "mean": 1.0, "records": 1}}
+    assert BUDGET_INSTRUCTIONS == 3360  # 20 % of 100 us at 168 MHz
 
 
 def _ci(name: str, nodes: dict[str, int], edges: list[tuple[str, str]]) -> str:
@@ -87,3 +120,9 @@ def test_the_golden_log_on_the_cortex_m4_is_the_model_and_the_host_bit_for_bit()
     assert rep.scheduled_steps == 12000  # the warm-up and the sweep, on the schedule
     assert rep.instructions_per_sched_at_max is not None
     assert rep.instructions_per_sched_at_max > rep.instructions_per_frame_max  # CRC, copy
+    kinds = rep.instructions_per_frame
+    assert {"sensor", "speed", "run_control", "tick", "status_tick"} <= set(kinds)
+    assert kinds["speed"]["records"] > 100 and kinds["run_control"]["records"] >= 3
+    assert rep.worst_frame_instructions == max(
+        kinds[k]["worst"] for k in ("sensor", "speed", "run_control", "tick", "status_tick"))
+    assert rep.within_budget  # the worst frame of any kind within 3 360 instructions
