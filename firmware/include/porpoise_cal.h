@@ -26,15 +26,17 @@
 #define PORPOISE_CAL_CRC_INIT 0xFFFFFFFFu
 
 /* The parts of a table's CRC-32, in serialisation order (porpoise_cal_crc32_part): the
- * fields up to ce, a's top two rows, its bottom two, b, and u0 to bias. */
-typedef enum {
-    PORPOISE_CAL_CRC_HEAD = 0,
-    PORPOISE_CAL_CRC_A_TOP = 1,
-    PORPOISE_CAL_CRC_A_BOTTOM = 2,
-    PORPOISE_CAL_CRC_B = 3,
-    PORPOISE_CAL_CRC_TAIL = 4
-} porpoise_cal_crc_part_t;
+ * fields up to ce, a's top two rows, its bottom two, b, and u0 to bias. Unsigned macros,
+ * not an enum: a part is a uint32_t counted 0..PORPOISE_CAL_CRC_PARTS - 1 (the fill's
+ * slices), never a variable of its own type. */
+#define PORPOISE_CAL_CRC_HEAD 0u
+#define PORPOISE_CAL_CRC_A_TOP 1u
+#define PORPOISE_CAL_CRC_A_BOTTOM 2u
+#define PORPOISE_CAL_CRC_B 3u
+#define PORPOISE_CAL_CRC_TAIL 4u
 #define PORPOISE_CAL_CRC_PARTS 5u
+/* The rows of a in each of its two parts (the first row of the bottom part). */
+#define PORPOISE_CAL_A_PART_ROWS ((uint32_t)PORPOISE_N_STATES / 2u)
 
 uint32_t porpoise_cal_crc32_part(uint32_t crc, const porpoise_cal_t *cal, uint32_t part);
 uint32_t porpoise_cal_crc32(const porpoise_cal_t *cal);

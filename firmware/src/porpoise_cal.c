@@ -49,11 +49,11 @@ static uint32_t crc32_le(uint32_t crc, uint64_t v, uint32_t bytes)
 }
 
 /*
- * The CRC-32 register after one part of cal's serialisation (porpoise_cal_crc_part_t, in
- * declaration order: firmware_model/cal_layout.py CAL_FIELDS), from crc: the parts in
- * order from 0xFFFFFFFF, then a final XOR with 0xFFFFFFFF, are porpoise_cal_crc32. A
- * part out of range leaves crc as it is. The schedule's table fill (porpoise_sched.c)
- * runs one part per 100 us slice.
+ * The CRC-32 register after one part of cal's serialisation (PORPOISE_CAL_CRC_HEAD to
+ * PORPOISE_CAL_CRC_TAIL, in declaration order: firmware_model/cal_layout.py CAL_FIELDS),
+ * from crc: the parts in order from 0xFFFFFFFF, then a final XOR with 0xFFFFFFFF, are
+ * porpoise_cal_crc32. A part out of range leaves crc as it is. The schedule's table fill
+ * (porpoise_sched.c) runs one part per 100 us slice.
  *
  * Scaling and overflow: bit patterns only (signed fields converted to uint64, defined
  * modulo 2^64), uint32 register.
@@ -63,7 +63,7 @@ uint32_t porpoise_cal_crc32_part(uint32_t crc, const porpoise_cal_t *cal, uint32
     uint32_t c = crc;
     uint32_t i;
     uint32_t j;
-    if (part == (uint32_t)PORPOISE_CAL_CRC_HEAD) {
+    if (part == PORPOISE_CAL_CRC_HEAD) {
         c = crc32_le(c, cal->format, 4u);
         c = crc32_le(c, cal->hash32, 4u);
         c = crc32_le(c, cal->warmup, 4u);
@@ -84,22 +84,21 @@ uint32_t porpoise_cal_crc32_part(uint32_t crc, const porpoise_cal_t *cal, uint32
         for (i = 0u; i < PORPOISE_N_STATES; i++) {
             c = crc32_le(c, (uint64_t)(int64_t)cal->ce[i], 4u);
         }
-    } else if ((part == (uint32_t)PORPOISE_CAL_CRC_A_TOP)
-               || (part == (uint32_t)PORPOISE_CAL_CRC_A_BOTTOM)) {
-        uint32_t first = (part == (uint32_t)PORPOISE_CAL_CRC_A_TOP) ? 0u
-                                                                    : (PORPOISE_N_STATES / 2u);
-        for (i = first; i < (first + (PORPOISE_N_STATES / 2u)); i++) {
+    } else if ((part == PORPOISE_CAL_CRC_A_TOP)
+               || (part == PORPOISE_CAL_CRC_A_BOTTOM)) {
+        uint32_t first = (part == PORPOISE_CAL_CRC_A_TOP) ? 0u : PORPOISE_CAL_A_PART_ROWS;
+        for (i = first; i < (first + PORPOISE_CAL_A_PART_ROWS); i++) {
             for (j = 0u; j < PORPOISE_N_STATES; j++) {
                 c = crc32_le(c, (uint64_t)(int64_t)cal->a[i][j], 4u);
             }
         }
-    } else if (part == (uint32_t)PORPOISE_CAL_CRC_B) {
+    } else if (part == PORPOISE_CAL_CRC_B) {
         for (i = 0u; i < PORPOISE_N_STATES; i++) {
             for (j = 0u; j < PORPOISE_N_INPUTS; j++) {
                 c = crc32_le(c, (uint64_t)(int64_t)cal->b[i][j], 4u);
             }
         }
-    } else if (part == (uint32_t)PORPOISE_CAL_CRC_TAIL) {
+    } else if (part == PORPOISE_CAL_CRC_TAIL) {
         c = crc32_le(c, (uint64_t)cal->u0, 8u);
         c = crc32_le(c, (uint64_t)cal->e0, 8u);
         c = crc32_le(c, (uint64_t)cal->eta_max, 8u);

@@ -134,9 +134,9 @@ static int32_t lerp32(int32_t lo, int32_t hi, uint32_t w)
 }
 
 /*
- * The scheduled fields of one part of out (porpoise_cal_crc_part_t: the fields that part
- * of the CRC-32 covers) interpolated from lo towards hi at weight w; the other fields of
- * out as they are. A part out of range changes nothing.
+ * The scheduled fields of one part of out (PORPOISE_CAL_CRC_HEAD to PORPOISE_CAL_CRC_TAIL:
+ * the fields that part of the CRC-32 covers) interpolated from lo towards hi at weight w;
+ * the other fields of out as they are. A part out of range changes nothing.
  *
  * Scaling and overflow: each field keeps its format (the same in lo and hi); see
  * porpoise_lerp and lerp32.
@@ -146,28 +146,27 @@ static void lerp_part(const porpoise_cal_t *lo, const porpoise_cal_t *hi, uint32
 {
     uint32_t i;
     uint32_t j;
-    if (part == (uint32_t)PORPOISE_CAL_CRC_HEAD) {
+    if (part == PORPOISE_CAL_CRC_HEAD) {
         out->ki = lerp32(lo->ki, hi->ki, w);
         for (i = 0u; i < PORPOISE_N_STATES; i++) {
             out->ks[i] = lerp32(lo->ks[i], hi->ks[i], w);
             out->ce[i] = lerp32(lo->ce[i], hi->ce[i], w);
         }
-    } else if ((part == (uint32_t)PORPOISE_CAL_CRC_A_TOP)
-               || (part == (uint32_t)PORPOISE_CAL_CRC_A_BOTTOM)) {
-        uint32_t first = (part == (uint32_t)PORPOISE_CAL_CRC_A_TOP) ? 0u
-                                                                    : (PORPOISE_N_STATES / 2u);
-        for (i = first; i < (first + (PORPOISE_N_STATES / 2u)); i++) {
+    } else if ((part == PORPOISE_CAL_CRC_A_TOP)
+               || (part == PORPOISE_CAL_CRC_A_BOTTOM)) {
+        uint32_t first = (part == PORPOISE_CAL_CRC_A_TOP) ? 0u : PORPOISE_CAL_A_PART_ROWS;
+        for (i = first; i < (first + PORPOISE_CAL_A_PART_ROWS); i++) {
             for (j = 0u; j < PORPOISE_N_STATES; j++) {
                 out->a[i][j] = lerp32(lo->a[i][j], hi->a[i][j], w);
             }
         }
-    } else if (part == (uint32_t)PORPOISE_CAL_CRC_B) {
+    } else if (part == PORPOISE_CAL_CRC_B) {
         for (i = 0u; i < PORPOISE_N_STATES; i++) {
             for (j = 0u; j < PORPOISE_N_INPUTS; j++) {
                 out->b[i][j] = lerp32(lo->b[i][j], hi->b[i][j], w);
             }
         }
-    } else if (part == (uint32_t)PORPOISE_CAL_CRC_TAIL) {
+    } else if (part == PORPOISE_CAL_CRC_TAIL) {
         out->u0 = porpoise_lerp(lo->u0, hi->u0, w);
         out->e0 = porpoise_lerp(lo->e0, hi->e0, w);
         for (i = 0u; i < PORPOISE_N_STATES; i++) {
