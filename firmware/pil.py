@@ -10,19 +10,22 @@ writes every answer and the whole state after every event, as on the host. The o
 compared with the model's (:func:`firmware.sil.expected_outputs`) and, byte for byte, with
 the host build's.
 
-After the log come the standalone controller's steps on the compiled-in speed schedule
-(:func:`firmware.sil_schedule.scheduled_driver_input`: a warm-up, then a sweep across the
-grid with a new table every 10 steps), compared the same way; ``porpoise_sched_at``'s
-instructions are counted per call.
+After the log come 20 timer ticks, the standalone controller's steps on the compiled-in
+speed schedule (:func:`firmware.sil_schedule.scheduled_driver_input`: a warm-up, then a sweep
+across the grid with a new table every 10 steps) and a scheduled ECU's run
+(:func:`firmware.sil_sched_model.scheduled_run_input`: RunControl, SensorData, VehicleSpeed,
+the 10 ms task), compared the same way.
 
 The receive path's size (text, data, bss of the firmware's objects), its worst stack
 (GCC's ``-fcallgraph-info=su``: the deepest call chain from
-``porpoise_ecu_on_sensor_frame``) and its instructions per frame: QEMU's execution log of
-the firmware's code, one instruction per translation block, cut at every entry of a
-firmware entry point the driver calls. QEMU counts instructions, not cycles: a Cortex-M4
-needs at least one cycle per instruction, more for loads, branches, multiplies and
-divisions (docs/firmware.md), so the share of a 100 us period at 168 MHz is an estimate
-from below.
+``porpoise_ecu_on_sensor_frame``) and its instructions (:mod:`firmware.pil_trace`: QEMU's
+execution log of the firmware's code, one instruction per translation block): per call of
+each entry point the driver calls, and per driver record, cut at the harness's state export
+after each, so a record's firmware work is counted whole whatever it calls; each kind of
+record that is a frame is held to the budget (:mod:`firmware.pil_budget`: 3 360, 20 % of a
+100 us period at 168 MHz). QEMU counts instructions, not cycles: a Cortex-M4 needs at least
+one cycle per instruction, more for loads, branches, multiplies and divisions
+(docs/firmware.md), so the share of a 100 us period at 168 MHz is an estimate from below.
 
 The tools (Debian packages ``gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm``) are
 installed with apt-get when missing and we are root (:func:`firmware.build.ensure_tool`).
@@ -34,11 +37,10 @@ import hashlib
 import os
 import re
 import shutil
-import statistics
 import subprocess
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -53,35 +55,25 @@ from firmware.build import (
     firmware_sources,
     include_dirs,
 )
-from firmware.pil_stack import worst_stack
+from firmware.pil_report import PilReport, counted_fields
+from firmware.pil_stack import PilError, worst_stack
+from firmware.pil_trace import Symbol, instructions_per_call, instructions_per_record
 
 ARM_PACKAGES = ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm")
 TARGET = ("-mcpu=cortex-m4", "-mthumb", "-O2", "-ffunction-sections")
 MACHINE = "mps2-an386"
-CPU_HZ = 168e6
-PERIOD_S = 1e-4
-BUDGET_SHARE = 0.2
-"""The share of a 100 us period any one frame's work may take (issue 25)."""
-BUDGET_INSTRUCTIONS = round(BUDGET_SHARE * CPU_HZ * PERIOD_S)
-"""3 360: 20 % of a 100 us period at 168 MHz, at one cycle per instruction."""
-RECORD_KINDS = {0: "sensor", 7: "sensor", 5: "speed", 6: "run_control", 2: "run_control",
-                1: "tick", 8: "status_tick", 3: "ctrl_step", 4: "sched_at"}
-"""The driver's record kinds (``porpoise_driver.c``) as the kinds of work reported: a
-SensorData frame (unscheduled or scheduled ECU), a VehicleSpeed frame, a RunControl frame
-(the log's START as a reset, the scheduled run's frames checked and acted on), the 100 us
-timer tick, the 10 ms task, and the standalone controller's step and whole table."""
-BUDGETED = ("sensor", "speed", "run_control", "tick", "status_tick")
-"""The kinds of an ECU's periodic and receive paths, held to :data:`BUDGET_INSTRUCTIONS`
-(not the standalone controller's records, which are the SIL's, not an ECU's)."""
 TIMER_TICKS = 20
 """100 us timer ticks without a frame after the log (silence: DEGRADED, then SAFE)."""
 SCHEDULED_FRAMES = 10_300
 """SensorData frames of the scheduled run: the 10 000 of the warm-up and 300 in RUN."""
 ENTRY_POINTS = ("porpoise_ecu_on_sensor_frame", "porpoise_ecu_on_tick", "porpoise_ecu_reset",
-                "porpoise_ecu_init", "porpoise_ctrl_init", "porpoise_sched_at")
-"""The firmware functions the driver calls on a log's events: each starts a new count in the
-execution log (``porpoise_ctrl_step``, which the frame's path calls, is not one: the
-driver calls it only for its standalone controller steps, which a log has none of)."""
+                "porpoise_ecu_init", "porpoise_ctrl_init", "porpoise_sched_at",
+                "porpoise_ecu_on_speed_frame", "porpoise_ecu_on_status_tick")
+"""The firmware functions the driver calls that no other firmware function calls: each
+starts a new count of :func:`~firmware.pil_trace.instructions_per_call`
+(``porpoise_ctrl_step`` and ``porpoise_check_loop_frame``, which the frame paths call, are
+not: the driver's standalone controller steps and RunControl records are counted per record
+only, :func:`~firmware.pil_trace.instructions_per_record`)."""
 FRAME_ENTRY = ENTRY_POINTS[0]
 _HELPERS = re.compile(r"^__(aeabi_\w*div\w*|\w*divmod\w*|u?divdi3|u?moddi3)$")
 """libgcc's division helpers the firmware may call (counted with it)."""
@@ -206,15 +198,6 @@ def run_target(elf: Path, data: bytes, *, trace: str | None = None,
     return out, log, done
 
 
-@dataclass(frozen=True)
-class Symbol:
-    """A function of the ELF: its address (Thumb bit cleared) and size."""
-
-    name: str
-    address: int
-    size: int
-
-
 def elf_functions(elf: Path, *, progress: Progress | None = None) -> dict[str, Symbol]:
     """Every sized function symbol of ``elf`` (``arm-none-eabi-nm``)."""
     nm = _tool("arm-none-eabi-nm", progress)
@@ -246,66 +229,6 @@ def trace_ranges(functions: dict[str, Symbol], names: set[str]) -> str:
     return ",".join(f"0x{s.address:x}+0x{s.size:x}" for s in sorted(kept, key=lambda s: s.address))
 
 
-_PC = re.compile(r"^Trace \d+: 0x[0-9a-f]+ \[[0-9a-f]+/([0-9a-f]+)/")
-
-
-def instructions_per_record(log: Path, functions: dict[str, Symbol], harness: set[str],
-                            *, marker: str = "porpoise_sil_ecu_export") -> list[int]:
-    """The firmware's instructions per driver record: the log's lines outside the
-    ``harness``'s functions between two entries of ``marker`` (the state export the driver
-    runs once before the first record and once after each), whatever firmware functions the
-    record called (a RunControl record's frame check and reset, a frame's slice)."""
-    spans = sorted((functions[n].address, functions[n].address + functions[n].size)
-                   for n in harness if n in functions)
-    starts = np.array([a for a, _ in spans], np.int64)
-    ends = np.array([b for _, b in spans], np.int64)
-    mark = functions[marker].address
-    counts: list[int] = []
-    n, seen = 0, False
-    with log.open() as f:
-        for line in f:
-            m = _PC.match(line)
-            if m is None:
-                continue
-            pc = int(m[1], 16)
-            if pc == mark:
-                if seen:
-                    counts.append(n)
-                seen, n = True, 0
-                continue
-            j = int(np.searchsorted(starts, pc, side="right")) - 1
-            if j < 0 or pc >= ends[j]:
-                n += 1
-    return counts
-
-
-def instructions_per_call(log: Path, functions: dict[str, Symbol],
-                          harness: set[str]) -> dict[str, list[int]]:
-    """Instructions executed per call of each entry point (:data:`ENTRY_POINTS`): the log's
-    lines (one instruction each) from an entry point's first instruction to the next start
-    (an entry point, or a function of the ``harness``: the SIL's state export, whose
-    instructions are the harness's, not the frame's)."""
-    starts = {functions[n].address: n for n in (*ENTRY_POINTS, *sorted(harness))
-              if n in functions}
-    counts: dict[str, list[int]] = {n: [] for n in starts.values()}
-    current: str | None = None
-    n = 0
-    with log.open() as f:
-        for line in f:
-            m = _PC.match(line)
-            if m is None:
-                continue
-            pc = int(m[1], 16)
-            if pc in starts:
-                if current is not None:
-                    counts[current].append(n)
-                current, n = starts[pc], 0
-            n += 1
-    if current is not None:
-        counts[current].append(n)
-    return counts
-
-
 # -- size ------------------------------------------------------------------------------------
 def section_sizes(objects: list[Path], *, progress: Progress | None = None) -> dict[str, int]:
     """text, data and bss bytes of the firmware's objects (``arm-none-eabi-size``): the
@@ -318,58 +241,53 @@ def section_sizes(objects: list[Path], *, progress: Progress | None = None) -> d
 
 
 # -- the whole check ------------------------------------------------------------------------
-@dataclass
-class PilReport:
-    """What ``porpoise pil`` reports (see the module docstring)."""
+@dataclass(frozen=True)
+class TargetRun:
+    """One run of the driver on the target: what it wrote, how QEMU ended, and (counted)
+    the firmware's instructions per record and per call of each entry point."""
 
-    log: str
-    frames: int
-    events: int
-    mismatches: int  # events whose answer or state differs from the model's
-    mismatches_vs_host: int  # ... from the host build's (the same C, compiled by gcc)
-    first_mismatch: int | None
-    text_bytes: int
-    data_bytes: int
-    bss_bytes: int
-    stack_bytes: int
-    instructions_per_frame_median: float | None
-    instructions_per_frame_max: int | None
-    share_of_period_at_168mhz: float | None  # the worst frame's instructions as cycles
-    exit_code: int
-    qemu: str
-    notes: list[str] = field(default_factory=list)
-    scheduled_steps: int = 0  # the standalone controller's steps on the schedule
-    instructions_per_sched_at_max: int | None = None  # one table taken at a new speed
-    instructions_per_frame: dict[str, dict[str, float]] = field(default_factory=dict)
-    worst_frame_instructions: int | None = None  # the worst of any BUDGETED kind
-    budget_instructions: int = BUDGET_INSTRUCTIONS
-
-    @property
-    def within_budget(self) -> bool | None:
-        """The worst frame of any budgeted kind within :data:`BUDGET_INSTRUCTIONS` (None
-        when not counted)."""
-        w = self.worst_frame_instructions
-        return None if w is None else w <= self.budget_instructions
-
-    @property
-    def ok(self) -> bool:
-        """Every event equal to the model's and the host's, QEMU exited 0, and (counted)
-        the worst frame within the budget."""
-        return (self.exit_code == 0 and self.mismatches == 0 and self.mismatches_vs_host == 0
-                and self.within_budget is not False)
-
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready."""
-        return {**self.__dict__, "within_budget": self.within_budget, "ok": self.ok}
+    output: Any  # firmware.sil_driver.DriverOutput
+    done: subprocess.CompletedProcess[str]
+    per_record: list[int] | None
+    per_call: dict[str, list[int]]
 
 
-def per_kind(kinds: np.ndarray, counts: list[int]) -> dict[str, dict[str, float]]:
-    """Worst and mean instructions per record of each kind (:data:`RECORD_KINDS`)."""
-    out: dict[str, list[int]] = {}
-    for k, n in zip(kinds.tolist(), counts, strict=False):
-        out.setdefault(RECORD_KINDS.get(int(k), str(k)), []).append(n)
-    return {name: {"worst": max(v), "mean": round(statistics.fmean(v), 1), "records": len(v)}
-            for name, v in sorted(out.items())}
+def run_counted(inputs: Any, *, count_instructions: bool = True,
+                progress: Progress | None = None) -> TargetRun:
+    """``inputs`` (a :class:`firmware.sil_driver.DriverInput`) through the driver on the
+    emulated Cortex-M4; counted, one instruction count per record
+    (:func:`~firmware.pil_trace.instructions_per_record`) unless the target stopped early.
+
+    Raises
+    ------
+    PilError
+        The execution log cut another number of records than the target wrote.
+    ToolMissingError, BuildError
+        No cross tools, or the cross-compiler refused a file.
+    """
+    from firmware.sil_driver import read_output
+
+    pil = build_pil(progress=progress)
+    functions = elf_functions(pil.elf, progress=progress)
+    harness = object_functions([pil.elf.parent / "porpoise_sil.o"], progress=progress)
+    firmware = object_functions(pil.objects, progress=progress)
+    raw, trace, done = run_target(pil.elf, inputs.to_bytes(), progress=progress,
+                                  trace=(trace_ranges(functions, firmware | harness)
+                                         if count_instructions else None))
+    got = read_output(raw, returncode=done.returncode)
+    if trace is None:
+        return TargetRun(got, done, None, {})
+    try:
+        per_call = instructions_per_call(trace, functions, harness, ENTRY_POINTS)
+        per_record = instructions_per_record(trace, functions, harness)
+    finally:
+        shutil.rmtree(trace.parent, ignore_errors=True)
+    if got.codes.size != len(inputs.kinds):
+        return TargetRun(got, done, None, per_call)  # stopped early: reported as mismatches
+    if len(per_record) != got.codes.size:
+        raise PilError(f"the execution log cut {len(per_record)} records, expected one per "
+                       f"record the target wrote ({got.codes.size})")
+    return TargetRun(got, done, per_record, per_call)
 
 
 def _first_frames(events: Any, n: int | None) -> Any:
@@ -389,66 +307,61 @@ def _differing(a: Any, b: Any, m: int) -> np.ndarray:
                           | (a.ctrl_states[:m] != b[3][:m]).any(axis=1))
 
 
+def pil_inputs(events: Any) -> tuple[Any, Any]:
+    """The PIL's driver input (the log's ``events``, :data:`TIMER_TICKS` ticks, the
+    standalone controller on the schedule, a scheduled run of :data:`SCHEDULED_FRAMES`
+    frames) and its standalone-controller part."""
+    from firmware.sil_driver import DriverInput
+    from firmware.sil_model import Kind
+    from firmware.sil_sched_model import scheduled_run_input
+    from firmware.sil_schedule import scheduled_driver_input
+
+    scheduled = scheduled_driver_input(n=2000)
+    ticks = DriverInput(np.full(TIMER_TICKS, Kind.TICK, np.uint8),
+                        np.zeros(TIMER_TICKS, np.uint8), np.zeros((TIMER_TICKS, 8), np.uint8))
+    return DriverInput.concat([DriverInput.of_events(events), ticks, scheduled,
+                               scheduled_run_input(frames=SCHEDULED_FRAMES)]), scheduled
+
+
 def run_pil(log: Path, *, max_frames: int | None = None, count_instructions: bool = True,
             progress: Progress | None = None) -> PilReport:
     """Build, run ``log``'s received frames on the emulated Cortex-M4, compare, measure.
 
     Raises
     ------
+    PilError
+        The execution log cut another number of records than the target wrote.
     ToolMissingError, BuildError
         No cross tools, or the cross-compiler refused a file.
     """
     from firmware.sil import expected_outputs, log_events
-    from firmware.sil_driver import CTRL_STEP, DriverInput, read_output, run_driver
-    from firmware.sil_model import Kind
-    from firmware.sil_sched_model import scheduled_run_input
-    from firmware.sil_schedule import scheduled_driver_input
+    from firmware.sil_driver import CTRL_STEP, run_driver
     from firmware_model.calibration import shipped_calibration
 
     say = progress or (lambda _m: None)
     events = _first_frames(log_events(log)[0], max_frames)
-    scheduled = scheduled_driver_input(n=2000)
-    ticks = DriverInput(np.full(TIMER_TICKS, Kind.TICK, np.uint8), np.zeros(TIMER_TICKS, np.uint8),
-                        np.zeros((TIMER_TICKS, 8), np.uint8))
-    inputs = DriverInput.concat([DriverInput.of_events(events), ticks, scheduled,
-                                 scheduled_run_input(frames=SCHEDULED_FRAMES)])
-    pil = build_pil(progress=progress)
-    functions = elf_functions(pil.elf, progress=progress)
-    harness = object_functions([pil.elf.parent / "porpoise_sil.o"], progress=progress)
-    firmware = object_functions(pil.objects, progress=progress)
-    say(f"running {events.frame_count} frames and {len(scheduled.kinds)} scheduled steps on "
-        f"the Cortex-M4 ({MACHINE})")
-    raw, trace, done = run_target(pil.elf, inputs.to_bytes(), progress=progress,
-                                  trace=(trace_ranges(functions, firmware | harness)
-                                         if count_instructions else None))
-    got = read_output(raw, returncode=done.returncode)
+    inputs, scheduled = pil_inputs(events)
+    say(f"running {events.frame_count} frames and {len(inputs.kinds) - len(events)} more "
+        f"records on the Cortex-M4 ({MACHINE})")
+    run = run_counted(inputs, count_instructions=count_instructions, progress=progress)
+    got, done = run.output, run.done
     n, m = len(inputs.kinds), got.codes.size
     model = expected_outputs(inputs, shipped_calibration())
     host = run_driver(inputs, sanitized=False)
     host_t = (host.codes, host.answers, host.ecu_states, host.ctrl_states)
     bad = _differing(got, model, m)
-    per = instructions_per_call(trace, functions, harness) if trace else {}
-    frames = per.get(FRAME_ENTRY, [])
-    kinds = per_kind(inputs.kinds, instructions_per_record(trace, functions, harness)
-                     ) if trace else {}
-    worst = max((kinds[k]["worst"] for k in BUDGETED if k in kinds), default=None)
-    notes = [] if m == n else [f"the target wrote {m} of {n} records: "
-                               f"{done.stderr.strip()[-300:]}"]
-    if trace is not None:
-        shutil.rmtree(trace.parent, ignore_errors=True)
+    pil = build_pil(progress=progress)
+    size = section_sizes(pil.objects, progress=progress)
+    notes = [] if m == n else [f"the target wrote {m} of {n} records (not counted per "
+                               f"record): {done.stderr.strip()[-300:]}"]
     return PilReport(
         log=str(log), frames=events.frame_count, events=n,
         mismatches=int(bad.size) + (n - m), mismatches_vs_host=int(
             _differing(got, host_t, m).size) + (n - m),
         first_mismatch=int(bad[0]) if bad.size else None,
-        **section_sizes(pil.objects, progress=progress),
-        stack_bytes=worst_stack(pil.callgraphs, root=FRAME_ENTRY),
-        instructions_per_frame_median=statistics.median(frames) if frames else None,
-        instructions_per_frame_max=max(frames) if frames else None,
-        share_of_period_at_168mhz=max(frames) / (CPU_HZ * PERIOD_S) if frames else None,
+        text_bytes=size["text_bytes"], data_bytes=size["data_bytes"],
+        bss_bytes=size["bss_bytes"], stack_bytes=worst_stack(pil.callgraphs, root=FRAME_ENTRY),
         exit_code=done.returncode, qemu=".".join(map(str, _qemu_version(
             _tool("qemu-system-arm", progress)))), notes=notes,
         scheduled_steps=int((scheduled.kinds == CTRL_STEP).sum()),
-        instructions_per_sched_at_max=max(per.get("porpoise_sched_at", []), default=None),
-        instructions_per_frame=kinds, worst_frame_instructions=None if worst is None
-        else int(worst))
+        **counted_fields(inputs.kinds, run.per_record, run.per_call, frame_entry=FRAME_ENTRY))

@@ -45,12 +45,12 @@ def pil_rows(p: dict[str, Any]) -> list[str]:
 
 
 def kind_rows(p: dict[str, Any]) -> list[str]:
-    """One BENCHMARKS.md row per kind of work (``instructions_per_frame``), each against the
-    budget (20 % of a 100 us period at 168 MHz) where it is an ECU path's."""
-    from firmware.pil import BUDGETED
-
+    """One BENCHMARKS.md row per kind of work: the frames (``instructions_per_frame``), each
+    against the budget (20 % of a 100 us period at 168 MHz), then the work that is no frame
+    (``instructions_not_frames``: a whole table, reported only; firmware/pil_budget.py)."""
     budget = p.get("budget_instructions")
+    frames = [(k, v, f"<= {budget}") for k, v in p.get("instructions_per_frame", {}).items()]
+    others = [(k, v, "- (no frame)") for k, v in p.get("instructions_not_frames", {}).items()]
     return [f"| pil_instructions_{kind} | {v['worst']} worst, {v['mean']:.0f} mean over "
-            f"{v['records']} | {f'<= {budget}' if kind in BUDGETED else '-'} | the firmware's "
-            f"instructions per driver record of this kind (QEMU's execution log) |"
-            for kind, v in p.get("instructions_per_frame", {}).items()]
+            f"{v['records']} | {limit} | the firmware's instructions per driver record of "
+            f"this kind (QEMU's execution log) |" for kind, v, limit in [*frames, *others]]
