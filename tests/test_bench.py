@@ -118,6 +118,19 @@ def test_the_pil_rows_say_what_was_measured_or_why_not():
     assert rows[1].startswith("| pil_instructions_per_frame | 900 median, 1100 max |")
     assert "6.5 %" in rows[1] or "6.6 %" in rows[1]
     assert "stack 160" in rows[2]
+    kinds = pil_rows({"ok": True, "mismatches": 0, "mismatches_vs_host": 0, "qemu": "7.2",
+                      "frames": 100, "instructions_per_frame_median": 900.0,
+                      "instructions_per_frame_max": 1100, "share_of_period_at_168mhz": 0.0655,
+                      "text_bytes": 5000, "data_bytes": 0, "bss_bytes": 0, "stack_bytes": 160,
+                      "budget_instructions": 3360,
+                      "instructions_per_frame": {"speed": {"worst": 158, "mean": 157.7,
+                                                           "records": 103}},
+                      "instructions_not_frames": {"sched_at": {"worst": 9099, "mean": 5489.1,
+                                                               "records": 200}}})
+    assert kinds[2].startswith("| pil_instructions_speed | 158 worst, 158 mean over 103 | "
+                               "<= 3360 |")
+    assert kinds[3].startswith("| pil_instructions_sched_at | 9099 worst, 5489 mean over 200 "
+                               "| - (no frame) |")
 
 
 def test_the_c_receive_path_is_timed_on_the_same_frames_with_the_same_answers():
