@@ -19,6 +19,7 @@ import statistics
 
 import numpy as np
 
+from firmware.pil_stack import PilError
 from firmware.sil_driver import (
     CTRL_STEP,
     RUN_CONTROL,
@@ -52,16 +53,16 @@ def per_kind(kinds: np.ndarray, counts: list[int]) -> dict[str, dict[str, float]
 
     Raises
     ------
-    ValueError
+    PilError
         If there is not one count per record, or a record is of no known kind.
     """
     if len(counts) != len(kinds):
-        raise ValueError(f"expected one instruction count per record ({len(kinds)}), got "
+        raise PilError(f"expected one instruction count per record ({len(kinds)}), got "
                          f"{len(counts)}")
     out: dict[str, list[int]] = {}
     for k, n in zip(kinds.tolist(), counts, strict=True):
         if k not in RECORD_KINDS:
-            raise ValueError(f"expected a driver record kind of {sorted(RECORD_KINDS)}, "
+            raise PilError(f"expected a driver record kind of {sorted(RECORD_KINDS)}, "
                              f"got {k}")
         out.setdefault(RECORD_KINDS[k], []).append(n)
     return {name: {"worst": max(v), "mean": round(statistics.fmean(v), 1), "records": len(v)}

@@ -79,7 +79,7 @@ def test_instructions_are_counted_per_record_between_the_exports(tmp_path):
     assert kinds == {"run_control": {"worst": 5, "mean": 5.0, "records": 1},
                      "sensor": {"worst": 1, "mean": 1.0, "records": 1}}
     assert BUDGET_INSTRUCTIONS == 3360  # 20 % of 100 us at 168 MHz
-    with pytest.raises(ValueError, match="one instruction count per record"):
+    with pytest.raises(PilError, match="one instruction count per record"):
         per_kind(np.array([RUN_CONTROL, SCHED_FRAME, Kind.TICK], np.uint8), counts)
 
 

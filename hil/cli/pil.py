@@ -1,6 +1,8 @@
 """``porpoise pil`` (``make pil``): the C firmware on an emulated Cortex-M4 against the model
 and the host build, bit for bit (processor in the loop), with its size, its worst stack and
-its instructions per frame; exit 0 only if every event matched (docs/firmware.md)."""
+its instructions per frame and per kind of work; exit 0 only if every event matched and
+every kind of frame stayed within 3 360 instructions (20 % of 100 us at 168 MHz:
+firmware/pil_budget.py), 1 otherwise (docs/firmware.md)."""
 
 from __future__ import annotations
 
