@@ -4,17 +4,21 @@
 difference has two causes: the coefficients (the firmware's integers stand for a realisation,
 :meth:`~firmware_model.calibration.Calibration.effective`, that is not the float design's)
 and the rounding of every store and sensor. :func:`effective_run` runs the float controller
-on exactly the realisation the integers stand for, on the same scenario, noise and held
-speed, so that the firmware's deviation from it is rounding alone and its own deviation from
+on exactly the realisation the integers stand for, on the same scenario, noise and table
+speeds, so that the firmware's deviation from it is rounding alone and its own deviation from
 the float reference is the coefficients' alone, each bounded separately
 (:mod:`hil.study.fixed_float_bound`).
 
-For a schedule the realisation changes with the held speed: the firmware's table at each
-count (``ScheduledCalibration.table_at``, the integer interpolation included) is made a
-float table, and the float schedule is given those tables at every speed count the run
-holds as its grid, so that the float interpolation (:func:`~firmware_model.schedule_float.
-controller_at`) lands on a grid point at every held count and returns that table exactly
-(weight 0, or 1 at the top).
+For a schedule the realisation changes with the speed of the table the firmware steps on:
+the held speed as the ECU's table fill passes it on
+(:func:`firmware_model.schedule_fill.table_speeds`, the first grid speed from a reset, a new
+held speed :data:`~firmware_model.schedule_fill.FILL_SLICES` samples late), the same
+``table_speed`` the firmware's and the float reference's loops follow. The firmware's table
+at each such count (``ScheduledCalibration.table_at``, the integer interpolation included)
+is made a float table, and the float schedule is given those tables at every table speed
+of the run as its grid, so that the float interpolation (:func:`~firmware_model.
+schedule_float.controller_at`) lands on a grid point at every one and returns that table
+exactly (weight 0, or 1 at the top).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from firmware_model.controller import fw_idle
 from firmware_model.discretise import DiscreteController
 from firmware_model.float_controller import float_init
 from firmware_model.schedule_cal import ScheduledCalibration
+from firmware_model.schedule_fill import table_speeds
 from firmware_model.schedule_float import MPS_PER_COUNT, FloatScheduleTables
 from hil.errors import SimulationError
 from hil.loop.cosim_kernel import FLOAT, N_LOG, run_loop
@@ -67,8 +72,8 @@ def effective_schedule(schedule: ScheduledCalibration, counts: np.ndarray
 def effective_run(config: SimConfig, *, cal: Calibration,
                   schedule: ScheduledCalibration | None = None) -> SimResult:
     """The float controller on ``cal.effective()`` (or, with ``schedule``, on the effective
-    table at each held speed) in closed loop: ``config`` as the float and fixed runs of the
-    same pair (scenario, noise, speeds).
+    table at each sample's table speed) in closed loop: ``config`` as the float and fixed
+    runs of the same pair (scenario, noise, speeds).
 
     Raises
     ------
@@ -85,12 +90,12 @@ def effective_run(config: SimConfig, *, cal: Calibration,
     sched_in = no_schedule()
     coeffs = cal.effective()
     if schedule is not None:
-        speed = held_speed(config)
-        ftables, coeffs = effective_schedule(schedule, speed)
+        held = np.ascontiguousarray(held_speed(config), dtype=np.int64)
+        table = table_speeds(held, schedule.speeds[0])
+        ftables, coeffs = effective_schedule(schedule, table)
         sched_in = SpeedSchedule(on=True, tables=schedule.tables(),
-                                 base=schedule.points[0].coefficients(),
-                                 speed=np.ascontiguousarray(speed, dtype=np.int64),
-                                 ftables=ftables, fbase=coeffs)
+                                 base=schedule.points[0].coefficients(), speed=held,
+                                 ftables=ftables, fbase=coeffs, table_speed=table)
     log = np.empty((n, N_LOG))
     counts = np.empty((n, 2), dtype=np.int64)
     commands = np.empty(n)
