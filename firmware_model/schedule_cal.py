@@ -251,8 +251,9 @@ def lerp_counts(lo: int, hi: int, num: int, den: int) -> int:
     rounded ``m num / den``, with ``q num <= m < 2^62`` and ``r num < 2^32``. It lies
     between 0 and ``m``, so the result lies between ``lo`` and ``hi``: it fits whatever type
     both do, is ``lo`` at ``num = 0`` and ``hi`` at ``num = den``. The error is within half
-    an LSB of the field. (The C takes ``m // den`` in four 16-bit digits of 32-bit divisions,
-    the same quotient and remainder.)
+    an LSB of the field. (The C takes the same quotient and remainder by 32-bit divisions
+    only: for an int64 field ``m // den`` in four 16-bit digits, for an int32 field, whose
+    step is below 2^32, in one.)
     """
     d = hi - lo
     if (d >= SPAN_MAX or d <= -SPAN_MAX or den < 1 or den > GRID_SPAN_MAX or num < 0

@@ -1,12 +1,12 @@
 """When a scheduled ECU's controller switches to a new held speed's table.
 
 The table at a speed (:func:`firmware_model.schedule_cal.coefficients_at`) costs about 5 000
-instructions on the target (31 % of a 100 us period at 168 MHz), too much for any one 100 us
-path. So the firmware never computes it in one call: it keeps two tables, the one the
-controller runs and a second one it fills in :data:`FILL_SLICES` slices, one after each
-accepted SensorData frame's answer (C ``porpoise_sched_slice``), and switches the controller
-to the second when the last slice is done; the running table is untouched until then. The
-rule, bit for bit in C (``firmware/src/porpoise_sched.c``):
+instructions on the target (5 045 measured at most, 30 % of a 100 us period at 168 MHz), too
+much for any one 100 us path. So the firmware never computes it in one call: it keeps two
+tables, the one the controller runs and a second one it fills in :data:`FILL_SLICES` slices,
+one after each accepted SensorData frame's answer (C ``porpoise_sched_slice``), and switches
+the controller to the second when the last slice is done; the running table is untouched
+until then. The rule, bit for bit in C (``firmware/src/porpoise_sched.c``):
 
 * a slice with no fill in progress and the held speed not the running table's starts a fill
   at the held speed (and does its first part); a fill in progress does its next part;

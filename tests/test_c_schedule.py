@@ -143,16 +143,25 @@ def test_the_compiled_in_schedule_is_the_shipped_one_and_passes_its_check():
 
 def _wide_schedule():
     """Two points at the ends of the uint16 speeds (the widest interval, 65535 counts),
-    ``u0`` and ``bias`` stepping by nearly 2^62 each way (the interpolation's domain)."""
+    ``u0`` and ``bias`` stepping by nearly 2^62 each way (the interpolation's domain), and
+    the int32 fields (``lerp32``'s 32-bit path) by up to their widest, 2^32 - 1, each way
+    and by 0, 1 and -1."""
     from dataclasses import replace
 
     from firmware_model.schedule_cal import ScheduledCalibration
 
     pts = study_schedule().points
     big = (1 << 62) - 1
-    lo = replace(pts[0], u0=-(1 << 61), bias=(1 << 61, -(1 << 61), 7, -7))
+    top, bottom = (1 << 31) - 1, -(1 << 31)
+    a_lo = ((bottom, top, 5, -5), (0, 1, -1, top), (bottom, 0, top, -top), (7, 7, -7, -7))
+    a_hi = ((top, bottom, 5, -4), (1, 0, top, -1), (bottom + 1, bottom, 0, top), (6, 8, -8, -6))
+    lo = replace(pts[0], u0=-(1 << 61), bias=(1 << 61, -(1 << 61), 7, -7), ki=bottom,
+                 ks=(top, bottom, 0, 3), ce=(bottom, 1, top, -3), a=a_lo,
+                 b=tuple(tuple(reversed(r)) for r in a_lo))
     hi = replace(pts[1], u0=big - (1 << 61), bias=(-(big - (1 << 61)), big - (1 << 61),
-                                                    -8, 8))
+                                                    -8, 8), ki=top,
+                 ks=(bottom, top, 0, -3), ce=(top, 0, bottom, 3), a=a_hi,
+                 b=tuple(tuple(reversed(r)) for r in a_hi))
     return ScheduledCalibration(speeds=(0, 0xFFFF), points=(lo, hi))
 
 

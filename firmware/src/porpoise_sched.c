@@ -1,8 +1,8 @@
 /*
  * The speed schedule (porpoise_sched.h): C port of firmware_model/schedule_cal.py, bit for
  * bit (tests/test_c_schedule.py). Its arithmetic is unsigned throughout: spans of int64
- * fields and the interpolation's division by the grid interval (lerp_counts), in 32-bit
- * divisions (divmod_u16).
+ * fields and the interpolation's division by the grid interval, in 32-bit divisions only
+ * (lerp_counts through divmod_u16 for the int64 fields, lerp32 in one for the int32 ones).
  */
 #include "porpoise_sched.h"
 
@@ -179,14 +179,36 @@ static int64_t lerp_counts(int64_t lo, int64_t hi, uint32_t num, uint32_t den)
 }
 
 /*
- * One int32 coefficient between lo and hi at weight num / den.
+ * One int32 coefficient between lo and hi at weight num / den: lerp_counts's value, in
+ * 32-bit arithmetic (41 of a table's 47 scheduled fields are int32; with lerp_counts's four
+ * 16-bit digits for them a SensorData frame with its fill slice went over its instruction
+ * budget: docs/firmware.md).
  *
- * Scaling and overflow: lerp_counts's result lies between lo and hi, so it fits int32
- * and the narrowing conversion is exact.
+ * Scaling and overflow: unsigned, then one widening. m = |hi - lo| < 2^32 is the difference
+ * of the bit patterns modulo 2^32, exact since the true difference lies in 0..2^32 - 1; it is
+ * split as q den + r by one 32-bit division (1 <= den <= 65535, 0 <= r < den); the rounded
+ * step q num + (r num + floor(den / 2)) / den is lerp_counts's exactly rounded m num / den,
+ * with q num <= m (num <= den) and r num + floor(den / 2) < 2^32 as in lerp_counts, and it is
+ * at most m, so both sums fit uint32 and the result lies between lo and hi: lo plus or minus
+ * the step in int64 fits int32 and the narrowing conversion is exact.
  */
 static int32_t lerp32(int32_t lo, int32_t hi, uint32_t num, uint32_t den)
 {
-    return (int32_t)lerp_counts((int64_t)lo, (int64_t)hi, num, den);
+    uint32_t m;
+    uint32_t step;
+    int64_t out;
+    if (hi >= lo) {
+        m = (uint32_t)hi - (uint32_t)lo;
+    } else {
+        m = (uint32_t)lo - (uint32_t)hi;
+    }
+    step = ((m / den) * num) + ((((m % den) * num) + (den / 2u)) / den);
+    if (hi >= lo) {
+        out = (int64_t)lo + (int64_t)step;
+    } else {
+        out = (int64_t)lo - (int64_t)step;
+    }
+    return (int32_t)out;
 }
 
 /*
