@@ -1,11 +1,14 @@
 """``porpoise sil``'s comparisons of the speed input at its limits (:mod:`firmware.sil`).
 
-The standalone driver has no VehicleSpeed records, so the speed input runs through the
-library (ctypes): :class:`firmware.speed_binding.CSpeed` (``porpoise_speed.c`` alone)
+The driver's VehicleSpeed records run a whole scheduled ECU on one swept run
+(:mod:`firmware.sil_sched_model`), so the speed input's limits run through the library
+(ctypes): :class:`firmware.speed_binding.CSpeed` (``porpoise_speed.c`` alone)
 against :mod:`firmware_model.speed_input`, and the scheduled ECU's VehicleSpeed entry point
 and 10 ms task (:class:`firmware.speed_binding.CScheduledEcu`, the compiled-in schedule)
 against the model's receiver (:func:`hil.frames.codec.check_loop_frame` on a receiver of
-its own), speed input and table (:meth:`ScheduledCalibration.table_at`). Every limit is
+its own), speed input, table fill (:mod:`firmware_model.schedule_fill`) and running table
+(:meth:`ScheduledCalibration.table_at` at the fill's running speed: these paths fill no
+table, which only the slices after accepted SensorData frames do). Every limit is
 driven at ``limit - 1``, ``limit`` and ``limit + 1``
 (:func:`firmware.sil_boundaries.around`), each read from its constant: the plausible
 maximum :data:`SPEED_MAX_COUNTS`, the step :data:`SPEED_STEP_MAX_COUNTS` per tick since the
@@ -27,6 +30,7 @@ from firmware.speed_binding import CScheduledEcu, CSpeed
 from firmware_model.cal_layout import flat_fields
 from firmware_model.e2e import protect, rx_state
 from firmware_model.schedule_artefact import shipped_schedule
+from firmware_model.schedule_fill import FillSlot, fill_reset, fill_state
 from firmware_model.speed_input import (
     SPEED_MAX_COUNTS,
     SPEED_STEP_MAX_COUNTS,
@@ -138,7 +142,9 @@ def ecu_script(data_id: int) -> Iterator[tuple[str, bytes, bool]]:
 def compare_scheduled_ecu() -> Comparison:
     """:func:`ecu_script` through ``porpoise_ecu_on_speed_frame`` and
     ``porpoise_ecu_on_status_tick`` against the model: every receive code, the speed
-    input's state and every field of the table the controller runs on."""
+    input's state, the table fill's state and every field of the table the controller runs
+    on (the running table's: neither path computes a table, so the held speed reaches it
+    only through SensorData frames' slices, which the driver's scheduled records compare)."""
     sched = shipped_schedule()
     db = load_database()
     data_id = e2e_data_id(message(db, Frame.VEHICLE_SPEED))
@@ -148,12 +154,14 @@ def compare_scheduled_ecu() -> Comparison:
                       actuator_data_id=codec.actuator_data_id,
                       max_delta_counter=MAX_LOST_IN_A_ROW)
     speed, rx = speed_state(sched.speeds[0]), rx_state()
+    fill = fill_state(sched.speeds[0])
     bad, n = [], 0
     for i, (op, data, in_run) in enumerate(ecu_script(int(data_id or 0))):
         got = want = 0
         if op == "reset":
             c.reset()
             speed_reset(speed, sched.speeds[0])
+            fill_reset(fill, sched.speeds[0])
             rx[:] = rx_state()
         elif op == "tick":
             c.status_tick()
@@ -163,10 +171,10 @@ def compare_scheduled_ecu() -> Comparison:
             want = check_loop_frame(rx, int(data_id or 0), MAX_LOST_IN_A_ROW, size, data)
             if want <= 1 and in_run:
                 speed_frame(speed, int.from_bytes(data[2:4], "little"))
-        table = flat_fields(sched.table_at(int(speed[SpeedSlot.HELD])).c_values(
+        table = flat_fields(sched.table_at(int(fill[FillSlot.ACTIVE])).c_values(
             hash32=sched.hash32))
         if (got != want or c.speed().tolist() != speed.tolist()
-                or struct_fields(c.table()) != table):
+                or c.fill().tolist() != fill.tolist() or struct_fields(c.table()) != table):
             bad.append(i)
         n = i + 1
     return Comparison("speed", "scheduled ECU", n, len(bad), bad[0] if bad else None,
