@@ -1,5 +1,5 @@
 """The float controller on the firmware's own coefficients (hil/study/effective_run.py): the
-tables it runs are exactly the firmware's effective ones at every held speed, and the
+tables it runs are exactly the firmware's effective ones at every table speed, and the
 fixed-against-float comparison splits into rounding and coefficients on the calibration's own
 discretisation (ZOH or Tustin)."""
 
@@ -14,6 +14,7 @@ from firmware_model.design import design
 from firmware_model.discretise import ActuatorSpec, Discretisation, realise
 from firmware_model.error_replay import new_perturbation, perturbation
 from firmware_model.float_controller import float_init, float_step
+from firmware_model.schedule_fill import FILL_SLICES, table_speeds
 from firmware_model.schedule_float import controller_at
 from hil.loop.simulation import ControllerKind, SimConfig, held_speed, simulate
 from hil.study.effective_run import effective_run, effective_schedule
@@ -73,14 +74,19 @@ def test_the_effective_run_steps_the_float_controller_on_the_effective_coefficie
     assert not np.array_equal(ref.commands, eff.commands)
 
 
-def test_the_scheduled_effective_run_follows_the_held_speed(ctrl):
+def test_the_scheduled_effective_run_follows_the_table_speed(ctrl):
+    """The effective table at the speed the ECU's table fill passes on: the first grid
+    speed's for the first ``FILL_SLICES`` samples after the reset, the held speed's after."""
     sched = study_schedule()
     cfg = _steady(ControllerKind.FLOAT, schedule_kmh=sched.speeds_kmh)
     eff = effective_run(cfg, cal=sched.points[0], schedule=sched)
-    held = held_speed(cfg)
+    held = np.ascontiguousarray(held_speed(cfg), dtype=np.int64)
+    table = table_speeds(held, sched.speeds[0])
+    assert table[:FILL_SLICES].tolist() == [sched.speeds[0]] * FILL_SLICES
+    assert table[FILL_SLICES] == held[0] != sched.speeds[0]
     state = float_init()
     for i in range(held.size):
-        k = sched.table_at(int(held[i])).effective()
+        k = sched.table_at(int(table[i])).effective()
         assert float_step(state, eff.acc_counts[i], eff.pot_counts[i], k) == eff.commands[i], i
 
 

@@ -37,7 +37,20 @@ def pil_rows(p: dict[str, Any]) -> list[str]:
         f"code; the worst frame is {100 * p['share_of_period_at_168mhz']:.1f} % of a 100 us "
         f"period at 168 MHz at one cycle per instruction (QEMU counts instructions, not "
         f"cycles: docs/firmware.md) |",
+        *kind_rows(p),
         f"| pil_size_bytes | text {p['text_bytes']}, data {p['data_bytes']}, bss "
         f"{p['bss_bytes']}, stack {p['stack_bytes']} | - | the firmware's objects; the worst "
         f"stack from `porpoise_ecu_on_sensor_frame` (GCC's call-graph info) |",
     ]
+
+
+def kind_rows(p: dict[str, Any]) -> list[str]:
+    """One BENCHMARKS.md row per kind of work: the frames (``instructions_per_frame``), each
+    against the budget (20 % of a 100 us period at 168 MHz), then the work that is no frame
+    (``instructions_not_frames``: a whole table, reported only; firmware/pil_budget.py)."""
+    budget = p.get("budget_instructions")
+    frames = [(k, v, f"<= {budget}") for k, v in p.get("instructions_per_frame", {}).items()]
+    others = [(k, v, "- (no frame)") for k, v in p.get("instructions_not_frames", {}).items()]
+    return [f"| pil_instructions_{kind} | {v['worst']} worst, {v['mean']:.0f} mean over "
+            f"{v['records']} | {limit} | the firmware's instructions per driver record of "
+            f"this kind (QEMU's execution log) |" for kind, v, limit in [*frames, *others]]

@@ -1,6 +1,6 @@
 """The computed gates of ``porpoise check``'s fixed-against-float comparison.
 
-Each scenario runs three closed loops on the same plant, noise and held speed: the float
+Each scenario runs three closed loops on the same plant, noise and table speeds: the float
 reference, the float controller on the firmware's own coefficients (``effective``,
 :mod:`hil.study.effective_run`) and the firmware. Their differences split the firmware's
 deviation from its reference into its two causes, each bounded by
@@ -54,6 +54,7 @@ from firmware_model.errors import FirmwareError
 from firmware_model.float_controller import float_init
 from firmware_model.schedule import design_schedule
 from firmware_model.schedule_cal import ScheduledCalibration, mps_of, speed_counts
+from firmware_model.schedule_fill import table_speeds
 from firmware_model.schedule_float import controller_at, float_tables
 from hil.loop.simulation import SimResult, held_speed
 
@@ -97,7 +98,9 @@ def reference(ctrl: ControllerDesign, cal: Calibration, *,
 
 
 def _replay(ref: Reference, run: SimResult, kf: DiscreteController) -> Perturbation:
-    """The float run's step differences (:func:`perturbation`), table by table."""
+    """The float run's step differences (:func:`perturbation`), table by table: at each
+    sample the table at the speed the run's loop stepped on (the held speed as the ECU's
+    table fill passes it on, :func:`~firmware_model.schedule_fill.table_speeds`)."""
     n = run.acc_counts.shape[0]
     out, state = new_perturbation(n), float_init()
     acc = np.ascontiguousarray(run.acc_counts)
@@ -107,14 +110,15 @@ def _replay(ref: Reference, run: SimResult, kf: DiscreteController) -> Perturbat
         return out
     ft, fb = ref.float_tables_
     sched = ref.schedule
-    held = held_speed(run.config)
+    speed = table_speeds(np.ascontiguousarray(held_speed(run.config), dtype=np.int64),
+                         sched.speeds[0])
     effective: dict[int, DiscreteController] = {}
     begin = 0
     while begin < n:
         end = begin + 1
-        while end < n and held[end] == held[begin]:
+        while end < n and speed[end] == speed[begin]:
             end += 1
-        v = int(held[begin])
+        v = int(speed[begin])
         if v not in effective:
             effective[v] = sched.table_at(v).effective()
         perturbation(state, acc, pot, controller_at(ft, v, fb), effective[v], out, begin, end)
