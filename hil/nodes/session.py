@@ -92,6 +92,9 @@ def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = Lo
     try:
         ecu = (laser_ecu_node(ecu_bus, firmware=laser) if laser is not None
                else ecu_node(ecu_bus, calibration=calibration, schedule=schedule))
+        # built before the ECU serves: on a cold cache its compile outlasts the ECU's idle
+        # timeout, and an ECU that stopped waiting never answers the first cycle
+        plant = PlantNode(bus=plant_bus, config=config, time_scale=time_scale)
         thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": timeout_s},
                                   daemon=True, name="ecu")
         thread.start()
@@ -101,7 +104,7 @@ def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = Lo
         if announced != ecu.identity:
             raise CalibrationMismatchError(f"expected calibration 0x{ecu.identity:08x}, the "
                                            f"ECU announced 0x{announced:08x}")
-        report = PlantNode(bus=plant_bus, config=config, time_scale=time_scale).run(mode=mode)
+        report = plant.run(mode=mode)
         ctl.send(RunCommand.STOP)
         thread.join(timeout=timeout_s)
         if thread.is_alive():
