@@ -26,24 +26,25 @@ from can_dbc.database import e2e_data_id, message
 from firmware.binding import struct_fields
 from firmware.sil import Comparison
 from firmware.sil_boundaries import around
+from firmware.sil_model import REST, EventBuilder
+from firmware.sil_sched_model import ModelScheduledEcu
 from firmware.speed_binding import CScheduledEcu, CSpeed
 from firmware_model.cal_layout import flat_fields
-from firmware_model.e2e import protect, rx_state
+from firmware_model.e2e import protect
 from firmware_model.schedule_artefact import shipped_schedule
-from firmware_model.schedule_fill import FillSlot, fill_reset, fill_state
+from firmware_model.schedule_fill import FILL_SLICES, FillSlot
 from firmware_model.speed_input import (
     SPEED_MAX_COUNTS,
     SPEED_STEP_MAX_COUNTS,
     SPEED_TIMEOUT_TICKS,
     TICKS_MAX,
-    SpeedSlot,
     SpeedVerdict,
     speed_frame,
     speed_reset,
     speed_state,
     speed_tick,
 )
-from hil.frames.codec import check_loop_frame, loop_codec
+from hil.frames.codec import loop_codec
 from hil.nodes.ecu import MAX_LOST_IN_A_ROW, supervisor_limits
 
 MIDDLE = SPEED_MAX_COUNTS // 2
@@ -116,10 +117,15 @@ class _SpeedSender:
         self.payloads.append((bytes(data[:dlc] if dlc is not None else data), in_run))
 
 
-def ecu_script(data_id: int) -> Iterator[tuple[str, bytes, bool]]:
+Event = tuple[str, bytes, bool]
+"""One scheduled-ECU event: ``("reset" | "tick" | "frame" | "sensor", payload, in_run)``
+(``frame`` a VehicleSpeed payload, ``sensor`` a SensorData one)."""
+
+
+def ecu_script(data_id: int) -> Iterator[Event]:
     """The scheduled ECU's speed events: frames across the plausible maximum and the step
     limit, outside a run, with a bad CRC or DLC, counter jumps, and the timeout in 10 ms
-    ticks; ``("reset" | "tick" | "frame", payload, in_run)``."""
+    ticks."""
     first = shipped_schedule().speeds[0]
     tx = _SpeedSender(data_id)
     for v in (*around(SPEED_MAX_COUNTS), first + SPEED_STEP_MAX_COUNTS + 1):
@@ -139,46 +145,121 @@ def ecu_script(data_id: int) -> Iterator[tuple[str, bytes, bool]]:
     yield ("reset", b"", True)
 
 
+@dataclass
+class _FillScript:
+    """A scheduled run's events as the plant sends them: VehicleSpeed frames and SensorData
+    frames (readings at rest), each sender's counters restarting at a reset (START)."""
+
+    speed_data_id: int
+    sensor_data_id: int
+    events: list[Event] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.tx = _SpeedSender(self.speed_data_id)
+        self.sensor = EventBuilder(data_id=self.sensor_data_id, ticks=False)
+
+    def reset(self) -> None:
+        self.tx.counter, self.sensor.counter = 0, 0
+        self.events.append(("reset", b"", True))
+
+    def speed(self, counts: int) -> None:
+        self.tx.send(counts)
+        self.events.append(("frame", *self.tx.payloads[-1]))
+
+    def tick(self) -> None:
+        self.events.append(("tick", b"", True))
+
+    def sensor_frames(self, n: int, *, crc_xor: int = 0, lose: int = 0) -> None:
+        for _ in range(n):
+            self.sensor.lose(lose)
+            self.sensor.frame(REST[0] + len(self.events) % 3, REST[1], crc_xor=crc_xor)
+            self.events.append(("sensor", self.sensor._frames[-1][:self.sensor._dlcs[-1]],
+                                True))
+
+
+def fill_script(speed_data_id: int, sensor_data_id: int) -> list[Event]:
+    """The table fill's events (:mod:`firmware_model.schedule_fill`): SensorData frames at
+    the running table's speed (no fill); a new held speed's fill started and continued, a
+    refused frame (no slice) and one after a lost one (a slice) in it, a new speed arriving
+    mid-fill, the fill completed and switched, the next one started by the speed held
+    meanwhile; the same speed again (no fill); a speed back to the running one mid-fill; the
+    10 ms task mid-fill; a reset mid-fill (dropped); and fills below the first and above the
+    last grid speed (the first valid frame after a reset has no step limit)."""
+    grid, step = shipped_schedule().speeds, SPEED_STEP_MAX_COUNTS
+    s = _FillScript(speed_data_id, sensor_data_id)
+    s.reset()
+    s.sensor_frames(2)
+    s.speed(grid[0] + step)
+    s.sensor_frames(2)
+    s.sensor_frames(1, crc_xor=1)
+    s.sensor_frames(1, lose=1)
+    s.speed(grid[0] + 2 * step)
+    s.sensor_frames(FILL_SLICES - 3)
+    s.sensor_frames(FILL_SLICES)
+    s.speed(grid[0] + 2 * step)
+    s.sensor_frames(FILL_SLICES)
+    s.speed(grid[0] + step)
+    s.sensor_frames(2)
+    s.speed(grid[0] + 2 * step)
+    s.tick()
+    s.sensor_frames(2 * FILL_SLICES)
+    s.speed(grid[0] + 3 * step)
+    s.sensor_frames(FILL_SLICES - 2)
+    s.reset()
+    s.sensor_frames(2)
+    for counts in (grid[-1] + step, 0):
+        s.speed(counts)
+        s.sensor_frames(FILL_SLICES + 1)
+        s.reset()
+    return s.events
+
+
 def compare_scheduled_ecu() -> Comparison:
-    """:func:`ecu_script` through ``porpoise_ecu_on_speed_frame`` and
-    ``porpoise_ecu_on_status_tick`` against the model: every receive code, the speed
-    input's state, the table fill's state and every field of the table the controller runs
-    on (the running table's: neither path computes a table, so the held speed reaches it
-    only through SensorData frames' slices, which the driver's scheduled records compare)."""
+    """:func:`ecu_script` and :func:`fill_script` through ``porpoise_ecu_on_speed_frame``,
+    ``porpoise_ecu_on_sensor_frame`` and ``porpoise_ecu_on_status_tick`` against the model's
+    scheduled ECU (:class:`firmware.sil_sched_model.ModelScheduledEcu`: its receivers,
+    speed input, table fill and controller): after every event the receive code, the
+    answer, the whole ECU state, the speed input's state, the table fill's state and every
+    field of the table the controller runs on (the running table's, at the fill's running
+    speed)."""
     sched = shipped_schedule()
     db = load_database()
-    data_id = e2e_data_id(message(db, Frame.VEHICLE_SPEED))
-    size = message(db, Frame.VEHICLE_SPEED).length
+    data_id = int(e2e_data_id(message(db, Frame.VEHICLE_SPEED)) or 0)
     codec = loop_codec()
-    c = CScheduledEcu(supervisor_limits(sched.points[0]), sensor_data_id=codec.sensor_data_id,
+    limits = supervisor_limits(sched.points[0])
+    c = CScheduledEcu(limits, sensor_data_id=codec.sensor_data_id,
                       actuator_data_id=codec.actuator_data_id,
                       max_delta_counter=MAX_LOST_IN_A_ROW)
-    speed, rx = speed_state(sched.speeds[0]), rx_state()
-    fill = fill_state(sched.speeds[0])
-    bad, n = [], 0
-    for i, (op, data, in_run) in enumerate(ecu_script(int(data_id or 0))):
-        got = want = 0
+    model = ModelScheduledEcu(sched.points[0], limits, sensor_data_id=codec.sensor_data_id,
+                              actuator_data_id=codec.actuator_data_id,
+                              max_delta_counter=MAX_LOST_IN_A_ROW, sched=sched)
+    events = [*ecu_script(data_id), *fill_script(data_id, codec.sensor_data_id)]
+    bad, switches = [], 0
+    for i, (op, data, in_run) in enumerate(events):
+        got: tuple[int, bytes] = (0, b"")
+        want: tuple[int, bytes] = (0, b"")
         if op == "reset":
             c.reset()
-            speed_reset(speed, sched.speeds[0])
-            fill_reset(fill, sched.speeds[0])
-            rx[:] = rx_state()
+            model.reset()
         elif op == "tick":
             c.status_tick()
-            speed_tick(speed)
+            model.status_tick()
+        elif op == "frame":
+            got = (c.on_speed_frame(data, in_run=in_run), b"")
+            want = (model.on_speed_frame(data, in_run=in_run), b"")
         else:
-            got = c.on_speed_frame(data, in_run=in_run)
-            want = check_loop_frame(rx, int(data_id or 0), MAX_LOST_IN_A_ROW, size, data)
-            if want <= 1 and in_run:
-                speed_frame(speed, int.from_bytes(data[2:4], "little"))
-        table = flat_fields(sched.table_at(int(fill[FillSlot.ACTIVE])).c_values(
+            running = int(model.fill[FillSlot.ACTIVE])
+            got, want = c.on_sensor_frame(data), model.on_sensor_frame(data)
+            switches += int(model.fill[FillSlot.ACTIVE]) != running
+        table = flat_fields(sched.table_at(int(model.fill[FillSlot.ACTIVE])).c_values(
             hash32=sched.hash32))
-        if (got != want or c.speed().tolist() != speed.tolist()
-                or c.fill().tolist() != fill.tolist() or struct_fields(c.table()) != table):
+        if (got != want or c.state().tolist() != model.state().tolist()
+                or c.speed().tolist() != model.speed.tolist()
+                or c.fill().tolist() != model.fill.tolist() or struct_fields(c.table()) != table):
             bad.append(i)
-        n = i + 1
-    return Comparison("speed", "scheduled ECU", n, len(bad), bad[0] if bad else None,
-                      {"held_at_end": int(speed[SpeedSlot.HELD]),
+    return Comparison("speed", "scheduled ECU", len(events), len(bad), bad[0] if bad else None,
+                      {"held_at_end": model.held, "sensor_frames": sum(
+                          1 for e in events if e[0] == "sensor"), "switches": switches,
                        "verdicts": [v.name for v in SpeedVerdict]})
 
 
