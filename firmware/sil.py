@@ -10,7 +10,8 @@ Twelve kinds of comparison, each counting the samples it compared and the mismat
   and ``limit + 1`` (in the ECU's configuration and in one with a sync counter);
 * ``speed`` (:mod:`firmware.sil_speed`): the speed input's plausibility and timeout limits
   the same way, through the library's speed functions and the scheduled ECU's VehicleSpeed
-  entry point (ctypes: the driver has no speed records);
+  and SensorData entry points (ctypes), the table fill's slices after held-speed changes
+  included;
 * ``controller``: int32 readings (random, saturated, bang-bang, stuck, out of range) through
   the C step and ``fw_step``: every command and the whole state after every sample; the
   anti-windup trials (:mod:`firmware.sil_windup`), and both on a delay-0 calibration

@@ -2,13 +2,14 @@
 
 The driver's VehicleSpeed records run a whole scheduled ECU on one swept run
 (:mod:`firmware.sil_sched_model`), so the speed input's limits run through the library
-(ctypes): :class:`firmware.speed_binding.CSpeed` (``porpoise_speed.c`` alone)
-against :mod:`firmware_model.speed_input`, and the scheduled ECU's VehicleSpeed entry point
-and 10 ms task (:class:`firmware.speed_binding.CScheduledEcu`, the compiled-in schedule)
-against the model's receiver (:func:`hil.frames.codec.check_loop_frame` on a receiver of
-its own), speed input, table fill (:mod:`firmware_model.schedule_fill`) and running table
-(:meth:`ScheduledCalibration.table_at` at the fill's running speed: these paths fill no
-table, which only the slices after accepted SensorData frames do). Every limit is
+(ctypes): :class:`firmware.speed_binding.CSpeed`
+(``porpoise_speed.c`` alone) against :mod:`firmware_model.speed_input`, and the scheduled
+ECU's VehicleSpeed and SensorData entry points and 10 ms task
+(:class:`firmware.speed_binding.CScheduledEcu`, the compiled-in schedule) against the
+model's scheduled ECU (:class:`firmware.sil_sched_model.ModelScheduledEcu`: its receivers,
+speed input, table fill (:mod:`firmware_model.schedule_fill`) and controller on the
+running table), SensorData frames after held-speed changes running the fill's slices
+(:func:`fill_script`). Every limit is
 driven at ``limit - 1``, ``limit`` and ``limit + 1``
 (:func:`firmware.sil_boundaries.around`), each read from its constant: the plausible
 maximum :data:`SPEED_MAX_COUNTS`, the step :data:`SPEED_STEP_MAX_COUNTS` per tick since the

@@ -25,6 +25,15 @@ class Unreachable:
 
 UNREACHABLE: tuple[Unreachable, ...] = (
     Unreachable(
+        'porpoise_cal.c', 'porpoise_cal_crc32_part',
+        '} else if (part == PORPOISE_CAL_CRC_TAIL) {',
+        1,
+        'no caller passes a part out of range: porpoise_cal_crc32 and porpoise_sched_at loop '
+        'part over 0 .. PORPOISE_CAL_CRC_PARTS - 1 (PORPOISE_SCHED_SLICES is that count), '
+        'porpoise_sched_slice passes the fill\'s done, 0 .. PORPOISE_SCHED_SLICES - 1 (reset '
+        'to 0 by porpoise_sched_fill_reset and by the slice that reaches PORPOISE_SCHED_SLICES; '
+        'no state import writes the fill)'),
+    Unreachable(
         'porpoise_ctrl.c', 'store',
         'if ((int64_t)y != x) {',
         0,
@@ -52,6 +61,14 @@ UNREACHABLE: tuple[Unreachable, ...] = (
         'porpoise_sched_check compares the points only after each passed porpoise_cal_check, '
         'which requires format == PORPOISE_CODE_CAL_FORMAT of every one: two formats never '
         'differ there (the refusal comparison drives a point of another format: E_CAL_FORMAT)'),
+    Unreachable(
+        'porpoise_sched.c', 'lerp_part',
+        '} else if (part == PORPOISE_CAL_CRC_TAIL) {',
+        1,
+        'lerp_part is static, called only by porpoise_sched_at (part over 0 .. '
+        'PORPOISE_SCHED_SLICES - 1) and porpoise_sched_slice (the fill\'s done, 0 .. '
+        'PORPOISE_SCHED_SLICES - 1: reset to 0 by porpoise_sched_fill_reset and by the slice '
+        'that reaches PORPOISE_SCHED_SLICES; no state import writes the fill)'),
     Unreachable(
         'porpoise_sup.c', 'porpoise_sup_missed',
         '} else if (cycles > 0u) {',
