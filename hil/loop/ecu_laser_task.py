@@ -22,31 +22,22 @@ import numpy as np
 
 from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import Diag, FirmwareState, Mode, fw_mode, fw_reset
-from firmware_model.e2e import COUNTER_MODULO
 from firmware_model.fixed import count_up
 from firmware_model.laser_fixed import LaserFixed, LaserFwState, fw_step_laser
 from firmware_model.supervisor import (
     Action,
-    Fault,
-    Limit,
     Sup,
     sup_firmware_reset_done,
-    sup_frame_error,
-    sup_missed,
     sup_ramp,
     sup_sample,
     sup_stepped,
 )
 from hil.frames.codec import (
-    SENSOR_SIZE,
     MutablePayload,
     Payload,
     RxCode,
-    check_loop_frame,
-    pack_actuator,
-    unpack_sensor,
 )
-from hil.loop.ecu_task import EcuSlot
+from hil.loop.ecu_task import accept_sensor, answer_sensor
 from plant_sim.jit import jit, jit_inline
 
 
@@ -133,21 +124,9 @@ def laser_sensor_task(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np
     :data:`~firmware_model.fixed.COUNTER_MAX` (:func:`~firmware_model.fixed.count_up`); the
     answer's force is int16 (the calibration's force limit is below it).
     """
-    code = check_loop_frame(rx, ids[0], ids[1], SENSOR_SIZE, data)
+    code, cycle, acc, pot = accept_sensor(rx, sup, lim, node, ids, data)
     if code > RxCode.OK_SOME_LOST:
-        sup_frame_error(sup)
         return code
-    _, cycle, acc, pot = unpack_sensor(data)
-    node[EcuSlot.FRAME_SINCE_TICK] = 1
-    last = node[EcuSlot.LAST_CYCLE]
-    if last >= 0:
-        lost = (cycle - last - 1) & 0xFFFF
-        if lost > 0:
-            sup_missed(sup, lim, min(lost, lim[Limit.TIMEOUT]), Fault.LOST_SAMPLE)
-    node[EcuSlot.LAST_CYCLE] = cycle
-    force = _command(sup, lim, fw, k, ls, lk, lnode, acc, pot)
-    if abs(force) >= lim[Limit.FORCE_MAX]:
-        node[EcuSlot.SATURATED] = 1
-    pack_actuator(out, ids[2], node[EcuSlot.TX_COUNTER], cycle, force)
-    node[EcuSlot.TX_COUNTER] = (node[EcuSlot.TX_COUNTER] + 1) % COUNTER_MODULO
+    answer_sensor(node, lim, ids, out, cycle,
+                  _command(sup, lim, fw, k, ls, lk, lnode, acc, pot))
     return code

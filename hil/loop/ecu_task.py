@@ -116,10 +116,25 @@ def sensor_task(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np.ndarr
     gets the state machine's command: the firmware's step, the held command or the safe
     ramp. The command is echoed with the frame's cycle index.
     """
+    code, cycle, acc, pot = accept_sensor(rx, sup, lim, node, ids, data)
+    if code > RxCode.OK_SOME_LOST:
+        return code
+    answer_sensor(node, lim, ids, out, cycle, _command(sup, lim, fw, k, acc, pot))
+    return code
+
+
+@jit_inline
+def accept_sensor(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np.ndarray,
+                  ids: np.ndarray, data: Payload) -> tuple[int, int, int, int]:
+    """The checks of a received SensorData payload before any controller runs:
+    ``(code, cycle, acc, pot)``; a ``code`` above ``OK_SOME_LOST`` is a rejected frame (a
+    frame error for the state machine, the rest 0), otherwise the cycles lost since the
+    previous frame are reported (at most the timeout) and the frame's cycle remembered
+    (:func:`sensor_task` and the laser ECU's task alike)."""
     code = check_loop_frame(rx, ids[0], ids[1], SENSOR_SIZE, data)
     if code > RxCode.OK_SOME_LOST:
         sup_frame_error(sup)
-        return code
+        return code, 0, 0, 0
     _, cycle, acc, pot = unpack_sensor(data)
     node[EcuSlot.FRAME_SINCE_TICK] = 1
     last = node[EcuSlot.LAST_CYCLE]
@@ -128,9 +143,19 @@ def sensor_task(rx: np.ndarray, sup: np.ndarray, lim: np.ndarray, node: np.ndarr
         if lost > 0:
             sup_missed(sup, lim, min(lost, lim[Limit.TIMEOUT]), Fault.LOST_SAMPLE)
     node[EcuSlot.LAST_CYCLE] = cycle
-    force = _command(sup, lim, fw, k, acc, pot)
+    return code, cycle, acc, pot
+
+
+@jit_inline
+def answer_sensor(node: np.ndarray, lim: np.ndarray, ids: np.ndarray, out: MutablePayload,
+                  cycle: int, force: int) -> None:
+    """The ActuatorCmd answer of an accepted frame: ``force`` echoed with its ``cycle`` in
+    ``out``, the saturation flag and the frame counter kept in ``node``.
+
+    Scaling and overflow: ``force`` is int16 counts (the calibration's force limit is below
+    it); the counter wraps at the E2E counter's modulo.
+    """
     if abs(force) >= lim[Limit.FORCE_MAX]:
         node[EcuSlot.SATURATED] = 1
     pack_actuator(out, ids[2], node[EcuSlot.TX_COUNTER], cycle, force)
     node[EcuSlot.TX_COUNTER] = (node[EcuSlot.TX_COUNTER] + 1) % COUNTER_MODULO
-    return code
