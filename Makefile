@@ -7,7 +7,7 @@ STAMP     := $(VENV)/.installed
 # The run of `make hil` and `make cosim`: porpoise's own default (hil/config/defaults.py: a
 # ramp across the porpoising onset, seconds with vcan, about 6 minutes in the VM). Each of
 # these is passed on only when set, e.g. `make hil SCENARIO=baku-lap DURATION=20`;
-# `make hil SENSORS=acc,pot,laser` runs the laser design (its firmware on the model ECU).
+# The laser design is the shipped one: `make hil SENSORS=acc,pot` runs the study's instead.
 SCENARIO  ?=
 DURATION  ?=
 HOLD      ?=
@@ -73,11 +73,13 @@ cosim: setup
 
 # Offline firmware checks: discretisation, quantisation, overflow, fixed vs float; then
 # robustness as a gate (docs/laser.md): the campaign over the issue's scenario mix, 1 000
-# samples (about 15-30 minutes on 2 cores, resumable in out/check/), on the laser design, the
-# design to ship (the shipped study's design fails it: a third of its cars stall).
+# samples (about 4-15 minutes on 2 cores, resumable in out/check/), on the shipped laser
+# design; the study's design's checks too, with its Bode plot (it fails the gate: a third of
+# its cars stall, so the gate is not run on it here).
 check: setup
-	$(PORPOISE) check --plot out/check/controller_bode.png
-	$(PORPOISE) check --robust --sensors acc,pot,laser
+	$(PORPOISE) check
+	$(PORPOISE) check --sensors acc,pot --plot out/check/controller_bode.png
+	$(PORPOISE) check --robust
 
 # The study's chapter 3 reproduced, every lap and straight: out/report/index.html with PNG
 # figures and computed verdicts (docs/report.md).

@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Iterator, Sequence
-from itertools import pairwise
 from types import MappingProxyType
 
 NOT_IMPORTED = MappingProxyType({
@@ -30,22 +29,10 @@ their functions), while the plant needs scipy (optimize, interpolate). A ``None`
 """
 
 
-DESIGNS_AT_START = MappingProxyType({"ecu": ("--sensors", "acc,pot,laser")})
-"""Options with which a node process designs its firmware when it starts, and so needs scipy
-after all: the laser ECU builds the laser firmware from the laser design
-(:func:`hil.config.laser_config.laser_firmware_from`)."""
-
-
 def not_imported(argv: Sequence[str]) -> tuple[str, ...]:
-    """:data:`NOT_IMPORTED` of the subcommand ``argv[0]``; scipy allowed when ``argv`` has
-    the option and value of :data:`DESIGNS_AT_START` (``--sensors V`` or ``--sensors=V``)."""
-    names = NOT_IMPORTED.get(argv[0], ()) if argv else ()
-    if argv and (design := DESIGNS_AT_START.get(argv[0])) is not None:
-        option, value = design
-        pairs = {f"{a}={b}" for a, b in pairwise(argv)} | set(argv)
-        if f"{option}={value}" in pairs:
-            names = tuple(n for n in names if n != "scipy")
-    return names
+    """:data:`NOT_IMPORTED` of the subcommand ``argv[0]`` (the laser ECU too: it reads the
+    shipped laser firmware and designs nothing)."""
+    return NOT_IMPORTED.get(argv[0], ()) if argv else ()
 
 
 def block_for(argv: Sequence[str]) -> None:

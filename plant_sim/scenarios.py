@@ -32,7 +32,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from plant_sim.errors import ParameterError, ScenarioError
 from plant_sim.longitudinal import KMH_PER_MPS, LongitudinalParams, integrate_max_accel
@@ -218,6 +217,9 @@ def _max_accel(args: list[str], accel_scale: float, scenario: str) -> SpeedProfi
         trace = integrate_max_accel(params, scale)
     except ParameterError as exc:
         raise ScenarioError(f"scenario {scenario!r}: {exc}") from exc
+    from scipy.interpolate import PchipInterpolator  # here: a node that parses no launch
+    # (the ECU, for its firmware's recipe) never imports scipy (hil/not_imported.py)
+
     suffix = "" if scale == 1.0 else f":x{_fmt(scale)}"
     factor = "" if scale == 1.0 else f", acceleration x{_fmt(scale)}"
     return SpeedProfile(

@@ -33,19 +33,22 @@ def _imported(argv: list[str], tmp_path: Path) -> set[str]:
 
 
 def test_the_ecu_process_never_imports_scipy_nor_asammdf(tmp_path):
-    mods = _imported(["ecu", "--impl", "model", "--interface", "virtual", "--channel",
+    mods = _imported(["ecu", "--impl", "model", "--sensors", "acc,pot", "--interface",
+                      "virtual", "--channel",
                       "ecu-start", "--timeout", "0.1", "--json"], tmp_path)
     assert "numba" in mods and "can" in mods  # what it does import is seen
     assert not {m for m in mods if m.split(".")[0] in ("scipy", "asammdf")}
 
 
-def test_the_laser_ecu_process_may_import_scipy_to_design_its_firmware(tmp_path):
-    """``porpoise ecu --sensors acc,pot,laser`` builds the laser firmware from the laser
-    design at its start (scipy); over vcan0 it exited on the missing module before this."""
-    for sensors in (["--sensors", "acc,pot,laser"], ["--sensors=acc,pot,laser"]):
+def test_the_laser_ecu_process_never_imports_scipy_either(tmp_path):
+    """``porpoise ecu`` (the laser ECU: the shipped design, ``--sensors`` left out or given)
+    reads the shipped laser firmware and designs nothing: with scipy blocked it starts (it
+    exited on the missing module over vcan0 when it designed its firmware at start)."""
+    for sensors in ([], ["--sensors", "acc,pot,laser"], ["--sensors=acc,pot,laser"]):
         mods = _imported(["ecu", *sensors, "--interface", "virtual", "--channel",
                           "ecu-laser-start", "--timeout", "0.1", "--json"], tmp_path)
-        assert "scipy.linalg" in mods and "asammdf" not in mods
+        assert "firmware_model.laser_fixed" in mods  # the laser firmware it runs
+        assert not {m for m in mods if m.split(".")[0] in ("scipy", "asammdf")}
 
 
 def test_other_commands_still_import_scipy(tmp_path):

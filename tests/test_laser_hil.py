@@ -279,8 +279,9 @@ def test_a_laser_log_replays_bit_for_bit_on_the_laser_firmware(laser_log, capsys
     laser_lines = sum(f" {CODEC.laser_id:03X}#" in ln
                       for ln in laser_log.read_text().splitlines())
     assert rep.verdicts["accepted"] == n + laser_lines + 2  # sensor, laser, START and STOP
-    assert main(["replay", str(laser_log), "--sensors", "acc,pot,laser", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["mismatches"] == 0
+    for told in (["--sensors", "acc,pot,laser"], []):  # left out: the log's sensors
+        assert main(["replay", str(laser_log), *told, "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["mismatches"] == 0
 
 
 def test_a_laser_log_is_refused_without_the_laser_firmware_with_a_hint(laser_log, capsys):
@@ -293,7 +294,7 @@ def test_a_laser_log_is_refused_without_the_laser_firmware_with_a_hint(laser_log
     with pytest.raises(ReplayInputError, match="firmware model"):
         replay(laser_log, calibration=FIRMWARE.calibration, laser=FIRMWARE, firmware="c")
     for argv in (["--sensors", "acc,pot,laser", "--schedule"],
-                 ["--sensors", "acc,pot,laser", "--firmware", "c"]):
+                 ["--sensors", "acc,pot,laser", "--firmware", "c"], ["--sensors", "acc,pot"]):
         assert main(["replay", str(laser_log), *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--sensors acc,pot,laser" in err[0]

@@ -84,8 +84,14 @@ def test_a_changed_laser_reading_is_a_mismatch_exit_1(laser_log, tmp_path, capsy
     assert code == 1 and rep["mismatches"] > 0 and rep["first_mismatch"] is not None
 
 
-def test_a_laser_log_without_the_laser_firmware_is_exit_2_with_the_hint(laser_log, capsys):
-    code, rep, err = _play(capsys, laser_log)
+def test_a_laser_log_is_played_against_the_laser_ecu_without_being_told(laser_log, capsys):
+    """``--sensors`` left out: the log's (it has LaserHeight frames)."""
+    code, rep, _ = _play(capsys, laser_log)
+    assert code == 0 and rep["mismatches"] == 0
+
+
+def test_a_laser_log_against_the_study_firmware_is_exit_2_with_the_hint(laser_log, capsys):
+    code, rep, err = _play(capsys, laser_log, "--sensors", "acc,pot")
     assert code == 2 and rep is None
     assert err.count("\n") == 1 and "--sensors acc,pot,laser" in err
     code, _, err = _play(capsys, laser_log, "--sensors", "acc,pot,laser", "--schedule")
@@ -99,4 +105,5 @@ def test_the_vm_rerun_keeps_the_laser_option():
     args = build_parser().parse_args(["play", "x.log", "--sensors", "acc,pot,laser"])
     argv = _vm_argv(args)
     assert argv[argv.index("--sensors") + 1] == "acc,pot,laser"
-    assert "--sensors" not in _vm_argv(build_parser().parse_args(["play", "x.log"]))
+    study = _vm_argv(build_parser().parse_args(["play", "x.log", "--sensors", "acc,pot"]))
+    assert study[study.index("--sensors") + 1] == "acc,pot"  # settled: the VM plays the same

@@ -166,6 +166,7 @@ class FakeGuest(VmRecorder):
     def __call__(self, command, **kw):
         from firmware_model.calibration import shipped_calibration
         from hil.cli import build_parser
+        from hil.config.laser_config import laser_firmware_from
         from hil.config.run_config import hil_config
         from hil.config.run_dir import new_run_dir, point_latest
         from hil.nodes.session import run_pair
@@ -174,7 +175,9 @@ class FakeGuest(VmRecorder):
         done = super().__call__(command, **kw)
         args = build_parser().parse_args(command[3:])
         assert args.finish == "caller" and args.vm == "never"
-        report, _ = run_pair(hil_config(args), calibration=shipped_calibration())
+        config = hil_config(args)  # the forwarded firmware: the laser design's by default
+        report, _ = run_pair(config, calibration=shipped_calibration(),
+                             laser=laser_firmware_from(args, config))
         run_dir = new_run_dir(Path(args.out), args.scenario)
         save_loop(run_dir, report=report, summary={
             "mode": "lockstep", "phases_s": {"start": 0.0, "loop": report.wall_s,
@@ -195,6 +198,7 @@ def test_porpoise_hil_takes_the_vm_and_finishes_on_the_host(bare_host, tmp_path,
     [cmd] = guest.commands
     assert cmd[:4] == [sys.executable, "-m", "hil", "hil"] and "--json" not in cmd
     assert cmd[cmd.index("--scenario") + 1] == "barcelona-straight"
+    assert cmd[cmd.index("--sensors") + 1] == "acc,pot,laser"  # the shipped design, settled
     summary = json.loads(capsys.readouterr().out)  # one JSON object: the host's
     assert summary["bit_identical_to_cosim"] is True
     phases = summary["phases_s"]

@@ -44,10 +44,13 @@ PAUSE_S = 3.0
 
 STARVED_ARGV = ("hil --interface socketcan --channel vcan0 --scenario barcelona-straight "
                 "--hold 0.5 --duration 0.3 --out $OUT/starved --timeout 1200 --finish caller "
-                "--log-rcvbuf 4096")
+                "--log-rcvbuf 4096 --sensors acc,pot")
 
 HIL_ARGV = ("hil --interface socketcan --channel vcan0 --scenario barcelona-straight "
-            "--hold 1.5 --duration 0.2 --out $OUT/hil --timeout 1200 --finish caller")
+            "--hold 1.5 --duration 0.2 --out $OUT/hil --timeout 1200 --finish caller "
+            "--sensors acc,pot")
+"""The study's design over vcan0 (the shipped laser design's runs: :data:`LASER_ARGV`,
+:data:`LASER_C_ARGV`)."""
 PYTHON_CAN_ARGV = (HIL_ARGV.replace("$OUT/hil ", "$OUT/hil-python-can ")
                    + " --frame-path python-can")
 """The same run on python-can's path: its log is compared with the raw path's, frame by
@@ -69,7 +72,8 @@ LASER_ECU_IMPLS = ("model",)
 """The ECU implementations the laser runs on the wire loops over vcan0 (one step each,
 :func:`laser_step`); the C ECU executable's laser run is :data:`LASER_C_ARGV`'s."""
 LASER_C_ARGV = (HIL_ARGV.replace("$OUT/hil ", "$OUT/hil-laser-c ")
-                + " --sensors acc,pot,laser --frame-path python-can --ecu-impl c")
+                .replace("--sensors acc,pot", "--sensors acc,pot,laser")
+                + " --frame-path python-can --ecu-impl c")
 """The laser run with the C ECU executable (``--laser``), the plant on python-can's path (the
 wire loops' laser is :data:`LASER_ARGV`'s)."""
 LASER_FAULTS_ON_VCAN = ("laser-frame-timeout", "laser-offset-jump")

@@ -45,6 +45,7 @@ from hil.cli import (
     vcan,
 )
 from hil.cli import hil as hil_command
+from hil.config.sensor_choice import settle_sensors
 from hil.errors import HilError
 from plant_sim.errors import PlantSimError
 
@@ -85,6 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     args = build_parser().parse_args(argv)
     try:
+        settle_sensors(args)
         return int(args.func(args))
     except (PlantSimError, FirmwareError, HilError) as exc:
         sys.stderr.write(f"porpoise {args.command}: error: {exc}\n")

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from firmware_model.tuning import SCHEDULE_GRID_KMH
-from hil.cli.options import add_schedule_grid
+from hil.cli.options import add_schedule_grid, add_sensors
 from hil.cli.output import add_json, emit, metrics_text
 
 if TYPE_CHECKING:
@@ -20,9 +20,8 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--method", choices=("zoh", "tustin"), default="zoh")
     p.add_argument("--out", help="write the JSON here (default: print a summary)")
     p.add_argument("--header", help="also write a C header here")
-    p.add_argument("--sensors", choices=("acc,pot", "acc,pot,laser"), default="acc,pot",
-                   help="acc,pot,laser: the laser firmware of `porpoise ecu --sensors "
-                        "acc,pot,laser` instead (its content JSON and the C ECU's header)")
+    add_sensors(p)  # acc,pot,laser: the laser firmware of `porpoise ecu` (its content
+    # JSON and the C ECU's header); acc,pot: the study's calibration, or its --schedule
     add_schedule_grid(p, help_text=(
         "build the speed schedule designed at these speeds instead (its JSON and C header; "
         f"the shipped one: {','.join(f'{v:g}' for v in SCHEDULE_GRID_KMH)})"))

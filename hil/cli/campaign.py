@@ -8,8 +8,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from firmware_model.tuning import IntegralSource, SensorSet
-from hil.cli.options import add_executor
+from firmware_model.tuning import IntegralSource
+from hil.cli.options import add_executor, add_sensors
 from hil.cli.output import add_json, emit, progress
 from hil.config.defaults import DEFAULT_HOLD_S, DEFAULT_SCENARIO
 
@@ -34,10 +34,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--hold", type=float, default=DEFAULT_HOLD_S,
                    help=f"hold at start speed [s] (default {DEFAULT_HOLD_S})")
     p.add_argument("--noise-scale", type=float, default=1.0, help="sensor noise multiplier")
-    p.add_argument("--sensors", choices=[s.value for s in SensorSet],
-                   default=SensorSet.ACC_POT.value,
-                   help="acc,pot: the shipped firmware (default); acc,pot,laser: the laser "
-                   "design's firmware (its fixed-point model)")
+    add_sensors(p)  # the firmware's fixed-point model, of the laser design or the study's
     p.add_argument("--vary-laser", action="append", metavar="NAME=HALF_WIDTH[,...]",
                    help="with the laser: its errors, e.g. offset_m=0.001,scale_error=0.01,"
                    "noise_factor=0.5 (the default)")

@@ -202,8 +202,8 @@ def firmware_argv(args: argparse.Namespace) -> list[str]:
     for name in ("calibration", "schedule"):
         if (value := getattr(args, name, None)) is not None:
             out += [f"--{name}", str(value)]
-    if getattr(args, "sensors", SensorSet.ACC_POT.value) != SensorSet.ACC_POT.value:
-        out += ["--sensors", args.sensors]  # the laser firmware
+    if getattr(args, "sensors", None) is not None:
+        out += ["--sensors", args.sensors]  # settled: the node runs the same firmware
     return out
 
 
@@ -261,12 +261,21 @@ def add_executor(g: argparse._ActionsContainer) -> None:
                    "--workers workers here (pip install 'porpoise-workbench[distributed]')")
 
 
-def add_sensors(g: argparse._ActionsContainer) -> None:
-    """``--sensors``: the study's two sensors, or with the ride-height laser."""
-    g.add_argument("--sensors", choices=[s.value for s in SensorSet],
-                   default=SensorSet.ACC_POT.value,
-                   help="acc,pot: the study's design (default); acc,pot,laser: the laser "
-                   "design with the ride-height laser (docs/laser.md; float or fixed, not C yet)")
+def add_sensors(g: argparse._ActionsContainer, *, from_log: bool = False) -> None:
+    """``--sensors``: the laser design (the shipped one) or the study's two sensors; left
+    out, :func:`hil.config.sensor_choice.settle_sensors` decides (``from_log``: as the
+    command's log says)."""
+    from hil.config.sensor_choice import FROM_LOG
+
+    default = ("the log's: acc,pot,laser when it has LaserHeight frames" if from_log else
+               "acc,pot,laser, or acc,pot with an option of the study's firmware alone "
+               "(--calibration, --schedule, ...)")
+    g.add_argument("--sensors", choices=[s.value for s in SensorSet], default=None,
+                   help="acc,pot,laser: the laser design with the ride-height laser, the "
+                   "shipped one (docs/laser.md); acc,pot: the study's design; default "
+                   + default)
+    if from_log:
+        g.set_defaults(**{FROM_LOG: True})
 
 
 def _declare_environment(g: argparse._ArgumentGroup) -> None:

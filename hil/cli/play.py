@@ -8,7 +8,6 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from firmware_model.tuning import SensorSet
 from hil.cli.options import SHIPPED_SCHEDULE, add_calibration, add_schedule, add_sensors
 from hil.cli.output import add_json, emit, metrics_text, progress
 from hil.cli.replay import LOG_HELP
@@ -44,7 +43,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--timeout", type=float, default=VM_TIMEOUT_S, help="VM run [s]")
     add_calibration(p)
     add_schedule(p)  # after LOG on the command line, or with its FILE
-    add_sensors(p)  # acc,pot,laser: a laser run's log, against the laser ECU
+    add_sensors(p, from_log=True)  # acc,pot,laser: a laser run's log, against the laser ECU
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -59,7 +58,7 @@ def _vm_argv(args: argparse.Namespace) -> list[str]:
     if args.schedule:
         out += ["--schedule"] + ([] if args.schedule == SHIPPED_SCHEDULE
                                  else [str(Path(args.schedule).resolve())])
-    if args.sensors != SensorSet.ACC_POT.value:
+    if args.sensors is not None:  # settled from the log: the VM plays the same firmware
         out += ["--sensors", args.sensors]
     return [*out, "--json"] if args.json else out
 

@@ -26,7 +26,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("log", help=LOG_HELP)
     add_calibration(p)
     add_schedule(p)  # after LOG on the command line, or with its FILE
-    add_sensors(p)  # acc,pot,laser: the laser firmware (a laser run's log)
+    add_sensors(p, from_log=True)  # acc,pot,laser: the laser firmware (a laser run's log)
     p.add_argument("--firmware", choices=("model", "c"), default="model",
                    help="the Python firmware model, or the C firmware (firmware/) frame by "
                    "frame")

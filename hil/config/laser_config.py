@@ -1,5 +1,8 @@
 """The laser firmware a command's options ask for (``--sensors acc,pot,laser``).
 
+A command left without ``--sensors`` runs the laser design, the shipped one, unless an
+option of the study's firmware alone says otherwise (:mod:`hil.config.sensor_choice`).
+
 The laser firmware builds its calibration from the laser design
 (:func:`hil.loop.laser_firmware.laser_firmware`), so ``--calibration`` and ``--schedule``
 are refused beside it, and a realtime run on the compiled loops
@@ -23,25 +26,16 @@ from typing import TYPE_CHECKING
 
 from firmware_model.tuning import SensorSet
 from hil.config.run_config import FirmwareOptionError
+from hil.config.sensor_choice import (
+    C_IMPLS,
+    IN_PROCESS_C,
+    PYTHON_CAN,
+    realtime_on_compiled_loops,
+)
 
 if TYPE_CHECKING:
     from hil.loop.laser_firmware import LaserFirmware
-    from hil.loop.simulation import SimConfig
-
-PYTHON_CAN = "python-can"
-"""python-can's frame path (:class:`hil.frames.port.FramePath`'s value): a realtime laser
-run's."""
-LOCKSTEP = "lockstep"
-"""The ``--mode`` whose compiled loops carry LaserHeight."""
-RAW_INTERFACES = ("socketcan", "fd")
-"""The ``--interface`` values whose buses a node moves on the raw socket with
-``--frame-path auto`` (:func:`hil.frames.port.open_port`; ``fd``: :mod:`hil.frames.fd_bus`)."""
-C_IMPLS = ("c", "c-exe")
-"""ECU implementations that are the C firmware (``--impl``, ``--ecu-impl``, ``--firmware``)."""
-IN_PROCESS_C = ("firmware",)
-"""The options whose C value is the in-process C receive path (:mod:`firmware_harness.ecu_node`,
-through the SIL binding), which has no laser: refused with the laser."""
-
+    from hil.loop.sim_config import SimConfig
 
 def wants_laser(args: argparse.Namespace) -> bool:
     """Whether ``args`` ask for the laser firmware (``--sensors acc,pot,laser``)."""
@@ -85,9 +79,8 @@ def check_laser_frame_path(args: argparse.Namespace) -> None:
     FirmwareOptionError
         A realtime laser run on another frame path than python-can's.
     """
-    path = getattr(args, "frame_path", PYTHON_CAN)
-    raw = path != PYTHON_CAN and getattr(args, "interface", None) in RAW_INTERFACES
-    if wants_laser(args) and getattr(args, "mode", LOCKSTEP) != LOCKSTEP and raw:
+    if wants_laser(args) and realtime_on_compiled_loops(args):
+        path = getattr(args, "frame_path", PYTHON_CAN)
         raise FirmwareOptionError(
             f"expected --frame-path {PYTHON_CAN} with --sensors acc,pot,laser --mode "
             f"{args.mode} (the compiled realtime loop does not send LaserHeight), got "
@@ -98,7 +91,7 @@ def default_laser_config() -> SimConfig:
     """The laser run whose firmware a command without run options builds (module
     docstring); its scenario does not enter the firmware."""
     from hil.config.defaults import DEFAULT_SCENARIO
-    from hil.loop.simulation import ControllerKind, SimConfig
+    from hil.loop.sim_config import ControllerKind, SimConfig
     from plant_sim.scenarios import parse_scenario
 
     return SimConfig(profile=parse_scenario(DEFAULT_SCENARIO), controller=ControllerKind.FIXED,
@@ -107,8 +100,11 @@ def default_laser_config() -> SimConfig:
 
 def laser_firmware_from(args: argparse.Namespace,
                         config: SimConfig | None = None) -> LaserFirmware | None:
-    """The laser firmware ``args`` ask for (of ``config``, default
-    :func:`default_laser_config`), or ``None`` without ``--sensors acc,pot,laser``.
+    """The laser firmware ``args`` ask for (of ``config``), or ``None`` without ``--sensors
+    acc,pot,laser``. Without ``config``: the shipped file, the firmware of
+    :func:`default_laser_config` (tests/test_laser_artefact.py checks the file's recipe is
+    that config's), read without building a run: a node that takes no run options (the ECU)
+    imports neither the simulator nor scipy (hil/not_imported.py).
 
     Raises
     ------
@@ -118,6 +114,6 @@ def laser_firmware_from(args: argparse.Namespace,
     if not wants_laser(args):
         return None
     check_laser_options(args)
-    from hil.loop.laser_firmware import laser_firmware
+    from hil.loop.laser_firmware import laser_firmware, shipped_laser
 
-    return laser_firmware(config or default_laser_config())
+    return shipped_laser()[1] if config is None else laser_firmware(config)
