@@ -199,17 +199,6 @@ def test_cli_json_lists_the_laser_faults(tmp_path, capsys):
     assert all(f["laser"]["readings"] > 0 for f in out["faults"])
 
 
-@pytest.mark.parametrize("ecu", ["c", "c-exe"])
-def test_the_laser_faults_are_refused_without_a_laser_path(ecu, tmp_path, capsys):
-    """The C ECUs' laser faults run on python-can's virtual bus (tests/test_faults_c_laser.py);
-    on vcan0 they run on the model ECU (tests/test_faults_vcan.py)."""
-    rc = main(["faults", "--only", "laser-dropout", "--ecu", ecu, "--interface", "socketcan",
-               "--channel", "vcan0", "--out", str(tmp_path)])
-    err = capsys.readouterr().err
-    assert rc == 2 and "the laser faults of a C ECU run on python-can's virtual bus" in err
-    assert err.count("\n") == 1
-
-
 def test_the_default_spec_of_every_laser_kind_parses_back():
     for kind in LASER_FAULTS:
         assert parse_fault(default_spec(kind).name) == default_spec(kind)

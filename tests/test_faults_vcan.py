@@ -48,21 +48,29 @@ def test_the_c_ecu_executable_survives_the_fault_with_the_model_ecus_verdict(vca
     assert {k: c_exe[k] for k in VERDICT} == {k: getattr(model, k) for k in VERDICT}
 
 
-def test_the_laser_faults_over_vcan0_are_judged_as_on_the_virtual_bus(vcan_session):
-    """The laser faults on the model ECU over vcan0 (LaserHeight through the kernel's CAN
-    stack), each verdict and laser count that of the same fault on the virtual bus here."""
-    from vcan_session import LASER_FAULTS_ON_VCAN
+@pytest.mark.parametrize("step,ecu,faults", [
+    ("faults-laser", "model", "LASER_FAULTS_ON_VCAN"),
+    ("faults-laser-c-exe", "c-exe", "LASER_FAULTS_C_EXE_ON_VCAN")])
+def test_the_laser_faults_over_vcan0_are_judged_as_on_the_virtual_bus(vcan_session, step, ecu,
+                                                                       faults):
+    """The laser faults over vcan0 (LaserHeight through the kernel's CAN stack) on the model
+    ECU and on the C ECU executable (its own socket, ``--laser``): each verdict and laser
+    count that of the same fault on the same ECU on the virtual bus here (the executable on
+    a socket pair: it reports EcuLaser every cycle, the model node every 100th)."""
+    import vcan_session as session
 
     from firmware_model.calibration import shipped_calibration
     from hil.faults.spec import parse_fault
     from hil.faults.suite import run_suite
 
-    rep = vcan_session.report("faults-laser")
-    assert (rep["interface"], rep["channel"], rep["survived"]) == ("socketcan", "vcan0", True)
-    assert [f["name"] for f in rep["faults"]] == list(LASER_FAULTS_ON_VCAN)
-    models = run_suite([parse_fault(f) for f in LASER_FAULTS_ON_VCAN],
+    names = list(getattr(session, faults))
+    rep = vcan_session.report(step)
+    assert (rep["interface"], rep["channel"], rep["ecu"], rep["survived"]) == (
+        "socketcan", "vcan0", ecu, True)
+    assert [f["name"] for f in rep["faults"]] == names
+    models = run_suite([parse_fault(f) for f in names],
                        calibration=shipped_calibration(), interface="virtual",
-                       channel="vcan-laser-model", log_dir=None)
+                       channel=f"vcan-laser-{ecu}", log_dir=None, ecu=ecu)
     assert all(m.laser for m in models)
     for got, model in zip(rep["faults"], models, strict=True):
         assert not got["problems"] and got["laser"]["readings"] > 0

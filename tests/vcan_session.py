@@ -80,6 +80,11 @@ LASER_FAULTS_ON_VCAN = ("laser-frame-timeout", "laser-offset-jump")
 """The laser faults run over vcan0: one of each kind of reaction the bus can change (frames
 lost and then out of sequence on the laser receiver: LASER-DEGRADED; readings refused as
 inputs: LASER-REFUSED), each judged as on the virtual bus."""
+LASER_FAULTS_C_EXE_ON_VCAN = ("laser-frame-timeout",)
+"""The laser fault run over vcan0 with the C ECU executable: the one whose reaction the bus
+makes (its own socket loses the frames, then takes them out of sequence); the rest of its
+laser faults are the firmware's rule, judged on a socket pair (tests/test_faults_c_laser.py).
+One fault: each costs minutes under emulation."""
 
 
 def laser_step(impl: str) -> tuple[str, str]:
@@ -114,6 +119,10 @@ STEPS: tuple[Step, ...] = (
     Step("faults-laser", "$PY -m hil faults --channel vcan0 "
          + " ".join(f"--only {f}" for f in LASER_FAULTS_ON_VCAN)
          + " --out $OUT/faults-laser --json --timeout 2400"),
+    # the laser faults with the C ECU executable on vcan0, its own socket (--laser)
+    Step("faults-laser-c-exe", "$PY -m hil faults --channel vcan0 --ecu c-exe "
+         + " ".join(f"--only {f}" for f in LASER_FAULTS_C_EXE_ON_VCAN)
+         + " --out $OUT/faults-laser-c-exe --json --timeout 2400"),
     # the same fault with the C ECU executable as its own process (hil/faults/external_ecu.py)
     Step("faults-c-exe", f"$PY -m hil faults --channel vcan0 --ecu c-exe --only {VCAN_FAULT} "
          "--out $OUT/faults-c-exe --json --timeout 1500"),

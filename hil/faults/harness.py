@@ -93,10 +93,10 @@ class _Receiver:
 class FaultHarness:
     """See the module docstring. A laser run (``config.sensor_set`` ``ACC_POT_LASER``) runs
     the laser ECU node on the laser firmware of ``config`` (``calibration`` then unused):
-    the model's on any bus (the harness's nodes take python-can's path everywhere), the C
-    receive path's (``ecu`` ``c``, :class:`firmware_harness.ecu_laser_node.CEcuLaserNode`) or the C
-    executable's (``c-exe``, its compiled-in laser firmware, which must be the run's) on
-    python-can's virtual bus."""
+    the model's, the C receive path's (``ecu`` ``c``,
+    :class:`firmware_harness.ecu_laser_node.CEcuLaserNode`) or the C executable's
+    (``c-exe``, its compiled-in laser firmware, which must be the run's), on any bus (the
+    harness's nodes take python-can's path everywhere; the executable its own socket)."""
 
     def __init__(self, config: SimConfig, *, calibration: Calibration, fault: FaultSpec | None,
                  interface: str = "virtual", channel: str = "porpoise-faults",
@@ -117,10 +117,6 @@ class FaultHarness:
         self._external: Counter[int] = Counter()  # what an ECU process sent (c-exe)
         self.laser: LaserFirmware | None = None
         if config.sensor_set is SensorSet.ACC_POT_LASER:
-            if ecu != "model" and interface != "virtual":
-                raise HilError(f"a laser run of the C ECU needs python-can's virtual bus (the "
-                               f"executable over a socket pair); got --ecu {ecu} on "
-                               f"{interface}")
             self.laser = laser_firmware(config)
             self.calibration = self.laser.calibration
         self._laser_msg = message(db, Frame.ECU_LASER)

@@ -16,10 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from firmware_model.discretise import ActuatorSpec
-from hil.errors import HilError
 from hil.faults.external_ecu import EXTERNAL_ECU, ExternalEcuError, check_external
-from hil.faults.laser import LASER_FAULTS, is_laser
-from hil.faults.spec import CATALOGUE, FaultKind, FaultSpec, default_spec, parse_fault
+from hil.faults.spec import CATALOGUE, FaultKind, FaultSpec, parse_fault
 from hil.faults.suite import FaultResult, run_suite
 
 
@@ -76,23 +74,6 @@ def _check_external(specs: list[FaultSpec] | None, *, interface: str,
     progress(f"C ECU: {c_ecu_executable()}")
 
 
-def _without_laser(specs: list[FaultSpec] | None, *, ecu: str, interface: str,
-                   progress: Callable[[str], None]) -> list[FaultSpec] | None:
-    """The laser faults run on the model ECU on either bus, and on the C ECUs (the C receive
-    path, the C executable on a socket pair) on python-can's virtual bus: refused when asked
-    for elsewhere, left out of the whole suite there (said so)."""
-    if ecu == "model" or interface == "virtual":
-        return specs
-    where = f"--ecu {ecu} on --interface {interface}"
-    if specs is None:
-        progress(f"the laser faults left out: {where} has no laser path yet")
-        return [default_spec(k) for k in FaultKind if k not in LASER_FAULTS]
-    if laser := [s.name for s in specs if is_laser(s)]:
-        raise HilError(f"{', '.join(laser)}: the laser faults of a C ECU run on python-can's "
-                       f"virtual bus; expected --interface virtual or --ecu model, got {where}")
-    return specs
-
-
 def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
                ) -> tuple[dict[str, Any], str] | int:
     """The suite (or the ``--only`` faults): the JSON report and the markdown table; an
@@ -108,7 +89,6 @@ def run_faults(args: argparse.Namespace, progress: Callable[[str], None]
         args.interface = "socketcan" if args.channel else "virtual"
     if args.ecu == EXTERNAL_ECU and specs is None:  # the whole suite: refused as it was
         _check_external(specs, interface=args.interface, progress=progress)
-    specs = _without_laser(specs, ecu=args.ecu, interface=args.interface, progress=progress)
     if args.ecu == EXTERNAL_ECU:
         _check_external(specs, interface=args.interface, progress=progress)
     channel = args.channel or ("vcan0" if args.interface == "socketcan"
