@@ -13,6 +13,7 @@ from importlib.resources import files
 
 import numpy as np
 import pytest
+from design_tolerance import CALIBRATION_COEFFICIENTS, calibration_disagreements
 
 from can_dbc import Frame, load_database
 from firmware_model.cal_layout import serialise
@@ -36,36 +37,11 @@ def fresh():
     return calibrate(design(), sensors=SensorSuite(), actuator=ActuatorSpec())
 
 
-# The observer's Riccati equation is badly conditioned (cond(Rd + D'QD) ~ 2.5e13: the
-# potentiometer's sigma of 1e-5 m gives Rd ~ 1e-10), so OpenBLAS's CPU-dependent kernels move
-# its gain by up to 3.6e-6 relative (measured: Haswell/Zen vs Prescott/Nehalem kernels of one
-# scipy build), which reaches the last digits of the integer b, bias and eta_max. A real
-# design change moves them by far more (sigma_pot +10 % moves the gain by ~5 %). So the
-# shipped integers must agree with a fresh design to REL_TOL, every other field exactly.
-REL_TOL = 1e-5
-LSB_SLACK = 2
-COEFFICIENT_FIELDS = ("a", "b", "bias", "ks", "ki", "u0", "ce", "e0", "eta_max")
-
-
-def _flat(value) -> list[int]:
-    return [int(v) for v in np.ravel(np.array(value, dtype=object))]
-
-
-def _disagreements(shipped, fresh) -> list[str]:
-    out = []
-    for name in COEFFICIENT_FIELDS:
-        for i, (s, f) in enumerate(zip(_flat(getattr(shipped, name)),
-                                       _flat(getattr(fresh, name)), strict=True)):
-            if abs(s - f) > REL_TOL * abs(f) + LSB_SLACK:
-                out.append(f"{name}[{i}]: shipped {s}, fresh {f}")
-    return out
-
-
 def test_shipped_calibration_is_what_the_design_produces(fresh):
     shipped = shipped_calibration()
-    rest = {k: v for k, v in vars(shipped).items() if k not in COEFFICIENT_FIELDS}
-    assert rest == {k: v for k, v in vars(fresh).items() if k not in COEFFICIENT_FIELDS}
-    assert _disagreements(shipped, fresh) == [], \
+    rest = {k: v for k, v in vars(shipped).items() if k not in CALIBRATION_COEFFICIENTS}
+    assert rest == {k: v for k, v in vars(fresh).items() if k not in CALIBRATION_COEFFICIENTS}
+    assert calibration_disagreements(shipped, fresh) == [], \
         "design changed: regenerate with `porpoise calibrate` (docstring)"
     assert (DATA / "calibration.json").read_text() == shipped.to_json()
     assert (DATA / "porpoise_calibration.h").read_text() == c_header(shipped)
@@ -76,7 +52,7 @@ def test_the_regeneration_check_sees_a_real_design_change():
 
     changed = calibrate(design(DesignInputs(observer=ObserverTuning(sigma_pot_m=1.1e-5))),
                         sensors=SensorSuite(), actuator=ActuatorSpec())
-    assert _disagreements(shipped_calibration(), changed)
+    assert calibration_disagreements(shipped_calibration(), changed)
 
 
 def test_json_round_trip_and_hash(tmp_path, fresh):

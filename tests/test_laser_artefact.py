@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+from design_tolerance import calibration_disagreements, laser_disagreements
 
 from firmware_model.calibration import CalibrationError
 from hil.config.laser_config import default_laser_config
@@ -20,13 +21,14 @@ DEFAULT = default_laser_config()
 
 
 def test_the_shipped_file_is_what_the_laser_design_produces_here():
-    """Fails when the design changed: regenerate with ``porpoise calibrate --sensors
+    """Fails when the design changed (beyond what another BLAS kernel moves:
+    tests/design_tolerance.py): regenerate with ``porpoise calibrate --sensors
     acc,pot,laser --out firmware_model/data/laser_firmware.json`` (and ``--header``)."""
     made_for, shipped = shipped_artefact()
     assert made_for == recipe(DEFAULT)
-    built = build_laser_firmware(DEFAULT)
-    assert built.content_hash == shipped.content_hash
-    assert built.calibration == shipped.calibration
+    built = build_laser_firmware(DEFAULT)  # this machine's BLAS: its last digits may differ
+    assert calibration_disagreements(shipped.calibration, built.calibration) == []
+    assert laser_disagreements(shipped.laser, built.laser) == []
 
 
 def test_the_default_run_runs_the_file_and_its_integers_round_trip(tmp_path):

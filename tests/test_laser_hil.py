@@ -17,7 +17,7 @@ from hil.errors import HilError
 from hil.frames.acceptance import Verdict
 from hil.frames.codec import LASER_SIZE, LaserStatus, Rejection, loop_codec
 from hil.frames.null_bus import NullBus
-from hil.loop.laser_firmware import laser_firmware
+from hil.loop.laser_firmware import build_laser_firmware, laser_firmware
 from hil.loop.laser_loop import NOT_DELIVERED
 from hil.loop.simulation import ControllerKind, SimConfig
 from hil.nodes.ecu import EcuNode
@@ -85,7 +85,8 @@ def test_the_laser_firmware_is_the_cosimulations_and_its_hash_covers_the_laser_p
 
     assert FIRMWARE.calibration.hash32 != FIRMWARE.hash32
     other = laser_firmware(_config(laser=LaserSpec(latency_samples=20)))
-    assert other.calibration.content_hash == FIRMWARE.calibration.content_hash
+    here = build_laser_firmware(_config())  # both designed on this machine's BLAS
+    assert other.calibration.content_hash == here.calibration.content_hash
     assert other.hash32 != FIRMWARE.hash32  # only the laser path differs
     with pytest.raises(HilError, match="expected a run with the laser"):
         laser_firmware(replace(_config(), sensor_set=SensorSet.ACC_POT))

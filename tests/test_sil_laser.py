@@ -5,8 +5,8 @@ the table's refusal cases hold, and the cached tables are the designed ones."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
+from design_tolerance import calibration_disagreements, laser_disagreements
 
 from firmware_harness.sil_laser import compare_trial, laser_tables, model_results
 from firmware_harness.sil_laser_refusals import laser_refusal_comparison
@@ -30,10 +30,11 @@ def _degraded_ever(name):
 
 
 def test_the_cached_tables_are_the_laser_design_s():
+    """The tables are the shipped file's; the design run here agrees with them to what
+    another BLAS kernel moves (tests/design_tolerance.py)."""
     _, cal, _, lk = designed_tables()
-    assert CAL.content_hash == cal.content_hash
-    for field, value in lk._asdict().items():
-        assert np.array_equal(np.asarray(getattr(LK, field)), np.asarray(value)), field
+    assert calibration_disagreements(CAL, cal) == []
+    assert laser_disagreements(LK, lk) == []
 
 
 @pytest.mark.parametrize("source", ["from_laser", "on_estimate"])
