@@ -11,7 +11,7 @@ import json
 from importlib.resources import files
 
 import pytest
-from test_calibration import _disagreements
+from design_tolerance import CALIBRATION_COEFFICIENTS, disagreements
 
 from firmware_model.calibration import CalibrationError
 from firmware_model.schedule import design_schedule
@@ -34,7 +34,7 @@ def fresh():
 
 
 def test_the_shipped_schedule_is_what_the_design_produces(fresh):
-    """Every point as the shipped calibration is held to (test_calibration's REL_TOL: the
+    """Every point as the shipped calibration is held to (tests/design_tolerance.py's REL_TOL: the
     observer's Riccati solution differs in its last digits between BLAS kernels)."""
     shipped = shipped_schedule()
     assert shipped.speeds == fresh.speeds
@@ -42,7 +42,8 @@ def test_the_shipped_schedule_is_what_the_design_produces(fresh):
     for s, f in zip(shipped.points, fresh.points, strict=True):
         assert {k: v for k, v in vars(s).items() if k not in fixed} == \
             {k: v for k, v in vars(f).items() if k not in fixed}
-        assert _disagreements(s, f) == [], "design changed: regenerate (module docstring)"
+        assert disagreements(s, f, CALIBRATION_COEFFICIENTS) == [], \
+            "design changed: regenerate (module docstring)"
     assert (DATA / "schedule.json").read_text() == schedule_json(shipped)
     assert (DATA / "porpoise_schedule.h").read_text() == c_schedule_header(shipped)
 
