@@ -85,3 +85,21 @@ def test_a_log_that_cannot_be_read_is_an_error_of_the_command(tmp_path, capsys):
     assert main(["replay", str(tmp_path / "missing.log")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "missing.log" in err[0]
+
+
+def test_a_command_line_parsed_without_main_is_settled_where_it_is_read():
+    """A run's finish parses its own command line (tests/vcan_session.py's finish on the
+    host): the run's config, the laser decision and the nodes' options settle it alike."""
+    from firmware_model.tuning import SensorSet
+    from hil.cli.options import firmware_argv
+    from hil.config.laser_config import wants_laser
+    from hil.config.run_config import hil_config
+
+    for argv, want in ((["hil"], SensorSet.ACC_POT_LASER),
+                       (["hil", "--schedule"], SensorSet.ACC_POT),
+                       (["hil", "--sensors", STUDY], SensorSet.ACC_POT)):
+        parse = build_parser().parse_args
+        assert hil_config(parse(argv)).sensor_set is want
+        assert wants_laser(parse(argv)) is (want is SensorSet.ACC_POT_LASER)
+        out = firmware_argv(parse(argv))
+        assert out[out.index("--sensors") + 1] == want.value

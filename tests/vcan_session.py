@@ -76,15 +76,16 @@ LASER_C_ARGV = (HIL_ARGV.replace("$OUT/hil ", "$OUT/hil-laser-c ")
                 + " --frame-path python-can --ecu-impl c")
 """The laser run with the C ECU executable (``--laser``), the plant on python-can's path (the
 wire loops' laser is :data:`LASER_ARGV`'s)."""
-LASER_FAULTS_ON_VCAN = ("laser-frame-timeout", "laser-offset-jump")
-"""The laser faults run over vcan0: one of each kind of reaction the bus can change (frames
-lost and then out of sequence on the laser receiver: LASER-DEGRADED; readings refused as
-inputs: LASER-REFUSED), each judged as on the virtual bus."""
+LASER_FAULTS_ON_VCAN = ("laser-offset-jump",)
+"""The laser fault run over vcan0 on the model ECU: readings refused as inputs
+(LASER-DEGRADED by refusals, EcuLaser's refusal count over vcan0), judged as on the virtual
+bus. With :data:`LASER_FAULTS_C_EXE_ON_VCAN` each kind of reaction the bus can change runs
+over vcan0 once, on one of the two ECUs: each fault costs minutes under emulation, and every
+laser fault runs on every ECU on the virtual bus (tests/test_faults_laser.py,
+tests/test_faults_c_laser.py)."""
 LASER_FAULTS_C_EXE_ON_VCAN = ("laser-frame-timeout",)
 """The laser fault run over vcan0 with the C ECU executable: the one whose reaction the bus
-makes (its own socket loses the frames, then takes them out of sequence); the rest of its
-laser faults are the firmware's rule, judged on a socket pair (tests/test_faults_c_laser.py).
-One fault: each costs minutes under emulation."""
+makes (its own socket loses the frames, then takes them out of sequence)."""
 
 
 def laser_step(impl: str) -> tuple[str, str]:

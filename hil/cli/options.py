@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 
 from firmware_model.tuning import V_STAR_MPS, LqiTuning, ObserverTuning, SensorSet
 from hil.config.defaults import DEFAULT_DURATION_S, DEFAULT_HOLD_S, DEFAULT_SCENARIO
+from hil.config.sensor_choice import FROM_LOG, sensors_of
 from hil.errors import HilError
 
 if TYPE_CHECKING:
@@ -202,8 +203,8 @@ def firmware_argv(args: argparse.Namespace) -> list[str]:
     for name in ("calibration", "schedule"):
         if (value := getattr(args, name, None)) is not None:
             out += [f"--{name}", str(value)]
-    if getattr(args, "sensors", None) is not None:
-        out += ["--sensors", args.sensors]  # settled: the node runs the same firmware
+    if hasattr(args, "sensors"):  # settled: the node runs the same firmware
+        out += ["--sensors", sensors_of(args).value]
     return out
 
 
@@ -265,8 +266,6 @@ def add_sensors(g: argparse._ActionsContainer, *, from_log: bool = False) -> Non
     """``--sensors``: the laser design (the shipped one) or the study's two sensors; left
     out, :func:`hil.config.sensor_choice.settle_sensors` decides (``from_log``: as the
     command's log says)."""
-    from hil.config.sensor_choice import FROM_LOG
-
     default = ("the log's: acc,pot,laser when it has LaserHeight frames" if from_log else
                "acc,pot,laser, or acc,pot with an option of the study's firmware alone "
                "(--calibration, --schedule, ...)")

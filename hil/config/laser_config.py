@@ -31,6 +31,7 @@ from hil.config.sensor_choice import (
     IN_PROCESS_C,
     PYTHON_CAN,
     realtime_on_compiled_loops,
+    sensors_of,
 )
 
 if TYPE_CHECKING:
@@ -39,7 +40,7 @@ if TYPE_CHECKING:
 
 def wants_laser(args: argparse.Namespace) -> bool:
     """Whether ``args`` ask for the laser firmware (``--sensors acc,pot,laser``)."""
-    return getattr(args, "sensors", SensorSet.ACC_POT.value) == SensorSet.ACC_POT_LASER.value
+    return sensors_of(args) is SensorSet.ACC_POT_LASER
 
 
 def check_laser_options(args: argparse.Namespace) -> None:

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from firmware_model.calibration import Calibration, load_calibration, shipped_calibration
 from firmware_model.design import DesignInputs, LqiTuning, ObserverTuning
+from hil.config.sensor_choice import sensors_of
 from hil.errors import HilError, SimulationError
 
 if TYPE_CHECKING:
@@ -131,7 +132,6 @@ def sim_config(args: argparse.Namespace, *, closed_loop: bool,
     SimulationError
         ``--duration`` is not a positive number of seconds.
     """
-    from firmware_model.tuning import SensorSet
     from hil.loop.simulation import ControllerKind, SimConfig, StartUp
     from plant_sim.scenarios import parse_scenario
     from plant_sim.sensors import AccelerometerSpec, SensorSuite
@@ -149,5 +149,5 @@ def sim_config(args: argparse.Namespace, *, closed_loop: bool,
         delay_samples=args.delay, ref_raise_m=args.ref_raise, sensors=sensors,
         design_inputs=design or design_inputs(args), controller=ControllerKind(args.controller),
         startup=StartUp(args.startup), schedule_kmh=schedule_kmh,
-        sensor_set=SensorSet(getattr(args, "sensors", SensorSet.ACC_POT.value)), **optional,
+        sensor_set=sensors_of(args), **optional,
     )

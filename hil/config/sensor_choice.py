@@ -53,6 +53,14 @@ def settle_sensors(args: argparse.Namespace) -> None:
         args.sensors = default_sensors(args).value
 
 
+def sensors_of(args: argparse.Namespace) -> SensorSet:
+    """The sensor set ``args`` run, settling ``--sensors`` first (:func:`settle_sensors`: a
+    command line parsed without :func:`hil.cli.main`, as a run's finish parses its own, left
+    it out); the study's for a command without the option."""
+    settle_sensors(args)
+    return SensorSet(getattr(args, "sensors", SensorSet.ACC_POT.value))
+
+
 def default_sensors(args: argparse.Namespace) -> SensorSet:
     """The sensor set of a command left without ``--sensors`` (module docstring)."""
     if getattr(args, FROM_LOG, False):
