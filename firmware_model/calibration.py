@@ -286,8 +286,9 @@ def load_calibration(path: Path) -> Calibration:
 
 
 SHIPPED = "calibration.json"
-"""The calibration shipped in ``firmware_model/data``, built by ``porpoise calibrate`` from the
-study's design; ``tests/test_calibration.py`` fails if the design no longer produces it."""
+"""The calibration shipped in ``firmware_model/data``, built by ``porpoise calibrate
+--sensors acc,pot`` from the study's design; ``tests/test_calibration.py`` fails if the
+design no longer produces it."""
 
 
 def shipped_calibration() -> Calibration:

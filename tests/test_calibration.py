@@ -1,7 +1,7 @@
 """The calibration artefact: golden file, integrity, C header, agreement with the DBC.
 
 Regenerate the shipped files when the design changes on purpose:
-``porpoise calibrate --out firmware_model/data/calibration.json
+``porpoise calibrate --sensors acc,pot --out firmware_model/data/calibration.json
 --header firmware_model/data/porpoise_calibration.h``.
 """
 
@@ -42,7 +42,7 @@ def test_shipped_calibration_is_what_the_design_produces(fresh):
     rest = {k: v for k, v in vars(shipped).items() if k not in CALIBRATION_COEFFICIENTS}
     assert rest == {k: v for k, v in vars(fresh).items() if k not in CALIBRATION_COEFFICIENTS}
     assert calibration_disagreements(shipped, fresh) == [], \
-        "design changed: regenerate with `porpoise calibrate` (docstring)"
+        "design changed: regenerate with `porpoise calibrate --sensors acc,pot` (docstring)"
     assert (DATA / "calibration.json").read_text() == shipped.to_json()
     assert (DATA / "porpoise_calibration.h").read_text() == c_header(shipped)
 
