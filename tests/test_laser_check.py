@@ -15,7 +15,14 @@ from hypothesis import strategies as st
 from firmware_model.design import design
 from firmware_model.laser_error_bound import entry_peaks, lifted_l1
 from firmware_model.laser_error_system import LaserErrorSystem
-from hil.checks.laser_fixed_float import comparison_config, laser_fixed_vs_float
+from hil.checks.laser_fixed_float import (
+    STEADY_LABEL,
+    STEADY_SCENARIO,
+    comparison_config,
+    laser_fixed_vs_float,
+    laser_reference,
+    laser_row,
+)
 from hil.checks.laser_runs import laser_runs, laser_tables_of
 from hil.cli import main
 from hil.loop.simulation import ControllerKind, simulate
@@ -148,3 +155,29 @@ def test_check_laser_exits_1_when_a_check_fails(capsys, monkeypatch):
                         lambda tables: {**real(tables), "proved": False})
     assert main(["check", "--sensors", "acc,pot,laser", "--no-sim"]) == 1
     assert "NOT PROVED" in capsys.readouterr().out
+
+
+def test_porpoise_check_with_its_runs_exits_0_on_what_ships(capsys):
+    """``porpoise check`` as ``make check`` runs it (the shipped laser design, every run of
+    the comparison, the steady one among them): every part passes."""
+    assert main(["check", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    f = rep["fixed_vs_float"]
+    assert rep["sensors"] == "acc,pot,laser" and rep["passed"] and all(f["checks"].values())
+    assert [r["scenario"] for r in f["scenarios"]][-1] == STEADY_LABEL
+
+
+def test_the_steady_run_keeps_the_texture_a_laser_without_it_is_stuck():
+    """Without the track's texture a laser over a steady floor repeats its count: the stuck
+    detector refuses the readings, each loop at its own, and the run is not covered (before
+    the steady run kept the texture, ``porpoise check`` exited 1 on this)."""
+    ref = laser_reference(CTRL, comparison_config(SHORT[0], noise=1.0, duration_s=None))
+    bare = comparison_config(STEADY_SCENARIO, noise=0.0, duration_s=2.0)
+    assert bare.laser.texture_rms_m == 0.0
+    row = laser_row("bare", bare, ref)
+    assert not row["covered"]
+    kept = comparison_config(STEADY_SCENARIO, noise=0.0, duration_s=2.0, texture=1.0)
+    assert kept.laser.noise_scale == 0.0 and kept.sensors.noise_scale == 0.0
+    row = laser_row("kept", kept, ref)
+    assert row["covered"]
+    assert row["rounding"]["height_deviation_m"] <= row["rounding"]["height_bound_m"]

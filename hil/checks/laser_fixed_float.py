@@ -49,19 +49,27 @@ from plant_sim.sensors import SensorSuite
 COMPARISON_SCENARIOS = ("max-accel", "barcelona-straight", "baku-straight")
 """The two-sensor check's scenarios (:mod:`hil.checks.firmware_checks`)."""
 STEADY_SCENARIO, STEADY_DURATION_S = "const:250", 10.0
+STEADY_LABEL = f"{STEADY_SCENARIO}, no sensor noise"
+"""The steady run: the accelerometer's, the potentiometer's and the laser's own noise off, so
+that rounding is what the deviation shows; the track's texture under the laser (the
+surface, not the sensor) stays: with none, a laser over a steady floor repeats its count and
+the firmware's stuck detector (8 equal counts) rightly refuses it, each loop at other
+readings, and the run is not the periodic system the bound is for."""
 DROPOUT_RATE_HZ = 0.0
 """The comparison's laser has no random dropouts (module docstring)."""
 
 
-def comparison_config(name: str, *, noise: float, duration_s: float | None) -> SimConfig:
-    """A laser run of the comparison (the laser's own noise and texture scaled by
-    ``noise`` as the two sensors' are)."""
+def comparison_config(name: str, *, noise: float, duration_s: float | None,
+                      texture: float | None = None) -> SimConfig:
+    """A laser run of the comparison: the three sensors' noise scaled by ``noise``, the
+    track's texture under the laser by ``texture`` (default ``noise``)."""
     base = SimConfig(profile=parse_scenario(name), controller=ControllerKind.FLOAT,
                      duration_s=duration_s, sensors=SensorSuite(noise_scale=noise),
                      sensor_set=SensorSet.ACC_POT_LASER)
+    texture = noise if texture is None else texture
     laser = dataclasses.replace(base.laser, dropout_rate_hz=DROPOUT_RATE_HZ,
                                 noise_scale=base.laser.noise_scale * noise,
-                                texture_rms_m=base.laser.texture_rms_m * noise)
+                                texture_rms_m=base.laser.texture_rms_m * texture)
     return dataclasses.replace(base, laser=laser)
 
 
@@ -176,19 +184,19 @@ def laser_fixed_vs_float(ctrl: ControllerDesign, *,
                          scenarios: tuple[str, ...] = COMPARISON_SCENARIOS,
                          steady: bool = True) -> dict[str, Any]:
     """The comparison over ``scenarios`` (with noise) and, with ``steady``, the 250 km/h run
-    without noise; ``passed`` when every run is covered and within both bounds and no
-    store saturated."""
-    cases: list[tuple[str, str, float, float | None]] = [(name, name, 1.0, None)
-                                                          for name in scenarios]
+    without sensor noise (:data:`STEADY_LABEL`); ``passed`` when every run is covered and
+    within both bounds and no store saturated."""
+    cases = [(name, comparison_config(name, noise=1.0, duration_s=None)) for name in scenarios]
     if steady:
-        cases.append((f"{STEADY_SCENARIO}, no noise", STEADY_SCENARIO, 0.0, STEADY_DURATION_S))
-    ref = laser_reference(ctrl, comparison_config(cases[0][1], noise=1.0, duration_s=None))
+        cases.append((STEADY_LABEL, comparison_config(
+            STEADY_SCENARIO, noise=0.0, duration_s=STEADY_DURATION_S, texture=1.0)))
+    first = scenarios[0] if scenarios else STEADY_SCENARIO
+    ref = laser_reference(ctrl, comparison_config(first, noise=1.0, duration_s=None))
     rows = []
-    for label, name, noise, duration in cases:
+    for label, config in cases:
         if progress:
             progress(f"laser fixed vs float: {label}")
-        rows.append(laser_row(label, comparison_config(name, noise=noise, duration_s=duration),
-                              ref, firmware=firmware))
+        rows.append(laser_row(label, config, ref, firmware=firmware))
     checks = {
         "rounding_height": all(r["rounding"]["height_deviation_m"]
                                <= r["rounding"]["height_bound_m"] for r in rows),
