@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 import pytest
+from vcan_session import LASER_FAULTS_C_EXE_ON_VCAN, LASER_FAULTS_ON_VCAN
 
 pytestmark = pytest.mark.vcan
 
@@ -49,21 +50,19 @@ def test_the_c_ecu_executable_survives_the_fault_with_the_model_ecus_verdict(vca
 
 
 @pytest.mark.parametrize("step,ecu,faults", [
-    ("faults-laser", "model", "LASER_FAULTS_ON_VCAN"),
-    ("faults-laser-c-exe", "c-exe", "LASER_FAULTS_C_EXE_ON_VCAN")])
+    ("faults-laser", "model", LASER_FAULTS_ON_VCAN),
+    ("faults-laser-c-exe", "c-exe", LASER_FAULTS_C_EXE_ON_VCAN)])
 def test_the_laser_faults_over_vcan0_are_judged_as_on_the_virtual_bus(vcan_session, step, ecu,
                                                                        faults):
     """The laser faults over vcan0 (LaserHeight through the kernel's CAN stack) on the model
     ECU and on the C ECU executable (its own socket, ``--laser``): each verdict and laser
     count that of the same fault on the same ECU on the virtual bus here (the executable on
     a socket pair: it reports EcuLaser every cycle, the model node every 100th)."""
-    import vcan_session as session
-
     from firmware_model.calibration import shipped_calibration
     from hil.faults.spec import parse_fault
     from hil.faults.suite import run_suite
 
-    names = list(getattr(session, faults))
+    names = list(faults)
     rep = vcan_session.report(step)
     assert (rep["interface"], rep["channel"], rep["ecu"], rep["survived"]) == (
         "socketcan", "vcan0", ecu, True)
