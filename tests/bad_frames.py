@@ -18,12 +18,22 @@ CODEC = loop_codec()
 OTHER_NODE_ID = message(load_database(), Frame.PLANT_TRUTH).frame_id
 UNKNOWN_ID = 0x123  # in no frame of the DBC
 
-KINDS = ("", "dlc", "crc", "extended", "remote", "error", "fd", "unknown", "other-node")
-"""``""``: a good frame; each other kind is one way a frame is refused or ignored."""
+KINDS = ("", "dlc", "crc", "extended", "remote", "error", "fd", "unknown", "other-node",
+         "other-node-dlc", "other-node-extended", "other-node-remote", "other-node-fd")
+"""``""``: a good frame; each other kind is one way a frame is refused or ignored (the
+``other-node-*`` kinds: the other node's identifier with a short payload, or with a flag that
+makes it a frame of no node: the ECU's wire loop skips only the classical ones)."""
 
 
 def sensor_frame(k: int, kind: str = "") -> can.Message:
     """Cycle ``k``'s SensorData frame (counter ``k`` mod 15), made bad as ``kind`` says."""
+    if kind.startswith("other-node"):  # the other node's identifier, with the kind after it
+        flag = kind.removeprefix("other-node").removeprefix("-")
+        if flag not in ("", "dlc", "extended", "remote", "fd"):
+            raise ValueError(f"expected one of {KINDS}, got {kind!r}")
+        msg = sensor_frame(k, flag)
+        msg.arbitration_id = OTHER_NODE_ID
+        return msg
     data = CODEC.encode_sensor(counter=k % 15, cycle=k, acc=120 + 3 * k, pot=3000 + k)
     kw: dict[str, Any] = {"arbitration_id": CODEC.sensor_id, "is_extended_id": False,
                           "data": data}
@@ -41,8 +51,6 @@ def sensor_frame(k: int, kind: str = "") -> can.Message:
         kw.update(is_fd=True, data=bytes(data) + bytes(8))
     elif kind == "unknown":
         kw["arbitration_id"] = UNKNOWN_ID
-    elif kind == "other-node":
-        kw["arbitration_id"] = OTHER_NODE_ID
     elif kind:
         raise ValueError(f"expected one of {KINDS}, got {kind!r}")
     return can.Message(**kw)

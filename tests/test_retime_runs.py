@@ -73,8 +73,12 @@ def test_a_retimed_lockstep_log_has_exact_periods(lockstep, retimed):
         named = [msg.decode(bytes(m.data))[signal] for m in by_id(new, frame)]
         at = [(t - t0) // 100 for t in us(by_id(new, frame))]
         assert at == named, frame
-        periods = set(np.diff(us(by_id(new, frame))))  # rank 1 or 2 after the SensorData
-        assert periods <= {100, 99, 101} if frame is Frame.ACTUATOR_CMD else {1000, 999, 1001}
+        # rank 1 to 3 after the SensorData: before the answer or the PlantTruth may come the
+        # other one and the EcuStatus that followed the previous answer (its ECU thread
+        # raced past by the plant's, as on a real bus), so each period is within +-2 us
+        periods = set(np.diff(us(by_id(new, frame))))
+        nominal = 100 if frame is Frame.ACTUATOR_CMD else 1000
+        assert periods <= set(range(nominal - 2, nominal + 3)), frame
     last = max(i for i, m in enumerate(new) if m.arbitration_id == CODEC.sensor_id)
     tail = len(new) - 1 - last  # the last answer, STOP, EcuStatus: 1 us apart
     assert round(retimed[1].span_after_s * 1e6) == 2 * 100 + sensors[-1] - t0 + tail

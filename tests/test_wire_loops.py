@@ -22,7 +22,7 @@ from wire_runs import python_can_run, raw_run
 
 from firmware_model.calibration import shipped_calibration
 from firmware_model.schedule_artefact import shipped_schedule
-from hil.frames.codec import loop_codec
+from hil.frames.codec import Rejection, loop_codec
 from hil.frames.port import BusPort, FramePath, open_port
 from hil.loop.simulation import ControllerKind, SimConfig, held_speed
 from hil.nodes.ecu import EcuNode
@@ -128,3 +128,97 @@ def test_each_bad_frame_kind_alone_between_good_ones(kind):
     got, got_sent = wire_ecu(frames)
     assert got_sent == ref_sent and got.sensor_rx.rejected == ref.sensor_rx.rejected
     assert got.stats.ignored == ref.stats.ignored
+
+
+def test_the_wire_loop_skips_other_nodes_frames_and_sends_its_status_without_python():
+    """PlantTruth (another node's frame) between SensorData frames is counted and skipped in
+    compiled code, and the EcuStatus due every 2nd answer here is sent by the loop itself
+    (the bytes cantools encodes for the node's state): the loop returns only at a frame of no
+    node (an unknown identifier), with every sensor frame answered."""
+    import socket
+
+    from can.interfaces.socketcan.socketcan import build_can_frame
+
+    from can_dbc import Frame, load_database
+    from can_dbc.database import message
+    from hil.frames.null_bus import NullBus
+    from hil.frames.raw_port import RawPort
+    from hil.tasks.ecu_wire import EcuWireStatus
+
+    status_msg = message(load_database(), Frame.ECU_STATUS)
+    frames = [sensor_frame(0), sensor_frame(1, "other-node"), sensor_frame(1),
+              sensor_frame(2, "other-node"), sensor_frame(2, "other-node"), sensor_frame(2),
+              sensor_frame(3)]
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    with a, b:
+        ecu = EcuNode(bus=NullBus(keep_sent=False), calibration=CAL, use_port=RawPort(sock=b))
+        ecu.reset()
+        a.recv(72)  # its CalibrationId
+        ecu.sensor_rx.rejected[Rejection.BAD_CRC] = 4097  # wraps to 1 in its 12 bits
+        for m in [*frames, sensor_frame(4, "unknown")]:
+            a.send(build_can_frame(m))
+        wire = ecu._wire
+        assert wire is not None
+        ecu._sync_rej()
+        status, _, answered = wire(b.fileno(), *ecu._wire_args(), CODEC.sensor_id,
+                                   ecu._wire_rx, ecu._wire_tx, *ecu._report_args(), 0, 2, 0)
+        assert (EcuWireStatus(status), answered, int(ecu._skipped[0])) == (
+            EcuWireStatus.OTHER, 4, 3)
+        a.setblocking(False)
+        out = list(iter(lambda: _recv(a), None))
+    ids = [int.from_bytes(f[:4], "little") for f in out]
+    assert ids == [CODEC.actuator_id, CODEC.actuator_id, status_msg.frame_id] * 2
+    assert status_msg.decode(out[-1][8:16], decode_choices=False) == {
+        "EcuStatus_State": ecu.state.value, "EcuStatus_Saturated": 0,
+        "EcuStatus_LastFault": 0, "EcuStatus_FaultCount": 0, "EcuStatus_RejBadCrc": 1,
+        "EcuStatus_RejBadDlc": 0, "EcuStatus_RejUnknownId": 0, "EcuStatus_RejWrongSeq": 0}
+    assert list(ecu._skip_ids) == sorted(ecu.acceptance.other_node_ids())
+    assert CODEC.sensor_id not in ecu._skip_ids
+
+
+def _recv(sock) -> bytes | None:
+    try:
+        return sock.recv(72)
+    except BlockingIOError:
+        return None
+
+
+@pytest.mark.parametrize("kinds", [("", "other-node", "", "crc", "", "unknown", "")])
+def test_a_busy_polling_ecu_answers_as_the_blocking_one(kinds):
+    """``busy_poll``: the wire loop polls its socket (no blocking read); it answers, counts
+    and refuses every frame as python-can's path does."""
+    frames = [sensor_frame(k, kind) for k, kind in enumerate(kinds)]
+    ref, ref_sent = python_can_ecu(frames)
+    got, got_sent = wire_ecu(frames, make=lambda bus, port: EcuNode(
+        bus=bus, calibration=CAL, use_port=port, busy_poll=True))
+    assert got.busy_poll and got_sent == ref_sent
+    assert got.sensor_rx.rejected == ref.sensor_rx.rejected
+    for name in ("cycles", "frames_received", "ignored"):
+        assert getattr(got.stats, name) == getattr(ref.stats, name), name
+
+
+def test_the_spinning_read_gives_up_after_its_timeout():
+    import socket
+    import time
+
+    from hil.frames.wire_clock import wire_spin_read
+
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    with a, b:
+        buf = np.zeros(16, dtype=np.uint8)
+        wire_spin_read(b.fileno(), buf, 1)  # compiled before it is timed
+        t0 = time.perf_counter()
+        assert wire_spin_read(b.fileno(), buf, 20_000_000) == -1
+        assert time.perf_counter() - t0 >= 0.02
+        a.send(bytes(range(16)))
+        assert wire_spin_read(b.fileno(), buf, 20_000_000) == 16
+        assert list(buf) == list(range(16))
+
+
+def test_the_c_ecu_refuses_busy_poll_with_one_line(capsys):
+    from hil.cli import main
+
+    assert main(["ecu", "--impl", "c", "--busy-poll", "--interface", "virtual",
+                 "--channel", "x"]) == 2
+    err = capsys.readouterr().err
+    assert "--busy-poll: expected --impl model" in err and "Traceback" not in err

@@ -229,7 +229,11 @@ class Acceptance:
             return Verdict.IDENTIFIER_KIND
         if msg.is_fd:
             return Verdict.FD
-        aid, t = msg.arbitration_id, self.table
+        return self.screen_id(msg.arbitration_id)
+
+    def screen_id(self, aid: int) -> Verdict | Frame:
+        """Step 2 (identifier) of a classical 11-bit data frame with identifier ``aid``."""
+        t = self.table
         if aid == t.sensor_id:
             return Frame.SENSOR_DATA
         if aid == t.run_control_id:
@@ -239,6 +243,13 @@ class Acceptance:
         if aid == t.laser_id and self.laser:
             return Frame.LASER_HEIGHT
         return Verdict.OTHER_NODE if aid in t.known_ids else Verdict.UNKNOWN_ID
+
+    def other_node_ids(self) -> np.ndarray:
+        """The identifiers whose classical 11-bit data frames this ECU ignores, whatever
+        their payload (:attr:`Verdict.OTHER_NODE`: the DBC's frames it does not take),
+        sorted, int64: what a compiled receive loop may count and skip."""
+        return np.array(sorted(i for i in self.table.known_ids
+                               if self.screen_id(i) is Verdict.OTHER_NODE), dtype=np.int64)
 
     def sensor_payload(self, data: bytes | bytearray) -> Verdict:
         """Step 3 for SensorData: ``check_loop_frame`` on the sensor receiver."""

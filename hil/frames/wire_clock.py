@@ -11,7 +11,9 @@ when the code is loaded (so the compiled functions stay in numba's disk cache).
 * :func:`sleep_until_ns`: ``clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)``, a sleep to an
   absolute time (no drift from the time a relative sleep is computed at);
 * :func:`wire_poll`: ``recv(fd, buf, len(buf), MSG_DONTWAIT)``, the next frame if one is
-  queued, else -1 at once, whatever the socket's ``SO_RCVTIMEO``.
+  queued, else -1 at once, whatever the socket's ``SO_RCVTIMEO``;
+* :func:`wire_spin_read`: :func:`wire_poll` until a frame comes or a timeout passes (the
+  ECU's ``--busy-poll``).
 
 The constants are Linux's (``linux/time.h``, ``bits/socket.h``); the loop runs on Linux
 only (SocketCAN, ``AF_UNIX`` socket pairs).
@@ -126,3 +128,19 @@ def wire_poll(fd: int, buf: Any) -> int:
     """``recv(fd, buf, len(buf), MSG_DONTWAIT)``: the queued frame's size, 0 (a
     connection-oriented peer closed its end), or -1 (nothing queued, or an error)."""
     return _recv_dontwait(fd, buf, buf.size)
+
+
+@jit_inline
+def wire_spin_read(fd: int, buf: Any, timeout_ns: int) -> int:
+    """The next frame, polled for without blocking (:func:`wire_poll` in a loop) until one
+    comes or ``timeout_ns`` have passed: its size, 0 (the peer closed or the socket was shut
+    down), or -1 (the timeout). A busy-polling reader never sleeps, so no wake-up latency
+    stands between a frame's arrival and its read; it keeps one CPU busy meanwhile."""
+    n = wire_poll(fd, buf)
+    if n >= 0:
+        return n
+    deadline = monotonic_ns() + timeout_ns
+    while True:
+        n = wire_poll(fd, buf)
+        if n >= 0 or monotonic_ns() > deadline:
+            return n

@@ -86,6 +86,7 @@ from hil.frames.raw_port import CANFD_MTU, RawPort
 from hil.frames.run_control import RunCommand
 from hil.frames.wire import frame_buffer
 from hil.nodes.ecu_schedule import EcuSchedule
+from hil.tasks.ecu_report import REPORT_SIZE, RejSlot, rej_counts, report_layout, status_payload
 from hil.tasks.ecu_task import EcuSlot, node_state, sensor_task
 from hil.tasks.ecu_wire import EcuWireStatus, serve_sensor_frames
 from plant_sim.jit import entry_point
@@ -157,10 +158,13 @@ class EcuNode:
     active: bool = False  # a run was started (START or RESET) and not stopped
     frame_path: FramePath = FramePath.AUTO  # raw SocketCAN where the bus allows it
     use_port: FramePort | None = None  # the port to use (default: open_port(bus, frame_path))
+    busy_poll: bool = False  # the wire loop polls its socket instead of blocking in a read
     schedule: ScheduledCalibration | None = None  # scheduled on these tables (``calibration``
     # is then its first point: the formats and limits every point shares)
     wire_task: ClassVar[bool] = True  # its sensor task may run in the compiled two-sensor
     # wire loop (a node with a loop of its own, the laser ECU's, builds that one itself)
+    takes_laser: ClassVar[bool] = False  # its acceptance checks LaserHeight (the laser ECU)
+    report_frames: ClassVar[tuple[Frame, ...]] = (Frame.ECU_STATUS,)  # sent every 10 ms
 
     def __post_init__(self) -> None:
         # the plausibility and force limits are the calibration's
@@ -177,7 +181,8 @@ class EcuNode:
                                       data_id=c.sensor_data_id,
                                       max_delta_counter=MAX_LOST_IN_A_ROW)
         self.acceptance = Acceptance(table=receive_table(db), sensor_rx=self.sensor_rx.e2e,
-                                     scheduled=self.schedule is not None)
+                                     scheduled=self.schedule is not None,
+                                     laser=self.takes_laser)
         self.supervisor = Supervisor(limits=self.limits)
         self._node = node_state()  # indexed by hil.tasks.ecu_task.EcuSlot
         self._silent_ticks = 0
@@ -206,12 +211,24 @@ class EcuNode:
             sensor_task, *self._task_args, bytearray(SENSOR_SIZE), bytearray(ACTUATOR_SIZE))
         self._wire_rx = np.zeros(CANFD_MTU, dtype=np.uint8)
         self._wire_tx = frame_buffer(c.actuator_id, ACTUATOR_SIZE)
+        # other nodes' frames the wire loop counts and skips (they are ignored, as here)
+        self._skip_ids = self.acceptance.other_node_ids()
+        self._skipped = np.zeros(1, dtype=np.int64)
+        # the report frames (EcuStatus; a laser ECU's EcuLaser), packed by compiled code
+        self._report_tx = np.stack([frame_buffer(message(db, f).frame_id, REPORT_SIZE)
+                                    for f in self.report_frames])
+        self._report_layouts = np.stack([report_layout(f, db) for f in self.report_frames])
+        self._rej = np.zeros((len(self.report_frames), len(RejSlot)), dtype=np.int64)
+        self._status_out = np.zeros(REPORT_SIZE, dtype=np.uint8)
+        self._pack_status: Callable[..., None] = entry_point(  # compiled now, not in a run
+            status_payload, self._status_out, self._report_layouts[0], 0, self.supervisor.st,
+            np.zeros_like(self._node), self._rej[0])
         # the wire loop, where it applies: compiled now, not in a cycle
         self._raw = self.port if self.wire_task and isinstance(self.port, RawPort) else None
         self._wire: Callable[..., tuple[int, int, int]] | None = (
             None if self._raw is None else entry_point(
                 serve_sensor_frames, 0, *self._task_args, c.sensor_id, self._wire_rx,
-                self._wire_tx, 0, STATUS_EVERY, 0))
+                self._wire_tx, *self._report_args(), 0, STATUS_EVERY, 0))
 
     @property
     def identity(self) -> int:
@@ -248,21 +265,18 @@ class EcuNode:
                                     "CalibrationId_DbcPatch": patch})
         self._send(self._cal_id.frame_id, data)
 
+    def _sync_rej(self) -> None:
+        """The receivers' rejection counters into the report frames' ``rej`` rows."""
+        rej_counts(self.sensor_rx.rejected, self._rej[0])
+
     def send_status(self) -> None:
-        """State and rejection counters (12-bit, wrapping); a scheduled ECU's EcuSpeed."""
-        r = self.sensor_rx.rejected
-        data = self._status.encode({
-            "EcuStatus_State": int(self.state),
-            "EcuStatus_Saturated": int(self._node[EcuSlot.SATURATED]),
-            "EcuStatus_LastFault": int(self.supervisor.last_fault),
-            "EcuStatus_FaultCount": self.supervisor.fault_count % 256,
-            "EcuStatus_RejBadCrc": r[Rejection.BAD_CRC] % 4096,
-            "EcuStatus_RejBadDlc": r[Rejection.BAD_DLC] % 4096,
-            "EcuStatus_RejUnknownId": r[Rejection.UNKNOWN_ID] % 4096,
-            "EcuStatus_RejWrongSeq": r[Rejection.WRONG_SEQUENCE] % 4096,
-        })
-        self._node[EcuSlot.SATURATED] = 0
-        self._send(self._status.frame_id, data)
+        """State and rejection counters (12-bit, wrapping), packed as the wire loop packs
+        them (:func:`~hil.tasks.ecu_report.status_payload`); a scheduled ECU's EcuSpeed."""
+        self._sync_rej()
+        out = self._status_out
+        self._pack_status(out, self._report_layouts[0], int(self.state), self.supervisor.st,
+                          self._node, self._rej[0])
+        self._send(self._status.frame_id, out.tobytes())
         if self.scheduled is not None:
             self._send(self._speed_status.frame_id,
                        self.scheduled.status_payload(self._speed_status))
@@ -409,11 +423,15 @@ class EcuNode:
         ``None`` when what was needed is done here: an EcuStatus sent, a refused frame
         counted)."""
         switch = 0 if self.scheduled is None else self.scheduled.frames_to_switch()
+        self._sync_rej()
         status, arg, answered = wire(raw.wire(read_timeout_s=timeout_s), *self._wire_args(),
                                      self.codec.sensor_id, self._wire_rx, self._wire_tx,
-                                     self.stats.cycles, STATUS_EVERY, switch)
+                                     *self._report_args(timeout_s), self.stats.cycles,
+                                     STATUS_EVERY, switch)
+        skipped, self._skipped[0] = int(self._skipped[0]), 0
         self.stats.cycles += answered
-        self.stats.frames_received += answered
+        self.stats.ignored += skipped  # other nodes' frames, as _refused counts them
+        self.stats.frames_received += answered + skipped
         self._slices(answered)
         if status == EcuWireStatus.TIMEOUT:
             return True, None
@@ -430,6 +448,15 @@ class EcuNode:
         elif status != EcuWireStatus.SWITCH_DUE:  # SWITCH_DUE: the tables switched (above)
             self._wire_status(EcuWireStatus(status), arg)
         return False, None
+
+    def _report_args(self, timeout_s: float = 0.0) -> tuple[Any, ...]:
+        """The wire loop's arguments after its frame buffers: the other nodes' identifiers
+        and their count, the report frames' buffers, layouts and counters, whether the
+        loop sends them (not for a scheduled ECU, whose 10 ms task is Python's), and how long
+        it busy-polls for a frame (``busy_poll``: ``timeout_s``; else 0, a blocking read)."""
+        spin_ns = round(timeout_s * 1e9) if self.busy_poll else 0
+        return (self._skip_ids, self._skipped, self._report_tx, self._report_layouts,
+                self._rej, self.scheduled is None, spin_ns)
 
     def _wire_args(self) -> tuple[Any, ...]:
         """The state arguments of this node's wire loop, between its socket and its

@@ -52,15 +52,9 @@ from hil.loop.laser_firmware import LaserFirmware
 from hil.nodes.ecu import STATUS_EVERY, EcuNode, Reception
 from hil.tasks.ecu_laser_task import LaserSlot, laser_sensor_task, laser_slots, take_reading
 from hil.tasks.ecu_laser_wire import LaserWireSlot, serve_laser_frames
+from hil.tasks.ecu_report import REPORT_SIZE, laser_report_payload, rej_counts
 from hil.tasks.ecu_wire import EcuWireStatus
 from plant_sim.jit import entry_point
-
-COUNTER_12_BIT = 4096
-"""EcuLaser's degradation, refusal and invalid counters carry their low 12 bits."""
-COUNTER_8_BIT = 256
-"""EcuLaser's rejection counters carry their low 8 bits."""
-COUNTER_3_BIT = 8
-"""EcuLaser's stuck counter carries its low 3 bits (the frame's free bits, DBC 2.4.0)."""
 
 
 @dataclass
@@ -69,6 +63,8 @@ class EcuLaserNode(EcuNode):
 
     firmware: LaserFirmware | None = None
     wire_task: ClassVar[bool] = False  # not the two-sensor wire loop: its own, built here
+    takes_laser: ClassVar[bool] = True
+    report_frames: ClassVar[tuple[Frame, ...]] = (Frame.ECU_STATUS, Frame.ECU_LASER)
 
     def __post_init__(self) -> None:
         if self.firmware is None or self.schedule is not None:
@@ -78,7 +74,6 @@ class EcuLaserNode(EcuNode):
             raise HilError("a laser ECU runs on its laser firmware's calibration; got "
                              "another one")
         super().__post_init__()
-        self.acceptance.laser = True
         self._laser_msg = message(load_database(), Frame.ECU_LASER)
         self._ls = laser_fw_init()
         self._lnode = laser_slots()
@@ -88,6 +83,10 @@ class EcuLaserNode(EcuNode):
                                  bytearray(SENSOR_SIZE), bytearray(ACTUATOR_SIZE))
         # compiled now, not at the run's first reading
         self._take = entry_point(take_reading, self._lnode, bytearray(LASER_SIZE))
+        self._laser_out = np.zeros(REPORT_SIZE, dtype=np.uint8)
+        self._pack_laser = entry_point(laser_report_payload, self._laser_out,
+                                       self._report_layouts[1], self._ls, laser_slots(),
+                                       self._rej[1])
         table, lrx = self.acceptance.table, self.acceptance.laser_rx
         self._laser_ids = np.zeros(len(LaserWireSlot), dtype=np.int64)
         self._laser_ids[[LaserWireSlot.LASER_ID, LaserWireSlot.DATA_ID,
@@ -97,8 +96,8 @@ class EcuLaserNode(EcuNode):
         if isinstance(self.port, RawPort):  # its own wire loop: compiled now, not in a cycle
             self._raw = self.port
             self._wire = entry_point(serve_laser_frames, 0, *self._wire_args(),
-                                     self.codec.sensor_id, self._wire_rx, self._wire_tx, 0,
-                                     STATUS_EVERY, 0)
+                                     self.codec.sensor_id, self._wire_rx, self._wire_tx,
+                                     *self._report_args(), 0, STATUS_EVERY, 0)
 
     @property
     def identity(self) -> int:
@@ -178,19 +177,18 @@ class EcuLaserNode(EcuNode):
         super().send_status()
         self._send(self._laser_msg.frame_id, self.laser_payload())
 
+    def _sync_rej(self) -> None:
+        """Both receivers' rejection counters into the report frames' ``rej`` rows."""
+        super()._sync_rej()
+        rej_counts(self.laser_rejected, self._rej[1])
+
     def laser_payload(self) -> bytes:
-        """The EcuLaser frame's payload now."""
-        r, rej = self.laser_report(), self.laser_rejected
-        return self._laser_msg.encode({
-            "EcuLaser_Degraded": r["degraded"],
-            "EcuLaser_Stuck": r["stuck"] % COUNTER_3_BIT,
-            "EcuLaser_Degradations": r["degradations"] % COUNTER_12_BIT,
-            "EcuLaser_Refused": r["refused"] % COUNTER_12_BIT,
-            "EcuLaser_Invalid": r["invalid"] % COUNTER_12_BIT,
-            "EcuLaser_RejBadCrc": rej[Rejection.BAD_CRC] % COUNTER_8_BIT,
-            "EcuLaser_RejBadDlc": rej[Rejection.BAD_DLC] % COUNTER_8_BIT,
-            "EcuLaser_RejWrongSeq": rej[Rejection.WRONG_SEQUENCE] % COUNTER_8_BIT,
-        }, scaling=False)
+        """The EcuLaser frame's payload now, packed as the wire loop packs it
+        (:func:`~hil.tasks.ecu_report.laser_report_payload`)."""
+        self._sync_rej()
+        out = self._laser_out
+        self._pack_laser(out, self._report_layouts[1], self._ls, self._lnode, self._rej[1])
+        return out.tobytes()
 
     def laser_report(self) -> dict[str, Any]:
         """The laser path's state for a run's report (whole counts, not wrapped)."""

@@ -40,11 +40,12 @@ def run_ecu(args: argparse.Namespace, *, trace: StartTrace) -> dict[str, Any]:
     trace.mark(Stage.SOCKET)
     try:
         ecu: EcuNode
+        path, busy = FramePath(args.frame_path), bool(getattr(args, "busy_poll", False))
         if laser is not None:
-            ecu = laser_ecu_node(bus, firmware=laser, frame_path=FramePath(args.frame_path))
+            ecu = laser_ecu_node(bus, firmware=laser, frame_path=path, busy_poll=busy)
         else:
-            ecu = ecu_node(bus, calibration=cal, schedule=schedule,
-                           frame_path=FramePath(args.frame_path))
+            ecu = ecu_node(bus, calibration=cal, schedule=schedule, frame_path=path,
+                           busy_poll=busy)
         trace.mark(Stage.COMPILED)  # the node's DBC parse and its compiled code
         trace.write()
         if args.ready_file:  # the runner starts the plant once the ECU listens
@@ -61,6 +62,6 @@ def run_ecu(args: argparse.Namespace, *, trace: StartTrace) -> dict[str, Any]:
             "sensor_task_us": (ecu.stats.task_time_s / ecu.stats.timed_cycles * 1e6
                                if ecu.stats.timed_cycles else None),  # python-can's path
             "calibration_hash": (laser or ecu.schedule or ecu.calibration).content_hash,
-            "scheduled": ecu.scheduled is not None,
+            "scheduled": ecu.scheduled is not None, "busy_poll": ecu.busy_poll,
             **({"laser": ecu.laser_report()} if isinstance(ecu, EcuLaserNode) else {}),
             **({"speed": ecu.scheduled.report()} if ecu.scheduled else {})}

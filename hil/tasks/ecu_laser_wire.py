@@ -17,8 +17,9 @@ as its python-can path takes them (:class:`hil.nodes.ecu_laser.EcuLaserNode`):
   (:func:`~hil.tasks.ecu_laser_task.laser_sensor_task`, on the node's state arrays), which
   hands the newest reading to the laser firmware's public step and answers.
 
-Everything else goes back to the node as in the two-sensor loop (``OTHER``: another
-identifier, a flag, a CAN FD frame). The loop runs only during a run (the node's ``active``),
+Another node's frame is counted and skipped, everything else goes back to the node as in
+the two-sensor loop (``OTHER``: another identifier, a flag, a CAN FD frame); the EcuStatus
+due is sent here, then EcuLaser. The loop runs only during a run (the node's ``active``),
 so an accepted reading is always one of a run.
 """
 
@@ -32,9 +33,19 @@ from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import FirmwareState
 from firmware_model.laser_fixed import LaserFixed, LaserFwState
 from hil.frames.codec import ACTUATOR_SIZE, RxCode, check_loop_frame
-from hil.frames.wire import CAN_MTU, DATA_OFFSET, can_id_of, wire_read
+from hil.frames.wire import CAN_MTU, DATA_OFFSET, can_id_of
 from hil.tasks.ecu_laser_task import laser_sensor_task, take_reading
-from hil.tasks.ecu_wire import GO_ON, EcuWireStatus, send_answer
+from hil.tasks.ecu_wire import (
+    GO_ON,
+    STATUS_DUE_CODE,
+    WRITE_FAILED_CODE,
+    EcuWireStatus,
+    read_frame,
+    send_answer,
+    send_laser_report,
+    send_reports,
+    skip_other_node,
+)
 from plant_sim.jit import jit, jit_inline
 
 
@@ -65,7 +76,9 @@ def serve_laser_frames(fd: int, rx_state: np.ndarray, sup: np.ndarray, lim: np.n
                        node: np.ndarray, fw: FirmwareState, k: FixedCoefficients,
                        ids: np.ndarray, ls: LaserFwState, lk: LaserFixed, lnode: np.ndarray,
                        laser_rx: np.ndarray, laser_ids: np.ndarray, taken: np.ndarray,
-                       sensor_id: int, rx: np.ndarray, tx: np.ndarray, cycles: int,
+                       sensor_id: int, rx: np.ndarray, tx: np.ndarray, skip_ids: np.ndarray,
+                       skipped: np.ndarray, report_tx: np.ndarray, report_layouts: np.ndarray,
+                       rej: np.ndarray, reports_here: bool, spin_ns: int, cycles: int,
                        status_every: int, switch_after: int) -> tuple[int, int, int]:
     """Serve LaserHeight and SensorData frames until one of the returns of
     :func:`hil.tasks.ecu_wire.serve_sensor_frames` or ``LASER_REFUSED``: (an
@@ -86,7 +99,10 @@ def serve_laser_frames(fd: int, rx_state: np.ndarray, sup: np.ndarray, lim: np.n
         :class:`LaserWireSlot` values, int64.
     taken : numpy.ndarray
         ``(1,)`` int64: accepted LaserHeight frames, counted up here.
-    sensor_id, rx, tx, cycles, status_every, switch_after
+    sensor_id, rx, tx, skip_ids, skipped, report_tx, report_layouts, rej, reports_here, spin_ns
+        As :func:`~hil.tasks.ecu_wire.serve_sensor_frames` takes them, with a second row
+        for EcuLaser, sent right after EcuStatus.
+    cycles, status_every, switch_after
         As :func:`~hil.tasks.ecu_wire.serve_sensor_frames` takes them (a laser ECU is
         unscheduled: ``switch_after`` 0).
 
@@ -98,11 +114,13 @@ def serve_laser_frames(fd: int, rx_state: np.ndarray, sup: np.ndarray, lim: np.n
     answered = 0
     laser_id = laser_ids[LaserWireSlot.LASER_ID]
     while True:
-        n = wire_read(fd, rx)
+        n = read_frame(fd, rx, spin_ns)
         if n <= 0:  # 0: the socket was shut down (a CAN socket never reads 0 bytes)
             return EcuWireStatus.TIMEOUT, 0, answered
         can_id = can_id_of(rx)  # a flag makes the can_id differ from either identifier
         if n != CAN_MTU or (can_id != sensor_id and can_id != laser_id):
+            if skip_other_node(n, can_id, skip_ids, skipped):
+                continue
             return EcuWireStatus.OTHER, n, answered
         data = rx[DATA_OFFSET:DATA_OFFSET + int(rx[4])]
         if can_id == laser_id:
@@ -115,5 +133,10 @@ def serve_laser_frames(fd: int, rx_state: np.ndarray, sup: np.ndarray, lim: np.n
         if code > RxCode.OK_SOME_LOST:
             return EcuWireStatus.REFUSED, code, answered
         status, answered = send_answer(fd, tx, answered, cycles, status_every, switch_after)
+        if status == STATUS_DUE_CODE and reports_here:
+            if not (send_reports(fd, sup, node, report_tx, report_layouts, rej)
+                    and send_laser_report(fd, ls, lnode, report_tx, report_layouts, rej)):
+                return WRITE_FAILED_CODE, 0, answered
+            continue
         if status != GO_ON:
             return status, 0, answered
