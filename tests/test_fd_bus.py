@@ -115,4 +115,9 @@ def test_the_bench_rows_say_what_ran_and_whether_it_held():
     assert "p50 0.050 ms, p99 0.090 ms, max 0.400 ms" in rows[0]
     assert "3 of 10000 deadlines missed, 7 commands missing" in rows[0]
     assert rows[1] == ("| realtime x1 socket pair (plain) | not measured | valid | the two "
-                       "processes as the scheduler places them: refused |")
+                       "processes as the scheduler places them, the ECU blocking: refused |")
+    stalls = {"seconds": 2.0, "longest_ms": 3.5, "per_s": {"0.1": 4.0, "10": 0.0}}
+    with_probe = socketpair_rows({"plain": row, "stalls": stalls})
+    assert len(with_probe) == 2 and with_probe[1].startswith(
+        "| stalls (host, before the socket pair's runs) | longest 3.50 ms |")
+    assert "> 0.1 ms 4.0/s, > 10 ms 0.0/s" in with_probe[1]

@@ -32,6 +32,9 @@ from hil.bench.segment import SEGMENT_RUN, segment_config
 REALTIME_SCALES = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 REALTIME_WALL_S = 4.0
 ECU_IMPLS = ("c", "model")
+SESSION_SENSORS = "acc,pot"
+"""The ECUs' firmware in the sessions: the plant's realtime loop sends no LaserHeight, so the
+realtime runs are the two-sensor firmware's (the lockstep segment's too)."""
 
 
 def realtime_cycles(time_scale: float, *, dt_s: float = 1e-4) -> int:
@@ -72,6 +75,7 @@ def realtime_run(bus: Any, *, time_scale: float, cycles: int | None = None
             "missing_commands": verdict.missing_commands,
             "latency_ms": {k: None if lat is None else lat[k] * 1e3
                            for k in ("p50", "p99", "max")},
+            "sleep_late_max_ms": rep.sleep_late_max_s * 1e3,
             "valid": verdict.valid,
             "reason": verdict.reason()}
 
@@ -88,6 +92,7 @@ def ecu_session(out: Path, impl: str) -> dict[str, Any]:
     lockstep = segment_config()
     ready = out.with_suffix(".ready")
     ecu = subprocess.Popen([sys.executable, "-B", "-m", "hil", "ecu", "--impl", impl,
+                            "--sensors", SESSION_SENSORS,
                             "--interface", "socketcan", "--channel", "vcan0", "--json",
                             "--timeout", "120", "--ready-file", str(ready)],
                            stdout=subprocess.DEVNULL, text=True)
@@ -186,7 +191,8 @@ def ecu_rows(sessions: list[dict[str, Any]] | None) -> list[str]:
                 f"{'valid' if r['valid'] else 'invalid'} | latency p50 "
                 f"{_fmt(lat['p50'], '.2f')} ms, p99 {_fmt(lat['p99'], '.2f')} ms, max "
                 f"{_fmt(lat['max'], '.2f')} ms; {r['deadline_misses']} of {r['cycles']} "
-                f"deadlines missed, {r['missing_commands']} commands missing |")
+                f"deadlines missed, {r['missing_commands']} commands missing; the plant's "
+                f"sleeps woke up to {_fmt(r.get('sleep_late_max_ms'), '.2f')} ms late |")
         rows.append(f"| realtime held (ECU {s['impl']}) | "
                     f"{_fmt(s['held_time_scale'], 'g')} | - | the largest time scale valid "
                     f"with no deadline miss (of {', '.join(map(str, REALTIME_SCALES))}) |")

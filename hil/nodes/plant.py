@@ -59,6 +59,7 @@ from hil.frames.raw_port import CANFD_MTU, RawPort
 from hil.frames.run_control import LoopMode
 from hil.frames.truth_codec import TRUTH_SIZE, truth_layout
 from hil.frames.wire import frame_buffer
+from hil.frames.wire_clock import NS_PER_S
 from hil.loop.laser_loop import no_laser_loop
 from hil.loop.simulation import (
     SimConfig,
@@ -70,6 +71,7 @@ from hil.loop.simulation import (
 )
 from hil.nodes.actuator_monitor import ActuatorMonitor
 from hil.tasks.laser_feed import LaserFeed, laser_feed
+from hil.tasks.plant_realtime import SPIN_NS
 from hil.tasks.plant_step import N_LOG, plant_advance, plant_init
 from hil.tasks.plant_task import check_reply, sense_frame, truth_frame
 from hil.tasks.plant_wire import (
@@ -84,6 +86,9 @@ from plant_sim.jit import entry_point
 
 PROGRESS_EVERY = 10_000
 """Cycles between two progress reports (1 s of loop time)."""
+SPIN_S = SPIN_NS / NS_PER_S
+"""Realtime: the sleep ends this long before a cycle's start, the rest is spun (the compiled
+loop's margin)."""
 
 
 class ReplyTimeoutError(HilError):
@@ -103,6 +108,7 @@ class PlantRunReport:
     deadline_misses: int = 0
     actuator: dict[str, int | None] = field(default_factory=dict)  # ActuatorMonitor counters
     frame_path: str = "python-can"  # the port's path: raw or python-can (hil.frames.port)
+    sleep_late_max_s: float = 0.0  # realtime: the latest wake-up after a sleep's end
 
     @property
     def cycles_per_s(self) -> float:
@@ -235,6 +241,7 @@ class PlantNode:
                                         if cfg.sensor_set is SensorSet.ACC_POT_LASER else None)
         self._latencies: list[float] = []
         self._misses = 0
+        self._sleep_late_max_s = 0.0  # realtime: the latest wake-up after a sleep's end
         self.monitor = ActuatorMonitor()
         self.actuator_rx.reset()  # a new run: the ECU's counter restarts (rejections kept)
         self._t_start = time.perf_counter()
@@ -286,7 +293,8 @@ class PlantNode:
                               rejected={r.value: v for r, v in self.actuator_rx.rejected.items()},
                               latencies_s=np.array(self._latencies),
                               deadline_misses=self._misses, actuator=self.monitor.as_dict(),
-                              frame_path=self.port.path)
+                              frame_path=self.port.path,
+                              sleep_late_max_s=self._sleep_late_max_s)
 
     def run(self, *, mode: LoopMode = LoopMode.LOCKSTEP,
             progress: Callable[[int, int], None] | None = None) -> PlantRunReport:
@@ -400,16 +408,21 @@ class PlantNode:
             for _ in range(int(rejected[code])):
                 self.actuator_rx.record(int(code))
 
-    @staticmethod
-    def _pace(deadline: float, period: float) -> int:
-        """Wait for the cycle's start; 1 if it had already passed by a whole ``period``."""
+    def _pace(self, deadline: float, period: float) -> int:
+        """Wait for the cycle's start; 1 if it had already passed by a whole ``period``
+        (sleep, then spin over the last :data:`SPIN_S`, as the compiled loop's ``pace``; the
+        latest wake-up after a sleep's end is kept)."""
         now = time.perf_counter()
         if now > deadline + period:
             return 1
         while now < deadline:
-            if deadline - now > 2e-4:
-                time.sleep(deadline - now - 1e-4)
-            now = time.perf_counter()
+            if deadline - now > 2 * SPIN_S:
+                wake = deadline - SPIN_S
+                time.sleep(wake - now)
+                now = time.perf_counter()
+                self._sleep_late_max_s = max(self._sleep_late_max_s, now - wake)
+            else:
+                now = time.perf_counter()
         return 0
 
     def _drain(self, k: int) -> int | None:

@@ -57,6 +57,7 @@ def _hand_back(node: PlantNode, mon: np.ndarray, fallback_cycles: np.ndarray,
     m.fallbacks = int(mon[RealtimeSlot.FALLBACKS])
     m.fallback_cycles = [int(c) for c in fallback_cycles[:m.fallbacks]]
     node._misses = int(mon[RealtimeSlot.DEADLINE_MISSES])
+    node._sleep_late_max_s = int(mon[RealtimeSlot.SLEEP_LATE_MAX_NS]) / NS_PER_S
     n = int(mon[RealtimeSlot.LATENCIES])
     node._latencies = list(latencies_ns[:n] / NS_PER_S)
     if mon[RealtimeSlot.LATENCIES_DROPPED]:

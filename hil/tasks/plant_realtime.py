@@ -7,8 +7,12 @@ which does per cycle ``k`` what the node's Python realtime loop
 (``PlantNode._run_realtime``) does, in the same order:
 
 1. wait for the cycle's start, ``t0 + k * period`` (a sleep to an absolute time, then a
-   spin over the last :data:`SPIN_NS`, as the Python loop's sleep and spin); a start a
-   whole period late is a deadline miss;
+   spin over the last :data:`SPIN_NS`, as the Python loop's sleep and spin; the latest
+   wake-up after a sleep's end is kept for the report); a start a whole period late is a
+   deadline miss. The margin is fixed on purpose: raised to the wake-ups' lateness (tried,
+   December 2026) the loop spun for most of each slow period, and in the emulated VM a
+   spinning vCPU delays its sibling's wake-ups by milliseconds, so the ECU answered later
+   (x0.02: 0 commands missing with the fixed margin, 106-124 of 800 with the raised one);
 2. if the previous cycle's answer was not found after its step, look again (take every
    frame queued, without waiting): the newest valid command, or none (missing), goes to the
    actuator monitor for cycle ``k - 1``;
@@ -61,6 +65,7 @@ class RealtimeSlot(IntEnum):
     DEADLINE_MISSES = 8
     LATENCIES = 9  # latencies recorded in ``latencies``
     LATENCIES_DROPPED = 10  # valid answers beyond the capacity of ``latencies``
+    SLEEP_LATE_MAX_NS = 11  # the latest wake-up after a sleep's end seen
 
 
 def realtime_state(*, hold_cycles: int) -> np.ndarray:
@@ -95,15 +100,21 @@ def monitor_take(mon: np.ndarray, fallback_cycles: np.ndarray, cycle: int, found
 
 
 @jit_inline
-def pace(deadline_ns: int, period_ns: int) -> int:
-    """Wait for the cycle's start; 1 if it had already passed by a whole period."""
+def pace(deadline_ns: int, period_ns: int, mon: np.ndarray) -> int:
+    """Wait for the cycle's start; 1 if it had already passed by a whole period. The latest
+    wake-up after a sleep's end goes to ``mon``."""
     now = monotonic_ns()
     if now > deadline_ns + period_ns:
         return 1
     while now < deadline_ns:
         if deadline_ns - now > SLEEP_ABOVE_NS:
-            sleep_until_ns(deadline_ns - SPIN_NS)
-        now = monotonic_ns()
+            wake = deadline_ns - SPIN_NS
+            sleep_until_ns(wake)
+            now = monotonic_ns()
+            mon[RealtimeSlot.SLEEP_LATE_MAX_NS] = max(mon[RealtimeSlot.SLEEP_LATE_MAX_NS],
+                                                      now - wake)
+        else:
+            now = monotonic_ns()
     return 0
 
 
@@ -157,7 +168,7 @@ def realtime_cycles(fd: int, k0: int, k1: int, t0_ns: int, period_ns: int, ps: P
     period = ids[WireSlot.SPEED_PERIOD]
     n = commands.size
     for k in range(k0, k1):
-        mon[RealtimeSlot.DEADLINE_MISSES] += pace(t0_ns + k * period_ns, period_ns)
+        mon[RealtimeSlot.DEADLINE_MISSES] += pace(t0_ns + k * period_ns, period_ns, mon)
         if not mon[RealtimeSlot.TAKEN]:
             found, command = drain(fd, k - 1, rx, ids, rx_state, rejected, commands,
                                    sent_at_ns, latencies_ns, mon)
@@ -190,7 +201,7 @@ def realtime_cycles(fd: int, k0: int, k1: int, t0_ns: int, period_ns: int, ps: P
         if found:
             monitor_take(mon, fallback_cycles, k, True, command)
     if k1 == n and n > 0 and not mon[RealtimeSlot.TAKEN]:
-        pace(t0_ns + n * period_ns, period_ns)
+        pace(t0_ns + n * period_ns, period_ns, mon)
         found, command = drain(fd, n - 1, rx, ids, rx_state, rejected, commands, sent_at_ns,
                                latencies_ns, mon)
         monitor_take(mon, fallback_cycles, n - 1, found, command)

@@ -45,7 +45,7 @@ def warm_vm_cache(cache: Path, *, timeout_s: float = 600.0) -> float:
 def main() -> int:
     """A short lockstep pair on python-can's virtual bus and one on a socket pair's raw
     ports, unscheduled, on the shipped schedule and with the laser: compiles both nodes'
-    tasks, their wire loops, the speed path and the laser's."""
+    tasks, their wire loops, the speed path and the laser's; the bench's stall probe."""
     from dataclasses import replace
 
     from firmware_model.calibration import shipped_calibration
@@ -65,6 +65,9 @@ def main() -> int:
     firmware = laser_firmware(laser)
     run_pair(laser, calibration=firmware.calibration, laser=firmware)
     run_socket_pair(laser, calibration=firmware.calibration, laser=firmware)
+    from hil.bench.bus.stall_probe import stall_probe
+
+    stall_probe(seconds=0.01)  # the bench's probe of the guest's stalls
     return 0
 
 

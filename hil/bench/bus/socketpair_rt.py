@@ -9,9 +9,15 @@ runs the realtime run of :func:`hil.bench.ecu_compare.realtime_run` on it: the c
 loops of vcan0 on ``can_frame`` records (:mod:`hil.frames.fd_bus`), judged by
 :func:`hil.run.realtime.judge_realtime`. Each variant is one such pair of processes:
 
-* ``plain``: the processes as the scheduler places them;
-* ``rt``: each on its own CPU under ``SCHED_FIFO`` with its memory locked
+* ``plain``: the processes as the scheduler places them, the ECU blocking in its read;
+* ``busy-poll``: the same, the ECU polling its socket (``--busy-poll``: no wake-up between a
+  frame's arrival and its read);
+* ``rt``: busy-polling, each on its own CPU under ``SCHED_FIFO`` with its memory locked
   (:mod:`hil.config.rt_host`), where this host permits it (else the row says why not).
+
+The ECU runs the two-sensor firmware (``--sensors acc,pot``: the plant's realtime loop sends
+no LaserHeight). Beside the variants, :func:`~hil.bench.bus.stall_probe.stall_probe` counts
+this host's own stalls (``stalls``).
 """
 
 from __future__ import annotations
@@ -33,17 +39,21 @@ RT_PRIORITY = 50
 """``--sched-fifo`` of both processes in the ``rt`` variant (mid-range of 1-99: above every
 ``SCHED_OTHER`` task, below the kernel's own threads at 99)."""
 ECU_TIMEOUT_S = 120.0
+STALLS = "stalls"
+"""The key of the host's stall probe among the variants' results."""
 
 
 def _variants() -> dict[str, tuple[list[str], list[str]] | str]:
     """Each variant's host options (plant, ECU), or why it cannot run here."""
     cpus = sorted(os.sched_getaffinity(0))
-    out: dict[str, tuple[list[str], list[str]] | str] = {"plain": ([], [])}
+    out: dict[str, tuple[list[str], list[str]] | str] = {"plain": ([], []),
+                                                          "busy-poll": ([], ["--busy-poll"])}
     if len(cpus) < 2:
         out["rt"] = f"needs two CPUs in the affinity set, got {cpus}"
     else:
         rt = ["--sched-fifo", str(RT_PRIORITY), "--mlockall"]
-        out["rt"] = ([*rt, "--cpu", str(cpus[0])], [*rt, "--cpu", str(cpus[1])])
+        out["rt"] = ([*rt, "--cpu", str(cpus[0])],
+                     [*rt, "--cpu", str(cpus[1]), "--busy-poll"])
     return out
 
 
@@ -80,7 +90,8 @@ def pair_run(folder: Path, name: str, *, plant_host: list[str], ecu_host: list[s
 
     plant_end, ecu_end = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     ready, out = folder / f"{name}.ready", folder / f"{name}.json"
-    ecu = subprocess.Popen([sys.executable, "-m", "hil", "ecu", "--interface", "fd",
+    ecu = subprocess.Popen([sys.executable, "-m", "hil", "ecu", "--sensors", "acc,pot",
+                            "--interface", "fd",
                             "--channel", str(ecu_end.fileno()), "--json", "--timeout",
                             str(ECU_TIMEOUT_S), "--ready-file", str(ready), *ecu_host],
                            pass_fds=(ecu_end.fileno(),), stdout=subprocess.DEVNULL,
@@ -108,7 +119,9 @@ def bench_socketpair(*, progress: Any) -> dict[str, Any]:
     """Every variant of the module docstring at x1: ``{variant: row or reason}``."""
     progress(f"realtime x{TIME_SCALE:g} over a socket pair, two processes: "
              f"{realtime_cycles(TIME_SCALE)} cycles per variant")
-    results: dict[str, Any] = {}
+    from hil.bench.bus.stall_probe import stall_probe
+
+    results: dict[str, Any] = {STALLS: stall_probe()}
     with tempfile.TemporaryDirectory(prefix="porpoise-bench-socketpair-") as tmp:
         for name, host in _variants().items():
             if isinstance(host, str):
@@ -123,11 +136,18 @@ def _ms(v: float | None) -> str:
 
 
 def socketpair_rows(results: dict[str, Any]) -> list[str]:
-    """The BENCHMARKS.md rows."""
+    """The BENCHMARKS.md rows: each variant's, then the host's stalls."""
+    from hil.bench.bus.stall_probe import stall_row
+
     rows = []
     for name, r in results.items():
-        what = ("the two processes as the scheduler places them" if name == "plain" else
-                f"each on its own CPU, SCHED_FIFO {RT_PRIORITY}, memory locked")
+        if name == STALLS:
+            continue
+        what = {"plain": "the two processes as the scheduler places them, the ECU blocking",
+                "busy-poll": "the two processes as the scheduler places them, the ECU "
+                "busy-polling (--busy-poll)"}.get(
+            name, f"each on its own CPU, SCHED_FIFO {RT_PRIORITY}, memory locked, the ECU "
+            "busy-polling")
         if not r.get("ok"):
             rows.append(f"| realtime x{TIME_SCALE:g} socket pair ({name}) | not measured | "
                         f"valid | {what}: {r.get('error')} |")
@@ -141,6 +161,8 @@ def socketpair_rows(results: dict[str, Any]) -> list[str]:
             f"{what}, on the host: latency p50 {_ms(lat['p50'])} ms, p99 {_ms(lat['p99'])} ms, "
             f"max {_ms(lat['max'])} ms; {r['deadline_misses']} of {r['cycles']} deadlines "
             f"missed, {r['missing_commands']} commands missing |")
+    if STALLS in results:
+        rows.append(stall_row("host, before the socket pair's runs", results[STALLS]))
     return rows
 
 

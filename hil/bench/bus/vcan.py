@@ -201,6 +201,9 @@ def guest(folder: Path, *, c_pingpong: Path | None,
         pair(f"pingpong_{i}")
     result["logged"] = _logged_hil(folder)
     pair(f"pingpong_{segments + 1}")
+    from hil.bench.bus.stall_probe import stall_probe
+
+    result["vm_stalls"] = stall_probe()  # the guest's own stalls, just before the sweeps
     _ecu_sessions(folder, c_pingpong, c_pingpongs[-1], pingpongs[-1], into=sessions,
                   save=save)
     return result
@@ -280,6 +283,7 @@ def summarise(raw: dict[str, Any]) -> dict[str, Any]:
         "peak_rss_mb": logged.get("peak_rss_mb"),
         "bit_identical": logged.get("bit_identical_to_cosim"),
         "ecu_sessions": summarise_sessions(raw.get("ecu_sessions") or []),
+        "vm_stalls": raw.get("vm_stalls"),
     }
     if not measured:
         failed = next((r for r in runs if not r.get("ok")), None)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from hil.bench.bus.stall_probe import stall_row
 from hil.bench.bus.vcan import C_GOAL
 from hil.bench.ecu_compare import ecu_rows
 
@@ -73,6 +74,7 @@ def vcan_rows(v: dict[str, Any]) -> list[str]:
             f"{logged['bit_identical_to_cosim']}) with its logger, a third socket "
             f"on vcan0 (docs/hil.md) |")
     rows += ecu_rows(v.get("ecu_sessions"))
+    rows.append(stall_row("VM, before the ECU sessions", v.get("vm_stalls")))
     if v.get("cut_off"):
         rows.append(f"| vcan_run | cut off | - | {v['cut_off']}: the rows above hold what it "
                     "measured, the parts not reached say so |")
