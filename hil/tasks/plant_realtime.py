@@ -12,7 +12,8 @@ which does per cycle ``k`` what the node's Python realtime loop
    deadline miss. The margin is fixed on purpose: raised to the wake-ups' lateness (tried,
    December 2026) the loop spun for most of each slow period, and in the emulated VM a
    spinning vCPU delays its sibling's wake-ups by milliseconds, so the ECU answered later
-   (x0.02: 0 commands missing with the fixed margin, 106-124 of 800 with the raised one);
+   (x0.02: 0 commands missing with the fixed margin, 63-151 of 800 with the raised one, over
+   two VM boots and both ECUs);
 2. if the previous cycle's answer was not found after its step, look again (take every
    frame queued, without waiting): the newest valid command, or none (missing), goes to the
    actuator monitor for cycle ``k - 1``;
