@@ -71,7 +71,7 @@ from hil.loop.simulation import (
 )
 from hil.nodes.actuator_monitor import ActuatorMonitor
 from hil.tasks.laser_feed import LaserFeed, laser_feed
-from hil.tasks.plant_realtime import SPIN_NS
+from hil.tasks.plant_realtime import SLEEP_ABOVE_NS, SPIN_NS
 from hil.tasks.plant_step import N_LOG, plant_advance, plant_init
 from hil.tasks.plant_task import check_reply, sense_frame, truth_frame
 from hil.tasks.plant_wire import (
@@ -89,6 +89,8 @@ PROGRESS_EVERY = 10_000
 SPIN_S = SPIN_NS / NS_PER_S
 """Realtime: the sleep ends this long before a cycle's start, the rest is spun (the compiled
 loop's margin)."""
+SLEEP_ABOVE_S = SLEEP_ABOVE_NS / NS_PER_S
+"""Realtime: sleep only when the cycle's start is further off (the compiled loop's)."""
 
 
 class ReplyTimeoutError(HilError):
@@ -416,7 +418,7 @@ class PlantNode:
         if now > deadline + period:
             return 1
         while now < deadline:
-            if deadline - now > 2 * SPIN_S:
+            if deadline - now > SLEEP_ABOVE_S:
                 wake = deadline - SPIN_S
                 time.sleep(wake - now)
                 now = time.perf_counter()

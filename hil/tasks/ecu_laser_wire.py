@@ -33,8 +33,9 @@ from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import FirmwareState
 from firmware_model.laser_fixed import LaserFixed, LaserFwState
 from hil.frames.codec import ACTUATOR_SIZE, RxCode, check_loop_frame
-from hil.frames.wire import CAN_MTU, DATA_OFFSET, can_id_of
+from hil.frames.wire import CAN_MTU, DATA_OFFSET, can_id_of, wire_write
 from hil.tasks.ecu_laser_task import laser_sensor_task, take_reading
+from hil.tasks.ecu_report import REPORT_SIZE, laser_report_payload
 from hil.tasks.ecu_wire import (
     GO_ON,
     STATUS_DUE_CODE,
@@ -42,7 +43,6 @@ from hil.tasks.ecu_wire import (
     EcuWireStatus,
     read_frame,
     send_answer,
-    send_laser_report,
     send_reports,
     skip_other_node,
 )
@@ -69,6 +69,16 @@ def _laser_frame(laser_rx: np.ndarray, laser_ids: np.ndarray, lnode: np.ndarray,
         take_reading(lnode, data)
         taken[0] += 1
     return code
+
+
+@jit_inline
+def send_laser_report(fd: int, ls: LaserFwState, lnode: np.ndarray, report_tx: np.ndarray,
+                      report_layouts: np.ndarray, rej: np.ndarray) -> bool:
+    """EcuLaser (row 1 of ``report_tx``, ``report_layouts`` and ``rej``) written; False if
+    the socket refused it."""
+    laser_report_payload(report_tx[1, DATA_OFFSET:DATA_OFFSET + REPORT_SIZE],
+                         report_layouts[1], ls, lnode, rej[1])
+    return wire_write(fd, report_tx[1]) >= 0
 
 
 @jit

@@ -79,13 +79,11 @@ _REJ = {RejSlot.BAD_CRC: Rejection.BAD_CRC, RejSlot.BAD_DLC: Rejection.BAD_DLC,
         RejSlot.UNKNOWN_ID: Rejection.UNKNOWN_ID, RejSlot.WRONG_SEQUENCE: Rejection.WRONG_SEQUENCE}
 
 
-def rej_counts(rejected: dict[Rejection, int], out: np.ndarray | None = None) -> np.ndarray:
+def rej_counts(rejected: dict[Rejection, int], out: np.ndarray) -> None:
     """A receiver's rejection counters (``rejected``, by :class:`~hil.frames.codec.Rejection`)
-    as a :class:`RejSlot` array, int64, written into ``out`` when given."""
-    arr = np.zeros(len(RejSlot), dtype=np.int64) if out is None else out
+    into ``out``, a :class:`RejSlot` row (int64)."""
     for slot, why in _REJ.items():
-        arr[slot] = rejected.get(why, 0)
-    return arr
+        out[slot] = rejected.get(why, 0)
 
 
 _NAMES = {

@@ -37,11 +37,11 @@ import numpy as np
 
 from firmware_model.calibration import FixedCoefficients
 from firmware_model.controller import FirmwareState
-from firmware_model.laser_fixed import LaserFwState
+from firmware_model.supervisor import Sup
 from hil.frames.codec import ACTUATOR_SIZE, RxCode
 from hil.frames.wire import CAN_MTU, DATA_OFFSET, can_id_of, wire_read, wire_write
 from hil.frames.wire_clock import wire_spin_read
-from hil.tasks.ecu_report import REPORT_SIZE, laser_report_payload, status_payload
+from hil.tasks.ecu_report import REPORT_SIZE, status_payload
 from hil.tasks.ecu_task import sensor_task
 from plant_sim.jit import jit, jit_inline
 
@@ -96,18 +96,8 @@ def send_reports(fd: int, sup: np.ndarray, node: np.ndarray, report_tx: np.ndarr
     """EcuStatus (row 0 of ``report_tx``, ``report_layouts`` and ``rej``) written; False if
     the socket refused it. A laser ECU's EcuLaser (row 1) follows from its own loop."""
     status_payload(report_tx[0, DATA_OFFSET:DATA_OFFSET + REPORT_SIZE], report_layouts[0],
-                   sup[0], sup, node, rej[0])
+                   sup[Sup.STATE], sup, node, rej[0])
     return wire_write(fd, report_tx[0]) >= 0
-
-
-@jit_inline
-def send_laser_report(fd: int, ls: LaserFwState, lnode: np.ndarray, report_tx: np.ndarray,
-                      report_layouts: np.ndarray, rej: np.ndarray) -> bool:
-    """EcuLaser (row 1 of ``report_tx``, ``report_layouts`` and ``rej``) written; False if
-    the socket refused it."""
-    laser_report_payload(report_tx[1, DATA_OFFSET:DATA_OFFSET + REPORT_SIZE],
-                         report_layouts[1], ls, lnode, rej[1])
-    return wire_write(fd, report_tx[1]) >= 0
 
 
 @jit_inline

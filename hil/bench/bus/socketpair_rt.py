@@ -32,7 +32,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from hil.bench.ecu_compare import realtime_cycles
+from hil.bench.ecu_compare import SESSION_SENSORS, realtime_cycles
 
 TIME_SCALE = 1.0
 RT_PRIORITY = 50
@@ -41,6 +41,13 @@ RT_PRIORITY = 50
 ECU_TIMEOUT_S = 120.0
 STALLS = "stalls"
 """The key of the host's stall probe among the variants' results."""
+_VARIANT_TEXT = {
+    "plain": "the two processes as the scheduler places them, the ECU blocking",
+    "busy-poll": "the two processes as the scheduler places them, the ECU busy-polling "
+                 "(--busy-poll)",
+    "rt": f"each on its own CPU, SCHED_FIFO {RT_PRIORITY}, memory locked, the ECU busy-polling",
+}
+"""Each variant of :func:`_variants` as its row says it."""
 
 
 def _variants() -> dict[str, tuple[list[str], list[str]] | str]:
@@ -90,7 +97,7 @@ def pair_run(folder: Path, name: str, *, plant_host: list[str], ecu_host: list[s
 
     plant_end, ecu_end = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     ready, out = folder / f"{name}.ready", folder / f"{name}.json"
-    ecu = subprocess.Popen([sys.executable, "-m", "hil", "ecu", "--sensors", "acc,pot",
+    ecu = subprocess.Popen([sys.executable, "-m", "hil", "ecu", "--sensors", SESSION_SENSORS,
                             "--interface", "fd",
                             "--channel", str(ecu_end.fileno()), "--json", "--timeout",
                             str(ECU_TIMEOUT_S), "--ready-file", str(ready), *ecu_host],
@@ -143,11 +150,7 @@ def socketpair_rows(results: dict[str, Any]) -> list[str]:
     for name, r in results.items():
         if name == STALLS:
             continue
-        what = {"plain": "the two processes as the scheduler places them, the ECU blocking",
-                "busy-poll": "the two processes as the scheduler places them, the ECU "
-                "busy-polling (--busy-poll)"}.get(
-            name, f"each on its own CPU, SCHED_FIFO {RT_PRIORITY}, memory locked, the ECU "
-            "busy-polling")
+        what = _VARIANT_TEXT[name]
         if not r.get("ok"):
             rows.append(f"| realtime x{TIME_SCALE:g} socket pair ({name}) | not measured | "
                         f"valid | {what}: {r.get('error')} |")
