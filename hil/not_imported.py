@@ -15,24 +15,51 @@ from types import MappingProxyType
 NOT_IMPORTED = MappingProxyType({
     "ecu": ("asammdf", "scipy"),
     "plant": ("asammdf",),
+    "hil": ("asammdf",),  # the runner: unless its --log is an .mf4 (:data:`MF4_LOG`)
 })
-"""Modules a node process never needs and must not pay for, by subcommand.
+"""Modules a node process, or the HIL runner, never needs and must not pay for, by
+subcommand.
 
 Each import costs seconds inside the emulated VM, for every node process. python-can
-imports asammdf (if installed) at ``import can``, for ``.mf4`` logs only: the nodes log
-nothing. numba's cache load imports ``numba.np.linalg``, which asks scipy for its BLAS
-flavour (scipy.linalg: 0.5 s here, 10 s of CPU in the VM); the ECU's compiled code uses no
-BLAS and the ECU never designs or discretises (the modules that do import scipy inside
-their functions), while the plant needs scipy (optimize, interpolate). A ``None`` entry in
-``sys.modules`` makes the import fail as if the module were not installed
+imports asammdf (if installed) at ``import can`` (cantools imports python-can), for ``.mf4``
+logs only, and asammdf imports pandas: measured in the VM, ``import can`` took 30.6 s with
+asammdf and 5.4 s without (0.75 and 0.14 s on the host). The nodes log nothing; the runner
+(``porpoise hil``) needs asammdf only for an ``.mf4`` log.
+numba's cache load imports ``numba.np.linalg``, which asks scipy for its BLAS flavour
+(scipy.linalg: 0.5 s here, 10 s of CPU in the VM); the ECU's compiled code uses no BLAS and
+the ECU never designs or discretises (the modules that do import scipy inside their
+functions). The plant imports scipy only where it computes its inputs (the equilibrium, a
+lap's resampling), which the VM's plant is handed by the host instead
+(:mod:`hil.config.plant_inputs`). A ``None`` entry in ``sys.modules`` makes the import fail
+as if the module were not installed
 (tests/test_ecu_start.py runs the ECU's paths so).
 """
 
 
+NOT_IMPORTED_GIVEN = MappingProxyType({
+    ("plant", "--plant-inputs"): ("scipy",),
+})
+"""Modules a subcommand never needs when its command line has that option: the plant given
+its inputs by the host (:mod:`hil.config.plant_inputs`) computes none of them, and its
+compiled code uses no BLAS (numba's cache load would import scipy.linalg for nothing, as
+for the ECU)."""
+
+MF4_LOG = ".mf4"
+"""The log format that needs asammdf (python-can's MF4 reader and writer)."""
+
+
 def not_imported(argv: Sequence[str]) -> tuple[str, ...]:
     """:data:`NOT_IMPORTED` of the subcommand ``argv[0]`` (the laser ECU too: it reads the
-    shipped laser firmware and designs nothing)."""
-    return NOT_IMPORTED.get(argv[0], ()) if argv else ()
+    shipped laser firmware and designs nothing) and :data:`NOT_IMPORTED_GIVEN` of its
+    options; nothing for a command line that names an ``.mf4`` file anywhere
+    (``porpoise hil --log run.mf4``)."""
+    if not argv:
+        return ()
+    if any(arg.lower().endswith(MF4_LOG) for arg in argv):
+        return ()
+    given = (NOT_IMPORTED_GIVEN[(command, flag)] for command, flag in NOT_IMPORTED_GIVEN
+             if command == argv[0] and any(a == flag or a.startswith(f"{flag}=") for a in argv))
+    return NOT_IMPORTED.get(argv[0], ()) + tuple(name for names in given for name in names)
 
 
 def block_for(argv: Sequence[str]) -> None:

@@ -26,7 +26,6 @@ study's assertion blocks do.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import brentq
 
 from plant_sim.aero import aero_force, floor_cl_attached
 from plant_sim.errors import ParameterError
@@ -183,6 +182,9 @@ def open_loop_equilibrium(v_mps: float, params: PlantParams) -> np.ndarray:
             f"at or below z_stall = {c.z_stall} m"
         )
     i = int(roots[-1])
+    from scipy.optimize import brentq  # here: 15 s to import in the VM, and a plant given its
+    # prepared inputs (``porpoise plant --plant-inputs``, hil/config/plant_inputs.py) never
+    # solves an equilibrium
     zs = brentq(force, zs_grid[i], zs_grid[i + 1], xtol=1e-14)
     fz = q * (c.sw_clw + c.area * floor_cl_attached(zs - c.h, c))
     zu = c.lt - (c.ms * c.g + c.mu * c.g + fz) / c.kt

@@ -41,7 +41,6 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from plant_sim.errors import ParameterError
 
@@ -367,6 +366,9 @@ def calibrate(
         trial = replace(start, mu=float(x[0]), power_w=float(x[1]) * 1e5)
         got = times_to_speeds(trial, 1.0, speeds)
         return np.array([got[s] for s in speeds]) / goal - 1.0
+
+    from scipy.optimize import least_squares  # here: the plant's modules import this one,
+    # and a plant that fits nothing should not pay for scipy.optimize (seconds in the VM)
 
     fit = least_squares(residuals, x0=[2.0, 6.0], bounds=([0.3, 0.5], [5.0, 20.0]), xtol=1e-12)
     if not fit.success or np.max(np.abs(fit.fun)) > 1e-3:

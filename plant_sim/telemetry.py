@@ -57,12 +57,14 @@ from dataclasses import dataclass
 from importlib.resources import files
 from importlib.resources.abc import Traversable
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from plant_sim.errors import TelemetryError
+
+if TYPE_CHECKING:  # imported where a lap is resampled: a plant given its prepared inputs
+    from scipy.interpolate import CubicSpline  # (hil/config/plant_inputs.py) never imports it
 
 TIME_COLUMN = "time_s"
 SPEED_COLUMN = "speed_kmh"
@@ -365,6 +367,8 @@ def resample(raw: RawTrace, *, drop_fastf1_midpoints: bool = False) -> Resampled
             f"{raw.line_numbers[-1]}) lie within {MERGE_WINDOW_S * 1e3:g} ms of each other; "
             "expected a trace spanning at least 2 distinct times"
         )
+    from scipy.interpolate import CubicSpline, PchipInterpolator
+
     t0, duration = float(t[0]), float(t[-1] - t[0])
     n = max(math.ceil(duration * GRID_RATE_HZ) + 1, 4)
     grid = np.linspace(0.0, duration, n)

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import can
+import pytest
 from ecu_paths import digest, python_can_ecu
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,3 +75,21 @@ def test_without_scipy_both_ecu_paths_answer_the_golden_log_as_with_it(tmp_path)
     assert got["scipy_imported"] is False
     assert got["answers"] == len(ref) > 1000
     assert got["python_can"] == got["wire"] == digest(ref)
+
+
+@pytest.mark.parametrize(("argv", "blocked"), [
+    (["hil"], ("asammdf",)),
+    (["hil", "--ecu-impl", "c", "--log", "run.log"], ("asammdf",)),
+    (["hil", "--log", "run.mf4"], ()),
+    (["hil", "--log=RUN.MF4"], ()),  # python-can's reader takes the suffix in any case
+    (["plant", "--scenario", "const:250"], ("asammdf",)),
+    (["design"], ()),
+    ([], ()),
+])
+def test_the_hil_runner_goes_without_asammdf_unless_its_log_is_an_mf4(argv, blocked):
+    """``import can`` imports asammdf and pandas (30 s in the VM, 5 s without): the runner
+    needs it only to write an ``.mf4`` log."""
+    from hil.not_imported import not_imported
+
+    assert not_imported(argv) == blocked
+

@@ -158,8 +158,9 @@ def test_the_forked_ecu_goes_without_scipy_as_its_program_does():
         "        return 0\n"
         "    return 3\n"
         "rc = fork_main(main, ['ecu'], output=Output.DEVNULL).wait(timeout=60)\n"
-        "preload('plant')  # the runner then imports scipy for the plant\n"
-        "assert sys.modules['scipy'] is not None\n"
+        "preload('plant')  # the plant's modules import no scipy either (its inputs come\n"
+        "assert 'scipy' not in sys.modules  # from the host: hil/config/plant_inputs.py)\n"
+        "import scipy  # the ECU's block is lifted: the runner may import it\n"
         "sys.exit(rc)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        check=False, timeout=120)

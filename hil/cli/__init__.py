@@ -47,6 +47,7 @@ from hil.cli import (
 from hil.cli import hil as hil_command
 from hil.config.sensor_choice import settle_sensors
 from hil.errors import HilError
+from hil.not_imported import block_for
 from plant_sim.errors import PlantSimError
 
 DESCRIPTION = ("The porpoise workbench (also `python -m hil`). Every report prints a human "
@@ -83,7 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the process exit code."""
+    """Entry point; returns the process exit code. Run as the ``porpoise`` program
+    (``argv`` None), it first blocks what its subcommand never imports
+    (:mod:`hil.not_imported`), as ``python -m hil`` does."""
+    if argv is None:
+        block_for(sys.argv[1:])
     args = build_parser().parse_args(argv)
     try:
         settle_sensors(args)

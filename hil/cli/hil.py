@@ -60,6 +60,8 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--finish", choices=[f.value for f in FinishAt],
                    default=FinishAt.HERE.value,
                    help=argparse.SUPPRESS)  # `caller`: the VM's run, finished by the host
+    p.add_argument("--plant-inputs", help=argparse.SUPPRESS)  # the host's, for the VM's plant
+    # (hil/config/plant_inputs.py)
     add_host_options(p, cpu_flags=("--plant-cpu", "--ecu-cpu"))
     add_json(p)
     p.set_defaults(func=_run)
@@ -74,7 +76,9 @@ def _run(args: argparse.Namespace) -> int:
     schedule_from(args)  # a bad --schedule (or with --calibration) before anything starts
     check_laser_options(args)  # the laser with a calibration or a schedule
     check_laser_frame_path(args)  # the compiled realtime loop does not carry LaserHeight
-    if args.ecu_impl == "c":
+    if args.ecu_impl == "c" and FinishAt(args.finish) is FinishAt.HERE:  # the VM's runner
+        # (finished by its caller) skips them: the caller checked before the VM booted, and
+        # building the laser firmware to check it takes a quarter of a minute there
         from hil.run.c_ecu_process import check_calibration, check_laser, check_schedule
 
         check_calibration(args.calibration)  # before a VM boots for nothing

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hil.cli.options import (
@@ -49,6 +50,8 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--loop-only", action="store_true",
                    help="write the loop's traces and summary only: the caller finishes the "
                    "run (co-simulation check, open loop, plot; `porpoise hil` does)")
+    p.add_argument("--plant-inputs", help=argparse.SUPPRESS)  # porpoise hil's, from the host:
+    # the run's traces and equilibrium (hil/config/plant_inputs.py)
     add_host_options(p)
     add_start_trace(p)
     add_json(p)
@@ -80,8 +83,13 @@ def _run(args: argparse.Namespace) -> int:
     trace = trace_of(args)
     trace.mark(Stage.IMPORTS)
     config = hil_config(args)
+    start = None
+    if args.plant_inputs:
+        from hil.config.plant_inputs import read_plant_start
+
+        start = read_plant_start(Path(args.plant_inputs), config)
     trace.mark(Stage.CONFIG)
-    rep = run_plant(args, config, progress, trace=trace)
+    rep = run_plant(args, config, progress, trace=trace, start=start)
     rep["host"] = host
     emit(rep, as_json=args.json, text=flat_text(rep))
     if rep.get("realtime_valid") is False and not args.loop_only:  # else the caller's verdict

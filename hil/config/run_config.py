@@ -14,12 +14,12 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from firmware_model.calibration import Calibration, load_calibration, shipped_calibration
 from firmware_model.design import DesignInputs, LqiTuning, ObserverTuning
 from hil.config.sensor_choice import sensors_of
 from hil.errors import HilError, SimulationError
 
 if TYPE_CHECKING:
+    from firmware_model.calibration import Calibration
     from firmware_model.schedule_cal import ScheduledCalibration
     from hil.loop.simulation import SimConfig
     from plant_sim.environment import Environment
@@ -39,6 +39,10 @@ def firmware_from(args: argparse.Namespace
                   ) -> tuple[Calibration, ScheduledCalibration | None]:
     """What the ECU runs, each file read once: the calibration (:func:`calibration_from`)
     and the schedule (:func:`schedule_from`, ``None`` when unscheduled)."""
+    from firmware_model.calibration import load_calibration, shipped_calibration  # numba's
+    # import with it: here, so that `porpoise hil` checks its options and starts its logger
+    # first (inside the VM the runner's imports are the start phase's)
+
     schedule = schedule_from(args)
     if schedule is not None:
         return schedule.points[0], schedule

@@ -196,25 +196,47 @@ class RunLogger:
     bus_before: int | None
     cpu_s: float | None = None  # the logger process's CPU to the end of its capture (after stop)
     started_at: float = 0.0  # epoch seconds: the logger's start (for its start-up trace)
+    until_listening: Callable[[], None] = lambda: None  # what :meth:`wait_listening` waits for
 
     @classmethod
     def start(cls, *, interface: str, channel: str, path: Path, rcvbuf: int,
-              start_trace: Path | None = None, keep_capture: bool = False) -> RunLogger:
-        """Start logging ``channel`` into ``path``; return once it listens. The logger
-        process writes its start-up's marks to ``start_trace`` (:mod:`hil.run.start_trace`)
-        and, with ``keep_capture``, leaves its capture for :func:`write_log` (the ``.log``
-        of a SocketCAN bus: the other formats are written as they come)."""
+              start_trace: Path | None = None, keep_capture: bool = False,
+              wait: bool = True) -> RunLogger:
+        """Start logging ``channel`` into ``path``; return once it listens, or at once
+        without ``wait`` (then call :meth:`wait_listening` before the first frame). The
+        logger process writes its start-up's marks to ``start_trace``
+        (:mod:`hil.run.start_trace`) and, with ``keep_capture``, leaves its capture for
+        :func:`write_log` (the ``.log`` of a SocketCAN bus: the other formats are written
+        as they come)."""
         started_at = time.time()
+        listening: Callable[[], None] = lambda: None  # noqa: E731
         if interface == "socketcan" and path.suffix == ".log":
-            stop = _start_process(channel, path, rcvbuf=rcvbuf, start_trace=start_trace,
-                                  keep=keep_capture)
+            stop, listening = _start_process(channel, path, rcvbuf=rcvbuf,
+                                             start_trace=start_trace, keep=keep_capture)
         else:
             stop = _start_python_can(interface, channel, path)
         before = interface_tx_packets(channel) if interface == "socketcan" else None
-        return cls(channel=channel, stop_logger=stop, bus_before=before, started_at=started_at)
+        logger = cls(channel=channel, stop_logger=stop, bus_before=before,
+                     started_at=started_at, until_listening=listening)
+        if wait:
+            logger.wait_listening()
+        return logger
+
+    def wait_listening(self) -> None:
+        """Return once the logger listens (at once if it did already).
+
+        Raises
+        ------
+        LoggerError
+            It exited, or did not listen within :data:`LOGGER_READY_S`.
+        """
+        self.until_listening()
+        self.until_listening = lambda: None
 
     def stop(self) -> LogCheck:
-        """Stop (after the nodes) and judge the log."""
+        """Stop (after the nodes) and judge the log (a logger not yet waited for is first:
+        one that never listened raises why)."""
+        self.wait_listening()
         after = interface_tx_packets(self.channel) if self.bus_before is not None else None
         frames, dropped, self.cpu_s = self.stop_logger()
         bus = after - self.bus_before if after is not None and self.bus_before is not None \
@@ -223,7 +245,9 @@ class RunLogger:
 
 
 def _start_process(channel: str, path: Path, *, rcvbuf: int, start_trace: Path | None,
-                   keep: bool) -> Callable[[], tuple[int, int | None, float | None]]:
+                   keep: bool) -> tuple[Callable[[], tuple[int, int | None, float | None]],
+                                        Callable[[], None]]:
+    """This module's logger as a process: its stop, and the wait until it listens."""
     ready, stats = path.with_suffix(".logger-ready"), path.with_suffix(".logger-stats")
     trace = ["--start-trace", str(start_trace)] if start_trace else []
     trace += ["--keep-capture"] if keep else []
@@ -231,15 +255,18 @@ def _start_process(channel: str, path: Path, *, rcvbuf: int, start_trace: Path |
                              "--ready", str(ready), "--stats", str(stats),
                              "--rcvbuf", str(rcvbuf), *trace])
     deadline = time.monotonic() + LOGGER_READY_S
-    while not ready.exists():
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            raise LoggerError(f"the logger on {channel} did not start listening within "
-                              f"{LOGGER_READY_S:.0f} s (exit code {proc.poll()})")
-        time.sleep(0.02)
-    ready.unlink()
+
+    def listening() -> None:
+        while not ready.exists():
+            if proc.poll() is not None or time.monotonic() > deadline:
+                proc.kill()
+                raise LoggerError(f"the logger on {channel} did not start listening within "
+                                  f"{LOGGER_READY_S:.0f} s (exit code {proc.poll()})")
+            time.sleep(0.02)
+        ready.unlink()
 
     def stop() -> tuple[int, int | None, float | None]:
+        ready.unlink(missing_ok=True)  # a run that failed before it waited for it
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=60)
         if not stats.exists():
@@ -248,7 +275,7 @@ def _start_process(channel: str, path: Path, *, rcvbuf: int, start_trace: Path |
         stats.unlink()
         return s.frames, s.dropped, s.capture_cpu_s
 
-    return stop
+    return stop, listening
 
 
 def capture_path(log: Path) -> Path:

@@ -22,43 +22,16 @@ from pathlib import Path
 
 import can
 
-from hil.errors import HilError
+from hil.logs.log_support import (  # noqa: F401  (their home before; read here too)
+    MF4_INSTALL,
+    MissingMf4SupportError,
+    ReplayInputError,
+    require_log_support,
+)
 
 _CANDUMP = re.compile(r"^\(\d+(\.\d+)?\) \S+ [0-9A-Fa-f]{1,8}#(R\d?|#?[0-9A-Fa-f]*)( [RT])?$")
 TEXT_FORMATS = (".log", ".asc", ".csv", ".trc")
 """Line-based formats: a last line without its end of line is a cut line."""
-MF4_INSTALL = "pip install 'porpoise-workbench[mf4]'"
-"""What installs the optional ``.mf4`` support."""
-
-
-class ReplayInputError(HilError):
-    """The log cannot be replayed (exit code 2); ``frame``: the log frame it names, if any."""
-
-    def __init__(self, message: str, *, frame: int | None = None) -> None:
-        super().__init__(message)
-        self.frame = frame
-
-
-class MissingMf4SupportError(ReplayInputError):
-    """A ``.mf4`` log, and asammdf (through which python-can reads it) is not installed."""
-
-
-def require_log_support(path: Path) -> None:
-    """Check that python-can can read or write a log of ``path``'s format here.
-
-    Raises
-    ------
-    MissingMf4SupportError
-        For a ``.mf4`` log when asammdf is not installed (the ``mf4`` extra).
-    """
-    if path.suffix.lower() != ".mf4":
-        return
-    try:
-        import asammdf  # noqa: F401
-    except ImportError as exc:
-        raise MissingMf4SupportError(
-            f"{path}: a .mf4 log needs the asammdf package, which is not installed; "
-            f"{MF4_INSTALL} (or use .log, .asc, .blf, .trc or .csv)") from exc
 
 
 @dataclass

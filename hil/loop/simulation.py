@@ -106,6 +106,19 @@ class SimResult:
 
 
 @dataclass(frozen=True)
+class PlantStart:
+    """The inputs of a run's plant that take the simulator's heavier modules to compute: the
+    airspeed and road traces and the starting equilibrium (scipy's root finder; a telemetry
+    lap's resampling). ``porpoise hil`` computes them on the host before the VM boots and
+    hands them to the plant as a file (:mod:`hil.config.plant_inputs`)."""
+
+    v_half: np.ndarray  # airspeed at every half step [m/s]
+    r_half: np.ndarray  # road height under the tyre at every half step [m]
+    x0: np.ndarray
+    v_used_mps: float
+
+
+@dataclass(frozen=True)
 class PlantRun:
     """Everything the plant side of a run needs, prepared outside the loop."""
 
@@ -118,17 +131,27 @@ class PlantRun:
     sensors: SensorConstants
 
 
-def prepare_plant(config: SimConfig) -> PlantRun:
-    """The plant's inputs (airspeed, road height), seeded noise, initial equilibrium and
-    constants of a run (the air density of its environment)."""
+def plant_start(config: SimConfig) -> PlantStart:
+    """The airspeed and road traces of a run (its speed trace through its environment) and
+    the initial equilibrium."""
     env = config.environment
     inputs = env.inputs(speed_samples(config), dt_s=0.5 * config.dt_s,
                         trace_start_s=config.pre_roll_s)
-    params = env.plant_params(config.plant)
-    x0, v_used = starting_equilibrium(float(inputs.airspeed_mps[0]), params)
-    return PlantRun(v_half=inputs.airspeed_mps, r_half=inputs.road_m,
+    x0, v_used = starting_equilibrium(float(inputs.airspeed_mps[0]),
+                                      env.plant_params(config.plant))
+    return PlantStart(v_half=inputs.airspeed_mps, r_half=inputs.road_m, x0=x0,
+                      v_used_mps=v_used)
+
+
+def prepare_plant(config: SimConfig, start: PlantStart | None = None) -> PlantRun:
+    """The plant's inputs (airspeed, road height), seeded noise, initial equilibrium and
+    constants of a run (the air density of its environment); ``start``: its
+    :func:`plant_start`, if computed already (by the host, for the VM's plant)."""
+    start = start or plant_start(config)
+    params = config.environment.plant_params(config.plant)
+    return PlantRun(v_half=start.v_half, r_half=start.r_half,
                     noise=config.sensors.standard_normals(config.n_steps, seed=config.seed),
-                    x0=x0, v_used_mps=v_used, plant=params.constants(),
+                    x0=start.x0, v_used_mps=start.v_used_mps, plant=params.constants(),
                     sensors=config.sensors.constants(dt_s=config.dt_s))
 
 

@@ -62,6 +62,7 @@ from hil.frames.wire import frame_buffer
 from hil.frames.wire_clock import NS_PER_S
 from hil.loop.laser_loop import no_laser_loop
 from hil.loop.simulation import (
+    PlantStart,
     SimConfig,
     SimResult,
     held_speed,
@@ -139,6 +140,8 @@ class PlantNode:
     frame_path: FramePath = FramePath.AUTO  # raw SocketCAN where the bus allows it
     time_scale: float = 1.0  # realtime: simulated time at this many times wall time
     use_port: FramePort | None = None  # the port to use (default: open_port(bus, frame_path))
+    start: PlantStart | None = None  # the run's inputs computed elsewhere (the host, for the
+    # VM: hil/config/plant_inputs.py); None: begin() computes them
 
     def __post_init__(self) -> None:
         self.port: FramePort = self.use_port or open_port(self.bus, self.frame_path)
@@ -222,7 +225,7 @@ class PlantNode:
         """Prepare a run of ``config``: afterwards call :meth:`sense`, :meth:`advance` and
         :meth:`apply` for every cycle (or let :meth:`run` do it), then :meth:`finish`."""
         cfg = self.config
-        prep = prepare_plant(cfg)
+        prep = prepare_plant(cfg, self.start)
         n = cfg.n_steps
         self._prep, self._mode = prep, mode
         self._ps = plant_init(prep.x0, v0=float(prep.v_half[0]), c=prep.plant)

@@ -31,7 +31,7 @@ from hil.frames.null_bus import NullBus
 from hil.frames.raw_port import RawPort
 from hil.frames.run_control import LoopMode, RunCommand, RunController, wait_for_calibration_id
 from hil.loop.laser_firmware import LaserFirmware
-from hil.loop.simulation import ControllerKind, SimConfig, SimResult, simulate
+from hil.loop.simulation import ControllerKind, PlantStart, SimConfig, SimResult, simulate
 from hil.nodes.ecu import EcuNode, ecu_node
 from hil.nodes.ecu_laser import laser_ecu_node
 from hil.nodes.plant import PlantNode, PlantRunReport
@@ -84,11 +84,12 @@ def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = Lo
              interface: str = "virtual", channel: str | None = None,
              timeout_s: float = 10.0, time_scale: float = 1.0,
              schedule: ScheduledCalibration | None = None,
-             laser: LaserFirmware | None = None,
+             laser: LaserFirmware | None = None, start: PlantStart | None = None,
              ) -> tuple[PlantRunReport, EcuNode]:
     """Run ``config`` with the ECU node in a thread and the plant node here (realtime: at
     ``time_scale`` times wall time); scheduled on ``schedule`` when given; the laser ECU on
-    ``laser`` (``calibration`` then not used) for a laser run."""
+    ``laser`` (``calibration`` then not used) for a laser run; the plant on the inputs
+    ``start`` when given (:mod:`hil.config.plant_inputs`)."""
     _check_laser(config, laser)
     channel = channel or f"porpoise-{uuid.uuid4().hex[:8]}"
     buses = [open_bus(interface, channel) for _ in range(3)]
@@ -99,7 +100,7 @@ def run_pair(config: SimConfig, *, calibration: Calibration, mode: LoopMode = Lo
                else ecu_node(ecu_bus, calibration=calibration, schedule=schedule))
         # built before the ECU serves: on a cold cache its compile outlasts the ECU's idle
         # timeout, and an ECU that stopped waiting never answers the first cycle
-        plant = PlantNode(bus=plant_bus, config=config, time_scale=time_scale)
+        plant = PlantNode(bus=plant_bus, config=config, time_scale=time_scale, start=start)
         thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": timeout_s},
                                   daemon=True, name="ecu")
         thread.start()
@@ -131,6 +132,7 @@ def run_socket_pair(config: SimConfig, *, calibration: Calibration,
                     timeout_s: float = SOCKET_PAIR_IDLE_S,
                     schedule: ScheduledCalibration | None = None,
                     laser: LaserFirmware | None = None,
+                    mode: LoopMode = LoopMode.LOCKSTEP, time_scale: float = 1.0,
                     ) -> tuple[PlantRunReport, EcuNode]:
     """Run ``config`` with the two nodes on the two ends of a datagram socket pair, each on
     a raw port (:class:`~hil.frames.raw_port.RawPort`): their compiled wire loops, frames in
@@ -138,7 +140,7 @@ def run_socket_pair(config: SimConfig, *, calibration: Calibration,
     warm-up for the VM, the tests). The ECU runs in a thread, and the run starts at once (no
     RunControl frame: the pair has no third socket); ``timeout_s`` is the ECU's idle
     timeout; scheduled on ``schedule`` when given; the laser ECU on ``laser`` for a laser
-    run (as :func:`run_pair`)."""
+    run (as :func:`run_pair`); realtime at ``time_scale`` times wall time with ``mode``."""
     _check_laser(config, laser)
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
     buses = [NullBus(keep_sent=False) for _ in range(2)]
@@ -152,7 +154,8 @@ def run_socket_pair(config: SimConfig, *, calibration: Calibration,
         thread = threading.Thread(target=ecu.serve, kwargs={"timeout_s": timeout_s},
                                   daemon=True, name="ecu")
         thread.start()
-        report = PlantNode(bus=buses[1], config=config, use_port=RawPort(sock=a)).run()
+        report = PlantNode(bus=buses[1], config=config, use_port=RawPort(sock=a),
+                           time_scale=time_scale).run(mode=mode)
         b.shutdown(socket.SHUT_RD)  # the ECU's read returns 0, serve() ends; its sends still go
         thread.join(timeout=timeout_s)
         return report, ecu

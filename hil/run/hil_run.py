@@ -37,7 +37,7 @@ from hil.logger.logger import RunLogger, loop_frames_per_s, rcvbuf_for, write_lo
 from hil.run.finish import finish_run, read_summary, write_summary
 from hil.run.node_fork import NodeProcess
 from hil.run.node_start import node_commands, start_nodes
-from hil.run.start_trace import Stage, StartTrace, gather, stage_seconds
+from hil.run.start_trace import Stage, StartTrace, gather, process_started_at, stage_seconds
 from hil.vcan.door import VmPolicy, open_door
 from hil.vcan.vm_run import rerun_in_vm
 
@@ -58,8 +58,9 @@ LOG_BUFFER_S = 1.0
 logger may be kept off the CPU (the VM's two vCPUs are shared by three processes) without
 losing a frame."""
 
-_STARTED_AT = time.time()
-"""When this process started, as near as an import gets (for ``phases_s``)."""
+_STARTED_AT = process_started_at()
+"""When this process started, its interpreter's start (for ``phases_s``: in the VM, the
+runner's start-up is the start phase's, not the boot's)."""
 
 
 def stop_processes(procs: Sequence[NodeProcess], *, close_pipes: bool) -> None:
@@ -116,12 +117,19 @@ def _wait_nodes(ecu: NodeProcess, plant: NodeProcess, timeout_s: float) -> None:
 def _in_vm(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[str, Any] | int:
     """The loop in the VM, then the rest of the run here; an ``int`` is a failed VM run."""
     argv = [a for a in _forwarded(args) if a != "--json"]  # the guest's report is partial
+    if args.log_rcvbuf is None:
+        argv += ["--log-rcvbuf", str(default_log_rcvbuf())]
     if args.ecu_impl == "c":  # built here: the guest's tree and cache are read-only
         from hil.run.c_ecu_process import c_ecu_executable
 
         progress(f"C ECU: {c_ecu_executable()}")
-    rc = rerun_in_vm([*argv, "--finish", FinishAt.CALLER.value], out=Path(args.out),
-                     timeout_s=args.timeout, progress=progress, what="the HIL loop")
+    inputs = host_plant_inputs(args)
+    try:
+        rc = rerun_in_vm([*argv, "--finish", FinishAt.CALLER.value, "--plant-inputs",
+                          str(inputs)], out=Path(args.out), timeout_s=args.timeout,
+                         progress=progress, what="the HIL loop")
+    finally:
+        inputs.unlink(missing_ok=True)
     if rc != 0:
         return rc
     run_dir = (Path(args.out) / "latest").resolve()
@@ -131,6 +139,18 @@ def _in_vm(args: argparse.Namespace, progress: Callable[[str], None]) -> dict[st
                                                   + phases["after"])
     write_summary(run_dir, summary)
     return finish_here(args, run_dir, progress)
+
+
+def host_plant_inputs(args: argparse.Namespace) -> Path:
+    """The run's plant inputs (traces, equilibrium), computed here for the VM's plant, in
+    the output folder (:mod:`hil.config.plant_inputs`); the file's path."""
+    from hil.config.plant_inputs import inputs_path, write_plant_start
+    from hil.config.run_config import hil_config
+    from hil.loop.simulation import plant_start
+
+    config = hil_config(args)
+    path = inputs_path(Path(args.out).resolve(), config)
+    return write_plant_start(path, plant_start(config), config)
 
 
 def finish_here(args: argparse.Namespace, run_dir: Path,
@@ -195,14 +215,15 @@ def run_hil(args: argparse.Namespace, progress: Callable[[str], None], *,
     log_path = run_dir / (args.log or "can.log")
     traces = {name: run_dir / f".start-{name}.json" for name in ("logger", "ecu", "plant")}
     runner = StartTrace(path=None)
+    runner.mark(Stage.IMPORTS)  # its interpreter, the command line, the door
     logger = _start_logger(args, log_path, start_trace=traces["logger"])
-    runner.mark(Stage.READY)
     started = {"logger": logger.started_at}
-    progress(f"logging to {log_path}")
     procs: list[NodeProcess] = []
     try:
         ecu, plant = start_nodes(node_commands(args, run_dir, traces), runner=runner,
-                                 started=started, procs=procs, entry=entry)
+                                 started=started, procs=procs, entry=entry,
+                                 before_nodes=logger.wait_listening)
+        progress(f"logging to {log_path}")
         _wait_nodes(ecu, plant, args.timeout)
         ecu_out = json.loads(ecu.stdout.read() or "{}") if ecu.stdout else {}
     finally:
@@ -232,10 +253,16 @@ def _start_logger(args: argparse.Namespace, path: Path, *, start_trace: Path) ->
     logger's capture (on the host, when the loop ran in the VM). The receive buffer holds
     :data:`LOG_BUFFER_S` of the loop at its design rate unless ``--log-rcvbuf`` says
     otherwise."""
-    from hil.logs.replay import require_log_support
+    from hil.logs.log_support import require_log_support
 
     require_log_support(path)
-    rcvbuf = args.log_rcvbuf or rcvbuf_for(frames_per_s=loop_frames_per_s(),
-                                           seconds=LOG_BUFFER_S)
     return RunLogger.start(interface=args.interface, channel=args.channel, path=path,
-                           rcvbuf=rcvbuf, start_trace=start_trace, keep_capture=True)
+                           rcvbuf=args.log_rcvbuf or default_log_rcvbuf(),
+                           start_trace=start_trace, keep_capture=True, wait=False)
+
+
+def default_log_rcvbuf() -> int:
+    """The logger's receive buffer: :data:`LOG_BUFFER_S` of the loop at its design rate (the
+    DBC's cycle times: the host computes it for the VM, whose runner then starts its logger
+    before it imports cantools)."""
+    return rcvbuf_for(frames_per_s=loop_frames_per_s(), seconds=LOG_BUFFER_S)

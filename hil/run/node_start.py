@@ -43,12 +43,14 @@ def node_argv(args: argparse.Namespace, node: str, extra: list[str]) -> list[str
 
 
 def plant_args(args: argparse.Namespace, run_dir: Path) -> list[str]:
-    """The ``porpoise plant`` options: every run option of ``porpoise hil``, whole, and the
-    firmware the ECU is to announce."""
+    """The ``porpoise plant`` options: every run option of ``porpoise hil``, whole, the
+    firmware the ECU is to announce and the plant inputs the host computed, if any."""
     from hil.cli.options import firmware_argv, run_option_argv
 
+    given = getattr(args, "plant_inputs", None)
+    inputs = ["--plant-inputs", given] if given else []
     return [*run_option_argv(args), "--mode", args.mode, "--time-scale", str(args.time_scale),
-            "--out", str(run_dir), "--json", "--loop-only", *firmware_argv(args)]
+            "--out", str(run_dir), "--json", "--loop-only", *firmware_argv(args), *inputs]
 
 
 def node_commands(args: argparse.Namespace, run_dir: Path,
@@ -65,13 +67,18 @@ def node_commands(args: argparse.Namespace, run_dir: Path,
 
 
 def start_nodes(cmds: NodeCommands, *, runner: StartTrace, started: dict[str, float],
-                procs: list[NodeProcess], entry: Callable[[Sequence[str]], int]
+                procs: list[NodeProcess], entry: Callable[[Sequence[str]], int],
+                before_nodes: Callable[[], None] = lambda: None,
                 ) -> tuple[NodeProcess, NodeProcess]:
     """Start the ECU (its standard output piped here) and the plant; each is appended to
     ``procs`` as soon as it runs, its start time put into ``started``, and the runner's
     preloads marked in ``runner``. ``entry``: the command line's entry point
-    (``hil.cli.main``) a forked node runs its argv through."""
+    (``hil.cli.main``) a forked node runs its argv through; ``before_nodes``: called before
+    the plant starts, the first node to send a frame (the logger's wait until it listens,
+    which the preloads overlap)."""
     if not can_fork():
+        before_nodes()
+        runner.mark(Stage.READY)
         return _spawn(cmds, started=started, procs=procs)
 
     with blocked(cmds.ecu):  # as `python -m hil ecu` imports them: no scipy
@@ -80,8 +87,11 @@ def start_nodes(cmds: NodeCommands, *, runner: StartTrace, started: dict[str, fl
     started["ecu"] = time.time()
     ecu = fork_main(entry, cmds.ecu, output=Output.PIPE)
     procs.append(ecu)
-    preload("plant")
+    with blocked(cmds.plant):  # as `python -m hil plant` imports them (given its inputs: no
+        preload("plant")  # scipy)
     runner.mark(Stage.PRELOAD_PLANT)
+    before_nodes()  # the ECU sends nothing before the plant's START: the plant's fork waits
+    runner.mark(Stage.READY)
     started["plant"] = time.time()
     plant = fork_main(entry, cmds.plant, output=Output.DEVNULL)
     procs.append(plant)

@@ -31,7 +31,7 @@ from hil.frames.run_control import (
     decode_raw,
     wait_for_calibration_id,
 )
-from hil.loop.simulation import SimConfig
+from hil.loop.simulation import PlantStart, SimConfig
 from hil.nodes.plant import PlantNode, PlantRunReport
 from hil.nodes.session import CalibrationMismatchError, open_bus
 from hil.run.finish import finish_run, save_loop
@@ -75,9 +75,11 @@ def _latency(report: PlantRunReport) -> dict[str, Any]:
 
 def run_plant(args: argparse.Namespace, config: SimConfig,
               progress: Callable[[str], None], *,
-              trace: StartTrace | None = None) -> dict[str, Any]:
+              trace: StartTrace | None = None, start: PlantStart | None = None
+              ) -> dict[str, Any]:
     """Drive one run against the ECU on the bus; write the run folder. The start-up's
-    stages go to ``trace`` (:mod:`hil.run.start_trace`), written after the loop."""
+    stages go to ``trace`` (:mod:`hil.run.start_trace`), written after the loop; ``start``:
+    the run's plant inputs, if computed already (:mod:`hil.config.plant_inputs`)."""
     trace = trace or StartTrace(path=None)
     mode = LoopMode.REALTIME if args.mode == "realtime" else LoopMode.LOCKSTEP
     check_laser_frame_path(args)
@@ -92,7 +94,8 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
     try:
         ctl = RunController(bus)
         node = PlantNode(bus=bus, config=config, reply_timeout_s=args.reply_timeout,
-                         frame_path=FramePath(args.frame_path), time_scale=args.time_scale)
+                         frame_path=FramePath(args.frame_path), time_scale=args.time_scale,
+                         start=start)
         trace.mark(Stage.COMPILED)  # and the node's DBC parse
         announced = _start(ctl, bus, run_id=args.run_id, mode=mode, timeout_s=args.timeout)
         trace.mark(Stage.HANDSHAKE)

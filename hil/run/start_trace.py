@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import enum
 import json
+import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -71,6 +72,19 @@ class StartTrace:
             return
         rows = [{**asdict(m), "stage": m.stage.value} for m in self.marks]
         self.path.write_text(json.dumps(rows))
+
+
+def process_started_at() -> float:
+    """The epoch second this process started (its interpreter's start, before any import):
+    Linux's ``/proc/self/stat`` start time since boot, to the clock tick; where ``/proc``
+    cannot tell, now."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        since_boot = int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22 of stat(5)
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return time.time()
+    return time.time() - (uptime - since_boot)
 
 
 def trace_of(args: object) -> StartTrace:

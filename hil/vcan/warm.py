@@ -24,6 +24,8 @@ PORTABLE_CPU = "generic"
 WARM_SCENARIO = "barcelona-straight"
 WARM_HOLD_S = 0.02
 WARM_DURATION_S = 0.02
+WARM_TIME_SCALE = 0.05
+"""The realtime warm-up's pace: 20 times slower than wall time, a loop any host holds."""
 
 
 def portable_env(cache: Path) -> dict[str, str]:
@@ -44,13 +46,15 @@ def warm_vm_cache(cache: Path, *, timeout_s: float = 600.0) -> float:
 
 def main() -> int:
     """A short lockstep pair on python-can's virtual bus and one on a socket pair's raw
-    ports, unscheduled, on the shipped schedule and with the laser: compiles both nodes'
-    tasks, their wire loops, the speed path and the laser's; the bench's stall probe."""
+    ports, unscheduled, on the shipped schedule and with the laser, and a realtime one on
+    the socket pair: compiles both nodes' tasks, their wire loops (the plant's realtime one
+    too), the speed path and the laser's; the bench's stall probe."""
     from dataclasses import replace
 
     from firmware_model.calibration import shipped_calibration
     from firmware_model.schedule_artefact import shipped_schedule
     from firmware_model.tuning import SensorSet
+    from hil.frames.run_control import LoopMode
     from hil.loop.laser_firmware import laser_firmware
     from hil.loop.simulation import ControllerKind, SimConfig
     from hil.nodes.session import run_pair, run_socket_pair
@@ -61,6 +65,10 @@ def main() -> int:
     for schedule in (None, shipped_schedule()):
         run_pair(cfg, calibration=shipped_calibration(), schedule=schedule)  # python-can's
         run_socket_pair(cfg, calibration=shipped_calibration(), schedule=schedule)  # wire
+    # the plant's compiled realtime loop (`make hil MODE=realtime`): without it the first
+    # realtime run after a source change compiled it in the guest, 46 s before its first cycle
+    run_socket_pair(cfg, calibration=shipped_calibration(), mode=LoopMode.REALTIME,
+                    time_scale=WARM_TIME_SCALE)
     laser = replace(cfg, sensor_set=SensorSet.ACC_POT_LASER)
     firmware = laser_firmware(laser)
     run_pair(laser, calibration=firmware.calibration, laser=firmware)
