@@ -4,6 +4,8 @@ summary.
 The VM part itself runs only in ``porpoise bench`` (minutes).
 """
 
+import json
+
 import numpy as np
 import pytest
 
@@ -392,10 +394,51 @@ def test_the_make_hil_rows_give_start_over_boot_and_the_after_phase(boot, start,
     rows = make_hil_rows({"ok": True, "ecu_impl": "c",
                           **phases_of(_make_hil_summary(boot, start, 9.5))})
     assert rows[0].startswith(f"| make_hil_start_vs_boot | {ratio} | <= 1 | `porpoise hil "
-                              "--ecu-impl c`")
+                              "--ecu-impl c --mode lockstep`")
+    assert "bit-identical: True" in rows[0]
     assert "ecu 4.1 s (imports 0.1, compiled_code 4.0, cpu_s 3.9)" in rows[0]
     assert rows[1].startswith("| make_hil_after_s | 9.5 s | <= 10 s | the same run: teardown "
                               "1.5 s (in the VM), finish 8.0 s")
+
+
+@pytest.mark.parametrize(("mode", "rc", "whole"), [
+    ("realtime", 1, True),  # x1 in the VM: invalid, its start-up measured all the same
+    ("realtime", 2, False), ("lockstep", 1, False), ("lockstep", 0, True)])
+def test_a_realtime_run_that_did_not_hold_its_rate_still_gives_its_phases(monkeypatch, mode,
+                                                                          rc, whole):
+    import subprocess
+
+    from hil.bench import make_hil
+
+    summary = {**_make_hil_summary(15.0, 30.0, 4.0), "realtime_valid": False}
+
+    def run(cmd, **kwargs):
+        assert cmd[cmd.index("--mode") + 1] == mode
+        return subprocess.CompletedProcess(cmd, rc, stdout=json.dumps(summary) + "\n",
+                                           stderr="porpoise hil: below 95 %\n")
+
+    monkeypatch.setattr(make_hil.subprocess, "run", run)
+    m = make_hil.bench_make_hil(progress=lambda _: None, ecu_impl="model", mode=mode)
+    assert m["ok"] is whole
+    rows = make_hil.make_hil_rows(m)
+    if whole:
+        assert rows[0].startswith("| make_hil_start_vs_boot | 2.00 | <= 1 | `porpoise hil "
+                                  f"--ecu-impl model --mode {mode}`")
+        assert ("realtime valid: False" in rows[0]) is (mode == "realtime")
+    else:
+        assert rows[0] == ("| make_hil_start_vs_boot | not measured | <= 1 | `--ecu-impl "
+                           f"model --mode {mode}`: porpoise hil: below 95 % |")
+
+
+def test_the_bench_runs_the_four_configurations(monkeypatch):
+    from hil.bench import make_hil
+
+    seen = []
+    monkeypatch.setattr(make_hil, "bench_make_hil", lambda *, progress, ecu_impl, mode:
+                        seen.append((ecu_impl, mode)) or {"ok": False, "ecu_impl": ecu_impl})
+    assert len(make_hil.bench_make_hil_all(progress=lambda _: None)) == 4
+    assert sorted(seen) == sorted({(e, m) for e in ("model", "c")
+                                   for m in ("lockstep", "realtime")})
 
 
 def test_a_make_hil_run_on_a_host_with_vcan_has_no_ratio_and_a_failed_one_says_why():

@@ -68,7 +68,7 @@ from hil.bench.laser import (
     bench_laser_step,
     laser_rows,
 )
-from hil.bench.make_hil import bench_make_hil, make_hil_rows
+from hil.bench.make_hil import bench_make_hil_all, make_hil_rows
 from hil.bench.nodes import bench_ecu_cycle, bench_plant_cycle, ecu_row, plant_row
 from hil.bench.pil import bench_pil, pil_rows
 from hil.bench.schedule import bench_scheduled_offline, bench_scheduled_step, schedule_rows
@@ -284,8 +284,9 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
             if quick else bench_hil_vs_pingpong(progress=progress))
     pair = ({"plain": {"ok": False, "error": "skipped by --quick"}} if quick
             else bench_socketpair(progress=progress))
-    make_hil: dict[str, Any] = ({"ok": False, "reason": "skipped by --quick (a VM boot and a "
-                                 "loop)"} if quick else bench_make_hil(progress=progress))
+    make_hil: list[dict[str, Any]] = ([{"ok": False, "reason": "skipped by --quick (four VM "
+                                        "boots and loops)"}] if quick
+                                      else bench_make_hil_all(progress=progress))
     import control
     import numba
     import scipy
@@ -329,8 +330,9 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "hil_vs_c_pingpong": vcan.get("c_ratio"),
         "hil_logged_vs_c_pingpong": vcan.get("c_logged_ratio"),
         "make_hil_loop_s": _loop_phase(vcan),
-        "make_hil_start_vs_boot": make_hil.get("start_vs_boot"),
-        "make_hil_after_s": (make_hil.get("phases_s") or {}).get("after"),
+        "make_hil_start_vs_boot": {_config(m): m.get("start_vs_boot") for m in make_hil},
+        "make_hil_after_s": {_config(m): (m.get("phases_s") or {}).get("after")
+                             for m in make_hil},
         "make_hil": make_hil,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "peak_rss_mb_subprocesses": children_rss_mb,  # before the VM (qemu's own is not ours)
@@ -359,6 +361,18 @@ def _replay_row(r: dict[str, float] | None) -> str:
     return (f"| replay_vs_logreader | {r['ratio']:.2f} | >= 0.5 | golden log, "
             f"{int(r['frames'])} frames: LogReader {r['logreader_s']:.3f} s, "
             f"`porpoise replay` {r['replay_s']:.3f} s |")
+
+
+def _config(run: dict[str, Any]) -> str:
+    """``model/lockstep``-like: which of the make_hil runs ``run`` is."""
+    return f"{run.get('ecu_impl', '-')}/{run.get('mode', '-')}"
+
+
+def _make_hil_runs(results: dict[str, Any]) -> list[dict[str, Any]]:
+    """The make_hil runs of ``results`` (one run, a dict, in results written before the four
+    configurations)."""
+    runs = results.get("make_hil") or [{"ok": False, "reason": "not run"}]
+    return [runs] if isinstance(runs, dict) else list(runs)
 
 
 def _rss_rows(results: dict[str, Any]) -> list[str]:
@@ -411,7 +425,7 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         plant_row(results["plant_cycle"]),
         *pil_rows(results.get("pil") or {"ok": None, "reason": "not run"}),
         *vcan_rows(results["hil_vs_pingpong_detail"]),
-        *make_hil_rows(results.get("make_hil") or {"ok": False, "reason": "not run"}),
+        *(row for m in _make_hil_runs(results) for row in make_hil_rows(m)),
         *socketpair_rows(results.get("realtime_socketpair") or {}),
         *_rss_rows(results), "",
         "Ratios are measured side by side in the same run on a shared, noisy machine.", "",
