@@ -13,6 +13,7 @@ import json
 import re
 import socket
 import subprocess
+import time
 
 import can
 import pytest
@@ -164,6 +165,20 @@ def test_any_run_with_bad_frames_and_resets_is_the_python_nodes(exe, kinds, cont
     got, got_stats = _c_ecu(exe, frames)
     assert got == want
     assert got_stats == want_stats
+
+
+def test_a_busy_polling_c_ecu_is_the_python_nodes_byte_for_byte(exe):
+    """``--busy-poll``: the executable polls its socket (``recv`` with ``MSG_DONTWAIT``)
+    instead of blocking in its read; the same frames, and without a STOP its idle timeout
+    still ends it."""
+    frames = _run([""] * 250, controls={})
+    want, want_stats = _python_ecu(frames)
+    got, got_stats = _c_ecu(exe, frames, "--busy-poll")
+    assert got == want and got_stats == want_stats
+    t0 = time.perf_counter()
+    idle, _ = _c_ecu(exe, frames[:-1], "--busy-poll")  # no STOP: the 1 s timeout ends it
+    assert time.perf_counter() - t0 >= 1.0
+    assert idle == want[:-1]  # all but the last EcuStatus, which answers the STOP
 
 
 def test_status_each_frame_follows_every_sensor_frame_answered_or_refused(exe):

@@ -165,3 +165,45 @@ def test_the_forked_ecu_goes_without_scipy_as_its_program_does():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        check=False, timeout=120)
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("forks", [True, False])
+def test_the_logger_is_waited_for_before_the_plant_the_first_node_to_send(monkeypatch, forks):
+    """The ECU sends nothing before the plant's START: the runner waits for its logger only
+    before it starts the plant, so the logger's start-up overlaps the preloads."""
+    from hil.run import node_start
+    from hil.run.start_trace import StartTrace
+
+    events: list[str] = []
+
+    class Child:
+        stdout = None
+
+    monkeypatch.setattr(node_start, "can_fork", lambda: forks)
+    monkeypatch.setattr(node_start, "preload", lambda name: events.append(f"preload {name}"))
+    monkeypatch.setattr(node_start, "fork_main", lambda entry, argv, output: (
+        events.append(f"fork {argv[0]}"), Child())[1])
+    monkeypatch.setattr(node_start.subprocess, "Popen", lambda cmd, **kw: (
+        events.append(f"spawn {cmd[3]}"), Child())[1])
+    cmds = node_start.NodeCommands(ecu=["ecu"], plant=["plant"], ecu_impl="model")
+    procs: list = []
+    node_start.start_nodes(cmds, runner=StartTrace(path=None), started={}, procs=procs,
+                           entry=lambda argv: 0, before_nodes=lambda: events.append("logger"))
+    want = (["preload ecu", "fork ecu", "preload plant", "logger", "fork plant"] if forks
+            else ["logger", "spawn ecu", "spawn plant"])
+    assert events == want and len(procs) == 2
+
+
+def test_a_process_knows_when_its_interpreter_started():
+    """``phases_s.start`` counts from the runner's interpreter start, its imports included."""
+    import time
+
+    from hil.run.start_trace import process_started_at
+
+    t0 = time.time()
+    code = ("import time; time.sleep(0.5); from hil.run.start_trace import process_started_at; "
+            "print(time.time() - process_started_at())")
+    age = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                               check=True, timeout=60).stdout)
+    assert 0.5 <= age <= time.time() - t0 + 0.02  # one clock tick of /proc's resolution
+    assert time.time() - process_started_at() > 0.0

@@ -200,3 +200,25 @@ def test_the_kernels_drop_counter_is_read_from_the_socket_itself():
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
     with a, b:
         assert socket_drops(b) == 0  # SO_MEMINFO: nothing refused yet
+
+
+def test_a_logger_not_waited_for_is_waited_for_once_and_before_its_stop():
+    """``RunLogger.start(wait=False)`` (the runner's: it imports while the logger starts)
+    leaves the wait to :meth:`wait_listening`, once; :meth:`stop` waits first, so a logger
+    that never listened stops with why."""
+    from hil.logger.logger import LoggerError, RunLogger
+
+    calls: list[str] = []
+    logger = RunLogger(channel="vcan0", stop_logger=lambda: (calls.append("stop"), (5, 0, 1.0))[1],
+                       bus_before=None, until_listening=lambda: calls.append("wait"))
+    logger.wait_listening()
+    logger.wait_listening()
+    assert logger.stop().log_frames == 5 and calls == ["wait", "stop"]
+
+    def never() -> None:
+        raise LoggerError("the logger on vcan0 did not start listening within 120 s")
+
+    dead = RunLogger(channel="vcan0", stop_logger=lambda: (0, 0, 0.0), bus_before=None,
+                     until_listening=never)
+    with pytest.raises(LoggerError, match="did not start listening"):
+        dead.stop()

@@ -215,10 +215,21 @@ def test_the_spinning_read_gives_up_after_its_timeout():
         assert list(buf) == list(range(16))
 
 
-def test_the_c_ecu_refuses_busy_poll_with_one_line(capsys):
-    from hil.cli import main
+def test_the_c_ecu_is_handed_busy_poll(monkeypatch):
+    """``porpoise ecu --impl c --busy-poll`` runs the executable with ``--busy-poll``
+    (tests/test_c_ecu_node.py runs it so)."""
+    import subprocess
 
-    assert main(["ecu", "--impl", "c", "--busy-poll", "--interface", "virtual",
-                 "--channel", "x"]) == 2
-    err = capsys.readouterr().err
-    assert "--busy-poll: expected --impl model" in err and "Traceback" not in err
+    from hil.cli import build_parser
+    from hil.run import c_ecu_process
+    from hil.run.start_trace import StartTrace
+
+    ran = []
+    monkeypatch.setattr(c_ecu_process, "c_ecu_executable", lambda: "porpoise_ecu_node")
+    monkeypatch.setattr(c_ecu_process.subprocess, "run", lambda cmd, **kw: (
+        ran.append(cmd), subprocess.CompletedProcess(cmd, 0, stdout='{"cycles": 0}\n'))[1])
+    for extra, want in (([], False), (["--busy-poll"], True)):
+        args = build_parser().parse_args(["ecu", "--impl", "c", "--sensors", "acc,pot",
+                                          "--channel", "vcan0", *extra])
+        c_ecu_process.run_c_ecu(args, trace=StartTrace(path=None))
+        assert ("--busy-poll" in ran[-1]) is want

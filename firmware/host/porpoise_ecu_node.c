@@ -3,7 +3,7 @@
  * (`porpoise ecu --impl c`, `make hil ECU=c`).
  *
  *   porpoise_ecu_node CHANNEL [--timeout S] [--ready-file PATH] [--rcvbuf BYTES]
- *                     [--status-each-frame] [--schedule | --laser]
+ *                     [--status-each-frame] [--schedule | --laser] [--busy-poll]
  *   porpoise_ecu_node --fd N [--timeout S] ...     (a socket already open: the host tests)
  *
  * It speaks the protocol of the Python ECU node (hil/nodes/ecu.py), frame for frame:
@@ -318,12 +318,13 @@ static void report(const node_t *n)
     printf("}\n");
 }
 
-/* Frames until STOP or the idle timeout: 0, or 2 on a socket error. */
-static int serve(node_t *n)
+/* Frames until STOP or the idle timeout (o's, blocking or busy-polling): 0, or 2 on a
+ * socket error. */
+static int serve(node_t *n, const porpoise_node_options_t *o)
 {
     uint8_t f[PORPOISE_NODE_FD_FRAME_BYTES];
     for (;;) {
-        ssize_t got = read(n->fd, f, sizeof f);
+        ssize_t got = porpoise_node_read(n->fd, f, sizeof f, o);
         int r;
         if (got < 0) {
             if ((errno == EAGAIN) || (errno == EWOULDBLOCK)) {
@@ -390,7 +391,7 @@ int main(int argc, char **argv)
     fprintf(stderr, "  .. ecu (C): ready on %s%s\n", (o.channel != NULL) ? o.channel : "a socket",
             (o.schedule != 0) ? ", on the speed schedule"
                               : ((o.laser != 0) ? ", with the laser" : ""));
-    rc = serve(&n);
+    rc = serve(&n, &o);
     report(&n);
     (void)close(n.fd);
     return rc;

@@ -18,6 +18,7 @@
 #include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <sys/time.h>
+#include <time.h>
 #include <unistd.h>
 
 #define DEFAULT_RCVBUF (21100 * 1024) /* 1 s of the loop's frames (hil/logger/logger.py) */
@@ -35,6 +36,38 @@ int porpoise_node_send(int fd, uint32_t id, const uint8_t *data, uint8_t len)
     return (write(fd, f, sizeof f) == (ssize_t)sizeof f) ? 0 : -1;
 }
 
+/* CLOCK_MONOTONIC in nanoseconds. */
+static int64_t now_ns(void)
+{
+    struct timespec t;
+    (void)clock_gettime(CLOCK_MONOTONIC, &t);
+    return ((int64_t)t.tv_sec * 1000000000) + (int64_t)t.tv_nsec;
+}
+
+/* The next datagram of fd into frame (at most size bytes), as read() returns it; -1 with
+ * errno EAGAIN when no frame came within o's idle timeout. With o->busy_poll the socket is
+ * polled (recv with MSG_DONTWAIT) until a frame, an error or the timeout: no wake-up stands
+ * between a frame's arrival and its answer, and one CPU stays busy (as the model ECU's
+ * --busy-poll, hil/frames/wire_clock.py); without it, a blocking read under SO_RCVTIMEO. */
+ssize_t porpoise_node_read(int fd, uint8_t *frame, size_t size, const porpoise_node_options_t *o)
+{
+    int64_t deadline;
+    if (o->busy_poll == 0) {
+        return read(fd, frame, size);
+    }
+    deadline = now_ns() + (int64_t)(o->timeout_s * 1e9);
+    for (;;) {
+        ssize_t got = recv(fd, frame, size, MSG_DONTWAIT);
+        if ((got >= 0) || ((errno != EAGAIN) && (errno != EWOULDBLOCK))) {
+            return got;
+        }
+        if (now_ns() >= deadline) {
+            errno = EAGAIN;
+            return -1;
+        }
+    }
+}
+
 /* The options of argv into o: 0, or -1 (with the usage on stderr). */
 int porpoise_node_parse(int argc, char **argv, porpoise_node_options_t *o)
 {
@@ -46,6 +79,7 @@ int porpoise_node_parse(int argc, char **argv, porpoise_node_options_t *o)
     o->status_each_frame = 0;
     o->schedule = 0;
     o->laser = 0;
+    o->busy_poll = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
@@ -67,6 +101,8 @@ int porpoise_node_parse(int argc, char **argv, porpoise_node_options_t *o)
             o->schedule = 1;
         } else if (strcmp(a, "--laser") == 0) {
             o->laser = 1;
+        } else if (strcmp(a, "--busy-poll") == 0) {
+            o->busy_poll = 1;
         } else if ((a[0] != '-') && (o->channel == NULL)) {
             o->channel = a;
         } else {
@@ -78,7 +114,7 @@ int porpoise_node_parse(int argc, char **argv, porpoise_node_options_t *o)
         || ((o->schedule != 0) && (o->laser != 0))) {
         fprintf(stderr, "usage: porpoise_ecu_node CHANNEL|--fd N [--timeout S > 0] "
                         "[--ready-file PATH] [--rcvbuf BYTES] [--status-each-frame] "
-                        "[--schedule | --laser]\n");
+                        "[--schedule | --laser] [--busy-poll]\n");
         return -1;
     }
     return 0;

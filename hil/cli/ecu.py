@@ -23,7 +23,6 @@ from hil.config.rt_host import (
     check_exec_child,
     host_options,
 )
-from hil.errors import HilError
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -50,9 +49,9 @@ def add_subparser(subparsers: Subparsers) -> None:
                    help="model: the Python node with the compiled firmware model; c: the C "
                    "firmware's own executable on raw SocketCAN (the shipped calibration)")
     p.add_argument("--busy-poll", action="store_true",
-                   help="the model ECU's wire loop polls its socket instead of blocking in a "
-                   "read: no wake-up latency between a frame and its answer, one CPU kept "
-                   "busy (raw SocketCAN or --interface fd; not --impl c)")
+                   help="the ECU polls its socket instead of blocking in a read: no wake-up "
+                   "latency between a frame and its answer, one CPU kept busy (the model "
+                   "ECU's wire loop: raw SocketCAN or --interface fd; the C executable too)")
     add_host_options(p)
     add_start_trace(p)
     add_json(p)
@@ -67,9 +66,6 @@ def _run(args: argparse.Namespace) -> int:
     opts = host_options(args)
     if args.impl == "c":  # the executable inherits the CPU and the scheduling, not a lock
         check_exec_child(opts, what="--impl c (the C ECU's own executable)")
-        if args.busy_poll:
-            raise HilError("--busy-poll: expected --impl model (the C ECU's executable blocks "
-                           "in its read), got --impl c")
     host = apply_host_options(opts)  # before the bus and the firmware's compiled code
     if args.impl == "c":
         from hil.run.c_ecu_process import run_c_ecu

@@ -132,6 +132,8 @@ def run_c_ecu(args: argparse.Namespace, *, trace: StartTrace) -> dict[str, Any]:
         cmd.append("--schedule")
     if laser:
         cmd.append("--laser")
+    if getattr(args, "busy_poll", False):
+        cmd.append("--busy-poll")
     if args.ready_file:
         cmd += ["--ready-file", args.ready_file]
     done = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=sys.stderr, text=True,
