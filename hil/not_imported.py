@@ -29,20 +29,18 @@ numba's cache load imports ``numba.np.linalg``, which asks scipy for its BLAS fl
 (scipy.linalg: 0.5 s here, 10 s of CPU in the VM); the ECU's compiled code uses no BLAS and
 the ECU never designs or discretises (the modules that do import scipy inside their
 functions). The plant imports scipy only where it computes its inputs (the equilibrium, a
-lap's resampling), which the VM's plant is handed by the host instead
-(:mod:`hil.config.plant_inputs`). A ``None`` entry in ``sys.modules`` makes the import fail
-as if the module were not installed
+lap's resampling: the VM's plant is handed them by the host, :mod:`hil.config.plant_inputs`)
+and blocks numba's probe around its build (:data:`NUMBA_BLAS_PROBE`). A ``None`` entry in
+``sys.modules`` makes the import fail as if the module were not installed
 (tests/test_ecu_start.py runs the ECU's paths so).
 """
 
 
-NOT_IMPORTED_GIVEN = MappingProxyType({
-    ("plant", "--plant-inputs"): ("scipy",),
-})
-"""Modules a subcommand never needs when its command line has that option: the plant given
-its inputs by the host (:mod:`hil.config.plant_inputs`) computes none of them, and its
-compiled code uses no BLAS (numba's cache load would import scipy.linalg for nothing, as
-for the ECU)."""
+NUMBA_BLAS_PROBE = ("scipy", "scipy.linalg")
+"""What numba's first cache load asks for (its BLAS flavour, :mod:`numba.np.linalg`) and no
+node's compiled code uses: blocked around a node's build (:func:`blocked_modules`), so
+that the load costs no scipy.linalg (10 s of CPU in the VM). ``import numba`` itself
+imports scipy's package for a version check: cheap, and left alone."""
 
 MF4_LOG = ".mf4"
 """The log format that needs asammdf (python-can's MF4 reader and writer)."""
@@ -50,16 +48,13 @@ MF4_LOG = ".mf4"
 
 def not_imported(argv: Sequence[str]) -> tuple[str, ...]:
     """:data:`NOT_IMPORTED` of the subcommand ``argv[0]`` (the laser ECU too: it reads the
-    shipped laser firmware and designs nothing) and :data:`NOT_IMPORTED_GIVEN` of its
-    options; nothing for a command line that names an ``.mf4`` file anywhere
-    (``porpoise hil --log run.mf4``)."""
+    shipped laser firmware and designs nothing); nothing for a command line that names an
+    ``.mf4`` file anywhere (``porpoise hil --log run.mf4``)."""
     if not argv:
         return ()
     if any(arg.lower().endswith(MF4_LOG) for arg in argv):
         return ()
-    given = (NOT_IMPORTED_GIVEN[(command, flag)] for command, flag in NOT_IMPORTED_GIVEN
-             if command == argv[0] and any(a == flag or a.startswith(f"{flag}=") for a in argv))
-    return NOT_IMPORTED.get(argv[0], ()) + tuple(name for names in given for name in names)
+    return NOT_IMPORTED.get(argv[0], ())
 
 
 def block_for(argv: Sequence[str]) -> None:
@@ -71,14 +66,22 @@ def block_for(argv: Sequence[str]) -> None:
 
 
 @contextlib.contextmanager
-def blocked(argv: Sequence[str]) -> Iterator[None]:
-    """:func:`block_for` ``argv`` within the ``with`` only (the runner, while it imports the
-    ECU's modules before forking it: numba's import would import scipy, for nothing)."""
-    added = [name for name in not_imported(argv) if name not in sys.modules]
-    block_for(argv)
+def blocked_modules(names: Sequence[str]) -> Iterator[None]:
+    """``names`` fail to import within the ``with`` only (those not imported already), as
+    if not installed; importable again afterwards."""
+    added = [name for name in names if name not in sys.modules]
+    for name in added:
+        sys.modules[name] = None  # type: ignore[assignment]
     try:
         yield
     finally:
         for name in added:
             if name in sys.modules and sys.modules[name] is None:
                 del sys.modules[name]
+
+
+def blocked(argv: Sequence[str]) -> contextlib.AbstractContextManager[None]:
+    """:func:`blocked_modules` of what :func:`not_imported` names for ``argv`` (the runner,
+    while it imports the ECU's modules before forking it: numba's import would import
+    scipy, for nothing)."""
+    return blocked_modules(not_imported(argv))

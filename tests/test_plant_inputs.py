@@ -169,7 +169,8 @@ runpy.run_module("hil", run_name="__main__", alter_sys=True)
 """
 
 
-def _plant_and_ecu(tmp_path: Path, name: str, extra: list[str]) -> tuple[dict, set[str]]:
+def _plant_and_ecu(tmp_path: Path, name: str, run: list[str],
+                   extra: list[str]) -> tuple[dict, set[str]]:
     """``python -m hil plant`` (its modules dumped at exit) and ``python -m hil ecu`` as two
     processes on a socket pair, the plant's argv as ``porpoise hil`` forks it (``--loop-only``);
     the plant's loop summary and the modules it held."""
@@ -185,7 +186,7 @@ def _plant_and_ecu(tmp_path: Path, name: str, extra: list[str]) -> tuple[dict, s
                                 "--sensors", "acc,pot"], pass_fds=[b.fileno()], cwd=ROOT,
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         plant_argv = ["plant", "--interface", "fd", "--channel", str(a.fileno()),
-                      "--sensors", "acc,pot", *SHORT, "--out", str(out), "--loop-only",
+                      "--sensors", "acc,pot", *run, "--out", str(out), "--loop-only",
                       "--json", "--timeout", "120", *extra]
         p = subprocess.run([sys.executable, "-c", PLANT_PROCESS, str(mods),
                             json.dumps(plant_argv)], pass_fds=[a.fileno()], cwd=ROOT,
@@ -196,16 +197,30 @@ def _plant_and_ecu(tmp_path: Path, name: str, extra: list[str]) -> tuple[dict, s
     return read_summary(out), set(json.loads(mods.read_text()))
 
 
-def test_the_plant_process_as_the_vm_runs_it_imports_no_scipy(tmp_path):
-    """``porpoise plant --plant-inputs`` as the guest's runner forks it (blocked then as
-    ``python -m hil plant`` blocks it) against ``porpoise ecu``, two processes: the same loop
-    as the plant that computes its inputs, and no scipy in the process."""
-    config = _config(["plant", "--sensors", "acc,pot", *SHORT])
+HEAVY_SCIPY = ("scipy.linalg", "scipy.optimize", "scipy.interpolate", "scipy.sparse")
+"""What costs seconds in the VM (``import numba`` imports scipy's package itself, for a
+version check: cheap, and not blocked)."""
+
+
+@pytest.mark.parametrize(("run", "needs"), [
+    (SHORT, ()),  # make hil's kind of scenario: nothing of scipy's
+    (["--scenario", "barcelona-straight", "--hold", "0.02", "--duration", "0.03"],
+     ("scipy.interpolate",)),  # a lap's curve is resampled when its configuration is built
+])
+def test_the_plant_process_as_the_vm_runs_it(tmp_path, run, needs):
+    """``porpoise plant --plant-inputs`` as the guest's runner forks it, against ``porpoise
+    ecu``, two processes: the same loop as the plant that computes its own inputs; numba's
+    cache load imports no scipy.linalg (blocked around the node's build), and only a
+    scenario that needs scipy imports it."""
+    config = _config(["plant", "--sensors", "acc,pot", *run])
     path = write_plant_start(inputs_path(tmp_path, config), plant_start(config), config)
-    given, mods = _plant_and_ecu(tmp_path, "given", ["--plant-inputs", str(path)])
-    own, own_mods = _plant_and_ecu(tmp_path, "own", [])
-    assert not {m for m in mods if m.split(".")[0] == "scipy"}
-    assert "scipy.optimize" in own_mods  # the one that solves its equilibrium imports it
+    given, mods = _plant_and_ecu(tmp_path, "given", run, ["--plant-inputs", str(path)])
+    own, own_mods = _plant_and_ecu(tmp_path, "own", run, [])
+    if needs:
+        assert set(needs) <= mods
+    else:  # neither the equilibrium's scipy.optimize nor numba's scipy.linalg
+        assert not [m for m in HEAVY_SCIPY if m in mods]
+        assert "scipy.optimize" in own_mods  # the plant that solves its equilibrium
     assert given["cycles"] == own["cycles"] == config.n_steps
     assert given["metrics"] == own["metrics"] and given["plant_actuator"] == own["plant_actuator"]
     assert np.array_equal(np.load(tmp_path / "given" / "traces.npz")["commands"],

@@ -5,7 +5,8 @@ The plant's airspeed and road traces and its starting equilibrium
 telemetry lap's resampling): about 15 s of imports inside the emulated VM, on the plant's
 critical path to its first cycle. ``porpoise hil`` computes them on the host before the VM
 boots (:func:`write_plant_start`), in its output folder, and the guest's plant reads them
-(``porpoise plant --plant-inputs FILE``, :func:`read_plant_start`), which imports no scipy.
+(``porpoise plant --plant-inputs FILE``, :func:`read_plant_start`) instead of importing
+scipy.optimize to solve its equilibrium.
 
 The file is an ``.npz`` of the arrays and a key: the SHA-256 of the run's
 :class:`~hil.loop.simulation.SimConfig` as ``repr`` prints it (every field, floats exactly).

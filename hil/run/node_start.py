@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from hil.not_imported import blocked
+from hil.not_imported import NUMBA_BLAS_PROBE, blocked, blocked_modules, not_imported
 from hil.run.node_fork import NodeProcess, Output, can_fork, fork_main, preload
 from hil.run.start_trace import Stage, StartTrace
 
@@ -87,8 +87,8 @@ def start_nodes(cmds: NodeCommands, *, runner: StartTrace, started: dict[str, fl
     started["ecu"] = time.time()
     ecu = fork_main(entry, cmds.ecu, output=Output.PIPE)
     procs.append(ecu)
-    with blocked(cmds.plant):  # as `python -m hil plant` imports them (given its inputs: no
-        preload("plant")  # scipy)
+    with blocked_modules((*not_imported(cmds.plant), *NUMBA_BLAS_PROBE)):  # no plant module
+        preload("plant")  # needs scipy to import (numba's version check would import it)
     runner.mark(Stage.PRELOAD_PLANT)
     before_nodes()  # the ECU sends nothing before the plant's START: the plant's fork waits
     runner.mark(Stage.READY)

@@ -34,6 +34,7 @@ from hil.frames.run_control import (
 from hil.loop.simulation import PlantStart, SimConfig
 from hil.nodes.plant import PlantNode, PlantRunReport
 from hil.nodes.session import CalibrationMismatchError, open_bus
+from hil.not_imported import NUMBA_BLAS_PROBE, blocked_modules
 from hil.run.finish import finish_run, save_loop
 from hil.run.realtime import judge_report
 from hil.run.start_trace import Stage, StartTrace
@@ -93,9 +94,10 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
     trace.mark(Stage.SOCKET)
     try:
         ctl = RunController(bus)
-        node = PlantNode(bus=bus, config=config, reply_timeout_s=args.reply_timeout,
-                         frame_path=FramePath(args.frame_path), time_scale=args.time_scale,
-                         start=start)
+        with blocked_modules(NUMBA_BLAS_PROBE):  # its compiled code uses no BLAS
+            node = PlantNode(bus=bus, config=config, reply_timeout_s=args.reply_timeout,
+                             frame_path=FramePath(args.frame_path),
+                             time_scale=args.time_scale, start=start)
         trace.mark(Stage.COMPILED)  # and the node's DBC parse
         announced = _start(ctl, bus, run_id=args.run_id, mode=mode, timeout_s=args.timeout)
         trace.mark(Stage.HANDSHAKE)
