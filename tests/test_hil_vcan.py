@@ -177,8 +177,11 @@ def test_the_c_ecu_runs_the_schedule_over_vcan0_as_the_model_does(vcan_session):
     assert summary["cycles"] == 14_000 and summary["ecu_rejected_frames"] == 0
     model = vcan_session.report("hil-sched")
     got, want = _frames_by_id(Path(summary["log"])), _frames_by_id(Path(model["log"]))
-    for ident in (0x010, 0x100, ECU_SPEED_ID, 0x700):
+    for ident in (0x010, 0x100, ECU_SPEED_ID):
         assert got[ident] == want[ident], f"0x{ident:03X}: the C ECU's frames differ"
+    # CalibrationId answers each START, and the plant repeats START every second until one
+    # comes: how many depends on when each ECU began to serve, not on its firmware
+    assert got[0x700] and set(got[0x700]) == set(want[0x700]), "CalibrationId differs"
 
 
 
