@@ -125,8 +125,11 @@ def test_the_c_ecu_executable_runs_the_loop_over_vcan0_bit_identically(vcan_sess
     # its frames are the model ECU's, byte for byte (the same run on the same plant)
     model = vcan_session.report("hil")
     got, want = _frames_by_id(Path(summary["log"])), _frames_by_id(Path(model["log"]))
-    for ident in (0x010, 0x100, 0x700):  # ActuatorCmd, EcuStatus, CalibrationId
+    for ident in (0x010, 0x100):  # ActuatorCmd, EcuStatus
         assert got[ident] == want[ident], f"0x{ident:03X}: the C ECU's frames differ"
+    # CalibrationId: one per START the ECU saw (the plant repeats START every second until
+    # an answer comes), so compared as answers, not counted
+    assert got[0x700] and set(got[0x700]) == set(want[0x700]), "CalibrationId differs"
     print(f"C ECU: {summary['cycles_per_s']:.0f} cycles/s, model ECU "
           f"{model['cycles_per_s']:.0f} (both raw path, logged)")
 
