@@ -448,3 +448,14 @@ def test_a_make_hil_run_on_a_host_with_vcan_has_no_ratio_and_a_failed_one_says_w
     rows = make_hil_rows({"ok": False, "error": "the VM did not start"})
     assert rows == ["| make_hil_start_vs_boot | not measured | <= 1 | the VM did not start |",
                     "| make_hil_after_s | not measured | <= 10 s | the VM did not start |"]
+
+
+def test_each_session_spec_names_its_rows_and_its_guest_command():
+    from hil.bench.ecu_compare import SESSIONS, SessionSpec
+    from hil.config.pacing import Pace
+
+    assert [s.label for s in SESSIONS] == ["c", "model", "c, busy-poll, spin",
+                                           "model, busy-poll, spin"]
+    spec = SessionSpec("model", busy_poll=True, pace=Pace.SPIN)
+    assert spec.argv() == ["--ecu", "model", "--pace", "spin", "--busy-poll"]
+    assert SessionSpec("c").argv() == ["--ecu", "c", "--pace", "sleep"]

@@ -21,6 +21,7 @@ from enum import Enum
 import numpy as np
 import pytest
 
+from hil.config.pacing import SPIN_S, Pace
 from hil.frames.codec import loop_codec
 from hil.frames.null_bus import NullBus
 from hil.frames.raw_port import RawPort
@@ -129,13 +130,13 @@ def _config() -> SimConfig:
                      run_up_from_kmh=250.0)  # no run-up
 
 
-def _run(*, compiled: bool) -> PlantRunReport:
+def _run(*, compiled: bool, pace: Pace = Pace.SLEEP) -> PlantRunReport:
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     ecu = ScriptedEcu(b)
     ecu.thread.start()
     try:
         node = PlantNode(bus=NullBus(keep_sent=False), config=_config(),
-                         use_port=RawPort(sock=a), time_scale=TIME_SCALE)
+                         use_port=RawPort(sock=a), time_scale=TIME_SCALE, pace=pace)
         if compiled:
             return node.run(mode=LoopMode.REALTIME)
         node.begin(mode=LoopMode.REALTIME)
@@ -187,3 +188,27 @@ def test_the_compiled_loop_is_paced_and_its_latencies_are_real_times(runs):
     assert rep.wall_s >= (CYCLES - 1) * period  # the last cycle starts n - 1 periods on
     assert (rep.latencies_s > 0).all()
     assert rep.latencies_s.max() < 20 * period  # the stale and late answers, a few periods
+
+
+@pytest.fixture(scope="module")
+def spun() -> dict[str, PlantRunReport]:
+    return {"python": _run(compiled=False, pace=Pace.SPIN),
+            "compiled": _run(compiled=True, pace=Pace.SPIN)}
+
+
+def test_a_spinning_plant_never_sleeps_and_takes_what_a_sleeping_one_takes(runs, spun):
+    period = 1e-4 / TIME_SCALE
+    for loop in ("python", "compiled"):
+        slept, spinning = runs[loop], spun[loop]
+        assert slept.sleep_late_max_s > 0  # 10 ms periods: it slept, and woke up after its end
+        assert spinning.sleep_late_max_s == 0  # never slept
+        assert spinning.wall_s >= (CYCLES - 1) * period  # still paced
+        np.testing.assert_array_equal(spinning.commands, slept.commands)
+        assert spinning.actuator == slept.actuator
+        assert spinning.rejected == slept.rejected
+
+
+@pytest.mark.parametrize("period_s", [1e-4, 2e-4, 5e-4, 1e-2])
+def test_the_spin_of_each_pace(period_s):
+    assert Pace.SLEEP.spin_s(period_s) == SPIN_S
+    assert Pace.SPIN.spin_s(period_s) == period_s  # the wait is never longer: no sleep

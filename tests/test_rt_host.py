@@ -130,3 +130,22 @@ def test_porpoise_hil_forwards_them_each_node_its_own_cpu(tmp_path):
     none = build_parser().parse_args(["hil"])
     assert not {"--sched-fifo", "--cpu", "--mlockall"} & set(_node_cmd(none, "ecu", []))
     assert not {"--sched-fifo", "--plant-cpu", "--mlockall"} & set(_forwarded(none))
+
+
+def test_porpoise_hil_forwards_the_pace_to_the_plant_and_the_busy_poll_to_the_ecu(tmp_path):
+    from hil.run.hil_run import _forwarded
+    from hil.run.node_start import node_commands
+
+    parser = build_parser()
+    traces = {"ecu": tmp_path / "e", "plant": tmp_path / "p"}
+    for given, pace, busy in ((["hil"], "sleep", False),
+                              (["hil", "--pace", "spin", "--ecu-busy-poll"], "spin", True)):
+        args = parser.parse_args(given)
+        inner = parser.parse_args(_forwarded(args))  # the run inside the VM
+        assert (inner.pace, inner.ecu_busy_poll) == (pace, busy)
+        cmds = node_commands(inner, tmp_path, traces)
+        plant, ecu = parser.parse_args(cmds.plant), parser.parse_args(cmds.ecu)
+        assert plant.pace == pace
+        assert ecu.busy_poll is busy
+    with pytest.raises(SystemExit):
+        parser.parse_args(["hil", "--pace", "nap"])

@@ -24,14 +24,45 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from hil.bench.segment import SEGMENT_RUN, segment_config
+from hil.config.pacing import Pace
 
 REALTIME_SCALES = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 REALTIME_WALL_S = 4.0
 ECU_IMPLS = ("c", "model")
+
+
+@dataclass(frozen=True)
+class SessionSpec:
+    """One ECU session: the ECU, whether it busy-polls, the plant's pace."""
+
+    impl: str
+    busy_poll: bool = False
+    pace: Pace = Pace.SLEEP
+
+    @property
+    def label(self) -> str:
+        """``c``, or ``c, busy-poll, spin``: the rows' name and the result file's."""
+        if not self.busy_poll and self.pace is Pace.SLEEP:
+            return self.impl
+        return ", ".join([self.impl, *(["busy-poll"] if self.busy_poll else []),
+                          self.pace.value])
+
+    def argv(self) -> list[str]:
+        """The session's options of ``python -m hil.bench.bus.vcan --ecu-session``."""
+        return ["--ecu", self.impl, "--pace", self.pace.value,
+                *(["--busy-poll"] if self.busy_poll else [])]
+
+
+SESSIONS = tuple([SessionSpec(impl) for impl in ECU_IMPLS]
+                 + [SessionSpec(impl, busy_poll=True, pace=Pace.SPIN) for impl in ECU_IMPLS])
+"""Each ECU as `make hil` runs it (it sleeps in its read, the plant sleeps between cycles),
+then each with neither process sleeping (the ECU busy-polls, the plant spins): where a
+sleep wakes up late, as in the emulated VM, the second shows what is left."""
 SESSION_SENSORS = "acc,pot"
 """The ECUs' firmware in the sessions: the plant's realtime loop sends no LaserHeight, so the
 realtime runs are the two-sensor firmware's (the lockstep segment's too)."""
@@ -56,16 +87,17 @@ def realtime_config(time_scale: float, *, cycles: int | None = None) -> Any:
                      controller=ControllerKind.FIXED, run_up_from_kmh=1e3)
 
 
-def realtime_run(bus: Any, *, time_scale: float, cycles: int | None = None
-                 ) -> dict[str, Any]:
+def realtime_run(bus: Any, *, time_scale: float, cycles: int | None = None,
+                 pace: Pace = Pace.SLEEP) -> dict[str, Any]:
     """One realtime run of a fresh plant node on ``bus`` (the ECU started by the caller):
-    its row of the sweep (``cycles``: as :func:`realtime_config`)."""
+    its row of the sweep (``cycles``: as :func:`realtime_config`; ``pace``: the plant's)."""
     from hil.frames.run_control import LoopMode
     from hil.nodes.plant import PlantNode
     from hil.run.realtime import judge_report
 
     config = realtime_config(time_scale, cycles=cycles)
-    rep = PlantNode(bus=bus, config=config, time_scale=time_scale).run(mode=LoopMode.REALTIME)
+    rep = PlantNode(bus=bus, config=config, time_scale=time_scale, pace=pace).run(
+        mode=LoopMode.REALTIME)
     verdict = judge_report(rep, time_scale=time_scale)
     lat = rep.latency_percentiles_s()
     return {"time_scale": time_scale, "cycles": int(rep.commands.size),
@@ -80,8 +112,9 @@ def realtime_run(bus: Any, *, time_scale: float, cycles: int | None = None
             "reason": verdict.reason()}
 
 
-def ecu_session(out: Path, impl: str) -> dict[str, Any]:
-    """One ECU process (``impl``), a lockstep run and the realtime sweep; results to ``out``."""
+def ecu_session(out: Path, spec: SessionSpec) -> dict[str, Any]:
+    """One ECU process (``spec``'s), a lockstep run and the realtime sweep (the plant paced
+    as ``spec`` says); results to ``out``."""
     import can
 
     from hil.errors import HilError
@@ -91,13 +124,15 @@ def ecu_session(out: Path, impl: str) -> dict[str, Any]:
 
     lockstep = segment_config()
     ready = out.with_suffix(".ready")
-    ecu = subprocess.Popen([sys.executable, "-B", "-m", "hil", "ecu", "--impl", impl,
+    ecu = subprocess.Popen([sys.executable, "-B", "-m", "hil", "ecu", "--impl", spec.impl,
                             "--sensors", SESSION_SENSORS,
                             "--interface", "socketcan", "--channel", "vcan0", "--json",
-                            "--timeout", "120", "--ready-file", str(ready)],
+                            "--timeout", "120", "--ready-file", str(ready),
+                            *(["--busy-poll"] if spec.busy_poll else [])],
                            stdout=subprocess.DEVNULL, text=True)
     bus = can.Bus(interface="socketcan", channel="vcan0")
-    result: dict[str, Any] = {"impl": impl, "realtime": []}
+    result: dict[str, Any] = {"impl": spec.label, "busy_poll": spec.busy_poll,
+                              "pace": spec.pace.value, "realtime": []}
     try:
         wait_ready(ecu, ready, timeout_s=600)
         ctl = RunController(bus)
@@ -115,7 +150,7 @@ def ecu_session(out: Path, impl: str) -> dict[str, Any]:
                               "missing_commands": rep.actuator["missing_commands"]}
         for i, scale in enumerate(REALTIME_SCALES, start=2):
             start(i, LoopMode.REALTIME)
-            result["realtime"].append(realtime_run(bus, time_scale=scale))
+            result["realtime"].append(realtime_run(bus, time_scale=scale, pace=spec.pace))
         ctl.send(RunCommand.STOP)
         result["ok"] = True
     except (HilError, can.CanError, OSError) as exc:  # reported: the bench goes on
@@ -127,13 +162,13 @@ def ecu_session(out: Path, impl: str) -> dict[str, Any]:
     return result
 
 
-def run_session(folder: Path, impl: str) -> dict[str, Any]:
+def run_session(folder: Path, spec: SessionSpec) -> dict[str, Any]:
     """:func:`ecu_session` in its own process (as the guest runs every part)."""
-    out = folder / f"ecu_{impl}.json"
+    out = folder / f"ecu_{spec.label.replace(', ', '_')}.json"
     r = subprocess.run([sys.executable, "-B", "-m", "hil.bench.bus.vcan", "--ecu-session",
-                        str(out), "--ecu", impl], check=False, capture_output=True, text=True)
+                        str(out), *spec.argv()], check=False, capture_output=True, text=True)
     if not out.exists():
-        return {"impl": impl, "ok": False, "error": r.stderr.strip()[-400:]}
+        return {"impl": spec.label, "ok": False, "error": r.stderr.strip()[-400:]}
     return dict(json.loads(out.read_text()))
 
 
@@ -197,3 +232,34 @@ def ecu_rows(sessions: list[dict[str, Any]] | None) -> list[str]:
                     f"{_fmt(s['held_time_scale'], 'g')} | - | the largest time scale valid "
                     f"with no deadline miss (of {', '.join(map(str, REALTIME_SCALES))}) |")
     return rows
+
+
+def run_wall_s(time_scale: float) -> float:
+    """The wall time of the sweep's run at ``time_scale`` [s]."""
+    return realtime_cycles(time_scale) * 1e-4 / time_scale
+
+
+def limit_rows(probe: dict[str, Any] | None, sessions: list[dict[str, Any]] | None,
+               *, where: str = "VM") -> list[str]:
+    """The machine's own limit from its stall probe (:func:`~hil.bench.bus.stall_probe.
+    stall_bound` for each scale of the sweep) beside the scale each session held."""
+    from hil.bench.bus.stall_probe import stall_bound
+
+    if not probe:
+        return [f"| realtime limit ({where}) | not measured | - | no stall probe ran |"]
+    bounds = {x: stall_bound(probe, period_ms=0.1 / x, run_s=run_wall_s(x))
+              for x in REALTIME_SCALES}
+    free = [x for x, b in bounds.items() if b.free]
+    excluded = [x for x, b in bounds.items() if b.excluded]
+    held = ", ".join(f"{s['impl']} {_fmt(s.get('held_time_scale'), 'g')}"
+                     for s in sessions or [] if s.get("ok"))
+    first = min(excluded) if excluded else None
+    why = ("" if first is None else
+           f"; from x{first:g} up stalls of two periods or more "
+           f"({2 * bounds[first].period_ms:g} ms) cost at least "
+           f"{bounds[first].misses_at_least:.0f} deadlines in its {run_wall_s(first):g} s run "
+           f"whatever the code (x0.2: {bounds[0.2].misses_at_least:.0f})")
+    return [f"| realtime limit ({where}) | {_fmt(max(free) if free else None, 'g')} | - | the "
+            f"largest time scale whose period is longer than the longest stall of the probe "
+            f"before the sessions ({probe['longest_ms']:.2f} ms): no stall can cost it a "
+            f"deadline{why}; held by each session: {held or '-'} |"]

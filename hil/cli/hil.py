@@ -49,6 +49,9 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--ecu-impl", choices=ECU_IMPLS, default=ECU_IMPLS[0],
                    help="the ECU process: model (Python node, compiled firmware model) or c "
                    "(the C firmware's executable; `make hil ECU=c`)")
+    p.add_argument("--ecu-busy-poll", action="store_true",
+                   help="the ECU polls its socket instead of sleeping in its read (porpoise "
+                   "ecu --busy-poll; with --pace spin neither process sleeps)")
     p.add_argument("--log", help="CAN log file name in the run folder (.log .asc .blf ...)")
     p.add_argument("--log-rcvbuf", type=int, metavar="BYTES",
                    help="the logger's socket receive buffer (default: 1 s of the loop at its "

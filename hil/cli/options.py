@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 
 from firmware_model.tuning import V_STAR_MPS, LqiTuning, ObserverTuning, SensorSet
 from hil.config.defaults import DEFAULT_DURATION_S, DEFAULT_HOLD_S, DEFAULT_SCENARIO
+from hil.config.pacing import Pace
 from hil.config.sensor_choice import FROM_LOG, sensors_of
 from hil.errors import HilError
 
@@ -108,6 +109,10 @@ def add_mode(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-scale", type=_positive, default=1.0, metavar="F",
                         help="realtime: simulated time runs at F times wall time (1: 10 kHz; "
                         "0.05 where 10 kHz cannot be held, as in the VM)")
+    parser.add_argument("--pace", choices=[p.value for p in Pace], default=Pace.SLEEP.value,
+                        help="realtime: the plant sleeps to 0.1 ms before each cycle's start "
+                        "and spins the rest (sleep), or never sleeps (spin: one CPU kept "
+                        "busy; where sleeps wake up late, beside an ECU that busy-polls)")
 
 
 def _spec(parse: Callable[[str], object], text: str) -> str:

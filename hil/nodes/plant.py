@@ -43,6 +43,7 @@ import numpy as np
 from can_dbc import Frame, load_database
 from can_dbc.database import message
 from firmware_model.tuning import SensorSet
+from hil.config.pacing import SLEEP_MIN_S, Pace
 from hil.errors import HilError
 from hil.frames.codec import (
     ACTUATOR_SIZE,
@@ -59,7 +60,6 @@ from hil.frames.raw_port import CANFD_MTU, RawPort
 from hil.frames.run_control import LoopMode
 from hil.frames.truth_codec import TRUTH_SIZE, truth_layout
 from hil.frames.wire import frame_buffer
-from hil.frames.wire_clock import NS_PER_S
 from hil.loop.laser_loop import no_laser_loop
 from hil.loop.simulation import (
     PlantStart,
@@ -72,7 +72,6 @@ from hil.loop.simulation import (
 )
 from hil.nodes.actuator_monitor import ActuatorMonitor
 from hil.tasks.laser_feed import LaserFeed, laser_feed
-from hil.tasks.plant_realtime import SLEEP_ABOVE_NS, SPIN_NS
 from hil.tasks.plant_step import N_LOG, plant_advance, plant_init
 from hil.tasks.plant_task import check_reply, sense_frame, truth_frame
 from hil.tasks.plant_wire import (
@@ -87,11 +86,6 @@ from plant_sim.jit import entry_point
 
 PROGRESS_EVERY = 10_000
 """Cycles between two progress reports (1 s of loop time)."""
-SPIN_S = SPIN_NS / NS_PER_S
-"""Realtime: the sleep ends this long before a cycle's start, the rest is spun (the compiled
-loop's margin)."""
-SLEEP_ABOVE_S = SLEEP_ABOVE_NS / NS_PER_S
-"""Realtime: sleep only when the cycle's start is further off (the compiled loop's)."""
 
 
 class ReplyTimeoutError(HilError):
@@ -139,6 +133,7 @@ class PlantNode:
     max_missing_replies: int = 5
     frame_path: FramePath = FramePath.AUTO  # raw SocketCAN where the bus allows it
     time_scale: float = 1.0  # realtime: simulated time at this many times wall time
+    pace: Pace = Pace.SLEEP  # realtime: how it waits for a cycle's start (hil/config/pacing.py)
     use_port: FramePort | None = None  # the port to use (default: open_port(bus, frame_path))
     start: PlantStart | None = None  # the run's inputs computed elsewhere (the host, for the
     # VM: hil/config/plant_inputs.py); None: begin() computes them
@@ -415,18 +410,20 @@ class PlantNode:
 
     def _pace(self, deadline: float, period: float) -> int:
         """Wait for the cycle's start; 1 if it had already passed by a whole ``period``
-        (sleep, then spin over the last :data:`SPIN_S`, as the compiled loop's ``pace``; the
-        latest wake-up after a sleep's end is kept)."""
+        (sleep, then spin over the last of :attr:`pace`'s spin, as the compiled loop's
+        ``pace``; the latest wake-up after a sleep's end is kept)."""
         now = time.perf_counter()
         if now > deadline + period:
             return 1
+        spin = self.pace.spin_s(period)
         while now < deadline:
-            if deadline - now > SLEEP_ABOVE_S:
-                wake = deadline - SPIN_S
+            if deadline - now > spin + SLEEP_MIN_S:
+                wake = deadline - spin
                 time.sleep(wake - now)
                 now = time.perf_counter()
                 self._sleep_late_max_s = max(self._sleep_late_max_s, now - wake)
-            else:
+            else:  # a spin that lets the process's other threads run (the GIL released)
+                time.sleep(0)
                 now = time.perf_counter()
         return 0
 

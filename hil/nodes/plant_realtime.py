@@ -82,7 +82,9 @@ def run_realtime_on_wire(node: PlantNode, raw: RawPort,
     prep, cfg, c = node._prep, node.config, node.codec
     n = cfg.n_steps
     fd = raw.wire(read_timeout_s=READ_TIMEOUT_S)
-    mon = realtime_state(hold_cycles=node.monitor.hold_cycles)
+    period_s = cfg.dt_s / node.time_scale
+    mon = realtime_state(hold_cycles=node.monitor.hold_cycles,
+                         spin_ns=round(node.pace.spin_s(period_s) * NS_PER_S))
     fallback_cycles = np.zeros(n, dtype=np.int64)
     rejected = np.zeros(len(RxCode), dtype=np.int64)
     sent_at_ns = np.zeros(n, dtype=np.int64)
@@ -94,7 +96,7 @@ def run_realtime_on_wire(node: PlantNode, raw: RawPort,
             np.zeros(CANFD_MTU, dtype=np.uint8), rejected, node._speed,
             frame_buffer(c.speed_id, SPEED_SIZE), sent_at_ns, latencies_ns)
     cycles = entry_point(realtime_cycles, fd, 0, 0, 0, 0, *args)
-    period_ns = round(cfg.dt_s / node.time_scale * NS_PER_S)
+    period_ns = round(period_s * NS_PER_S)
     step = progress_every if progress else max(n, 1)
     node._t_start = time.perf_counter()  # the run starts now, its loop resolved (as begin's)
     t0_ns = round(node._t_start * NS_PER_S)  # perf_counter: CLOCK_MONOTONIC, as the loop's

@@ -183,15 +183,17 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
 
     out = ["hil", "--interface", "socketcan", "--channel", args.channel,
            "--frame-path", args.frame_path, *run_option_argv(args), "--mode", args.mode,
-           "--time-scale", str(args.time_scale), "--timeout", str(args.timeout),
+           "--time-scale", str(args.time_scale), "--pace", args.pace,
+           "--timeout", str(args.timeout),
            "--ecu-impl", args.ecu_impl]
     for name in ("calibration", "schedule", "log", "log_rcvbuf", "sched_fifo", "plant_cpu",
                  "ecu_cpu"):
         value = getattr(args, name)
         if value is not None:
             out += [f"--{name.replace('_', '-')}", str(value)]
-    if getattr(args, "mlockall", False):
-        out.append("--mlockall")
+    for flag in ("mlockall", "ecu_busy_poll"):
+        if getattr(args, flag, False):
+            out.append(f"--{flag.replace('_', '-')}")
     if args.json:
         out.append("--json")
     return out

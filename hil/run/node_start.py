@@ -50,7 +50,8 @@ def plant_args(args: argparse.Namespace, run_dir: Path) -> list[str]:
     given = getattr(args, "plant_inputs", None)
     inputs = ["--plant-inputs", given] if given else []
     return [*run_option_argv(args), "--mode", args.mode, "--time-scale", str(args.time_scale),
-            "--out", str(run_dir), "--json", "--loop-only", *firmware_argv(args), *inputs]
+            "--pace", args.pace, "--out", str(run_dir), "--json", "--loop-only",
+            *firmware_argv(args), *inputs]
 
 
 def node_commands(args: argparse.Namespace, run_dir: Path,
@@ -58,9 +59,10 @@ def node_commands(args: argparse.Namespace, run_dir: Path,
     """The ECU's and the plant's command lines of this ``porpoise hil`` run."""
     from hil.cli.options import firmware_argv
 
+    busy = ["--busy-poll"] if getattr(args, "ecu_busy_poll", False) else []
     ecu = node_argv(args, "ecu", ["--json", "--timeout", str(args.timeout), "--impl",
                                   args.ecu_impl, "--start-trace", str(traces["ecu"]),
-                                  *firmware_argv(args)])
+                                  *firmware_argv(args), *busy])
     plant = node_argv(args, "plant", [*plant_args(args, run_dir), "--start-trace",
                                       str(traces["plant"]), "--timeout", str(args.timeout)])
     return NodeCommands(ecu=ecu, plant=plant, ecu_impl=args.ecu_impl)

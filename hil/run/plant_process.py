@@ -21,6 +21,7 @@ from can_dbc.database import message
 from firmware_model.calibration import Calibration
 from firmware_model.schedule_cal import ScheduledCalibration
 from hil.config.laser_config import check_laser_frame_path, laser_firmware_from
+from hil.config.pacing import Pace
 from hil.config.run_config import firmware_from
 from hil.frames.port import FramePath
 from hil.frames.run_control import (
@@ -97,7 +98,7 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
         with blocked_modules(NUMBA_BLAS_PROBE):  # its compiled code uses no BLAS
             node = PlantNode(bus=bus, config=config, reply_timeout_s=args.reply_timeout,
                              frame_path=FramePath(args.frame_path),
-                             time_scale=args.time_scale, start=start)
+                             time_scale=args.time_scale, pace=Pace(args.pace), start=start)
         trace.mark(Stage.COMPILED)  # and the node's DBC parse
         announced = _start(ctl, bus, run_id=args.run_id, mode=mode, timeout_s=args.timeout)
         trace.mark(Stage.HANDSHAKE)
@@ -148,7 +149,7 @@ def _summarise(args: argparse.Namespace, config: SimConfig, cal: Calibration,
     }
     if report.mode is LoopMode.REALTIME:
         verdict = judge_report(report, time_scale=args.time_scale)
-        summary.update(verdict.as_dict())
+        summary.update(verdict.as_dict(), pace=args.pace)
         if not verdict.valid:
             progress(f"plant: {verdict.reason()}")
     summary["phases_s"] = {"loop": report.wall_s}

@@ -7,13 +7,15 @@ which does per cycle ``k`` what the node's Python realtime loop
 (``PlantNode._run_realtime``) does, in the same order:
 
 1. wait for the cycle's start, ``t0 + k * period`` (a sleep to an absolute time, then a
-   spin over the last :data:`SPIN_NS`, as the Python loop's sleep and spin; the latest
-   wake-up after a sleep's end is kept for the report); a start a whole period late is a
-   deadline miss. The margin is fixed on purpose: raised to the wake-ups' lateness (tried,
-   December 2026) the loop spun for most of each slow period, and in the emulated VM a
-   spinning vCPU delays its sibling's wake-ups by milliseconds, so the ECU answered later
-   (x0.02: 0 commands missing with the fixed margin, 63-151 of 800 with the raised one, over
-   two VM boots and both ECUs);
+   spin over the last ``mon[RealtimeSlot.SPIN_NS]``, as the Python loop's sleep and spin;
+   the latest wake-up after a sleep's end is kept for the report); a start a whole period
+   late is a deadline miss. The spin is the run's :class:`~hil.config.pacing.Pace`: 0.1 ms
+   (sleep) or a whole period (spin: it never sleeps). A margin raised to the wake-ups'
+   lateness beside an ECU that blocks was tried (December 2026) and dropped: in the
+   emulated VM a spinning vCPU delays its sibling's wake-ups by milliseconds, so the ECU
+   answered later (x0.02: 0 commands missing with the fixed margin, 63-151 of 800 with the
+   raised one, over two VM boots and both ECUs); spinning pays beside an ECU that
+   busy-polls (docs/hil.md, "Realtime");
 2. if the previous cycle's answer was not found after its step, look again (take every
    frame queued, without waiting): the newest valid command, or none (missing), goes to the
    actuator monitor for cycle ``k - 1``;
@@ -36,6 +38,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from hil.config.pacing import SLEEP_MIN_S, SPIN_S
 from hil.frames.codec import SPEED_SIZE, RxCode, pack_sensor, pack_speed
 from hil.frames.wire import DATA_OFFSET, can_id_of, wire_write
 from hil.frames.wire_clock import monotonic_ns, sleep_until_ns, wire_poll
@@ -46,10 +49,11 @@ from plant_sim.jit import jit, jit_inline
 from plant_sim.params import PlantConstants
 from plant_sim.sensors import SensorConstants
 
-SLEEP_ABOVE_NS = 200_000
-"""Sleep only when the cycle's start is further off than this (the Python loop's 2e-4 s)."""
-SPIN_NS = 100_000
-"""The sleep ends this long before the cycle's start, the rest is spun (its 1e-4 s)."""
+SPIN_NS = round(SPIN_S * 1e9)
+"""The default spin (:class:`~hil.config.pacing.Pace`'s ``SLEEP``); a run's own is
+``mon[RealtimeSlot.SPIN_NS]``."""
+SLEEP_MIN_NS = round(SLEEP_MIN_S * 1e9)
+"""No sleep shorter than this (:data:`hil.config.pacing.SLEEP_MIN_S`)."""
 
 
 class RealtimeSlot(IntEnum):
@@ -67,12 +71,14 @@ class RealtimeSlot(IntEnum):
     LATENCIES = 9  # latencies recorded in ``latencies``
     LATENCIES_DROPPED = 10  # valid answers beyond the capacity of ``latencies``
     SLEEP_LATE_MAX_NS = 11  # the latest wake-up after a sleep's end seen
+    SPIN_NS = 12  # input: the spin before each cycle's start (a period or more: never sleeps)
 
 
-def realtime_state(*, hold_cycles: int) -> np.ndarray:
+def realtime_state(*, hold_cycles: int, spin_ns: int = SPIN_NS) -> np.ndarray:
     """A fresh ``mon`` array: force 0, active, no answer awaited."""
     mon = np.zeros(len(RealtimeSlot), dtype=np.int64)
     mon[RealtimeSlot.HOLD_CYCLES] = hold_cycles
+    mon[RealtimeSlot.SPIN_NS] = spin_ns
     mon[RealtimeSlot.TAKEN] = 1
     return mon
 
@@ -103,13 +109,14 @@ def monitor_take(mon: np.ndarray, fallback_cycles: np.ndarray, cycle: int, found
 @jit_inline
 def pace(deadline_ns: int, period_ns: int, mon: np.ndarray) -> int:
     """Wait for the cycle's start; 1 if it had already passed by a whole period. The latest
-    wake-up after a sleep's end goes to ``mon``."""
+    wake-up after a sleep's end goes to ``mon``; the spin is ``mon``'s too."""
     now = monotonic_ns()
     if now > deadline_ns + period_ns:
         return 1
+    spin_ns = mon[RealtimeSlot.SPIN_NS]
     while now < deadline_ns:
-        if deadline_ns - now > SLEEP_ABOVE_NS:
-            wake = deadline_ns - SPIN_NS
+        if deadline_ns - now > spin_ns + SLEEP_MIN_NS:
+            wake = deadline_ns - spin_ns
             sleep_until_ns(wake)
             now = monotonic_ns()
             mon[RealtimeSlot.SLEEP_LATE_MAX_NS] = max(mon[RealtimeSlot.SLEEP_LATE_MAX_NS],

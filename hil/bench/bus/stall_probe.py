@@ -11,6 +11,7 @@ the machine or the code limits a time scale.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -51,6 +52,40 @@ def stall_probe(*, seconds: float = PROBE_S) -> dict[str, Any]:
     return {"seconds": seconds, "longest_ms": longest / 1e6,
             "per_s": {f"{g:g}": float(c) / seconds for g, c in zip(GAPS_MS, counts,
                                                                     strict=True)}}
+
+
+@dataclass(frozen=True)
+class StallBound:
+    """What a probe's stalls allow a realtime run of ``period_ms`` periods lasting ``run_s``.
+
+    A stall shorter than the period costs no deadline (``free``). One longer than two
+    periods always costs one at least: the cycle the loop waited for was due within a period
+    of the stall's start, and it is reached more than a period after it was due. So the
+    stalls longer than two periods per second, times the run's length, are deadlines
+    the run must be expected to miss whatever its code (``misses_at_least``).
+    """
+
+    period_ms: float
+    free: bool
+    misses_at_least: float
+
+    @property
+    def excluded(self) -> bool:
+        """A run without a deadline miss is not to be expected on this machine."""
+        return self.misses_at_least >= 1.0
+
+
+def stall_bound(probe: dict[str, Any], *, period_ms: float, run_s: float) -> StallBound:
+    """The :class:`StallBound` of ``probe`` (:func:`stall_probe`'s result) for a run of
+    ``run_s`` seconds at ``period_ms``; the stalls counted from the probe's shortest gap of
+    at least two periods (none such: 0, unless its longest stall is that long)."""
+    free = probe["longest_ms"] < period_ms
+    over = [g for g in probe["per_s"] if float(g) >= 2 * period_ms]
+    if over:
+        per_s = probe["per_s"][over[0]]
+    else:  # beyond the gaps counted: the longest alone, if it is that long
+        per_s = 1.0 / probe["seconds"] if probe["longest_ms"] >= 2 * period_ms else 0.0
+    return StallBound(period_ms=period_ms, free=free, misses_at_least=per_s * run_s)
 
 
 def stall_row(where: str, probe: dict[str, Any] | None) -> str:

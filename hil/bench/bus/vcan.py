@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.bench.segment import segment_config
+from hil.config.pacing import Pace
 
 SEGMENTS = 9
 IDLE_RCVBUF = 64 << 20  # the idle socket's buffer: a whole segment's frames, never read
@@ -218,11 +219,12 @@ def _ecu_sessions(folder: Path, c_pingpong: Path | None, c_before: dict[str, Any
                   save: Callable[[], None]) -> None:
     """After the logged run: each ECU's session (:mod:`hil.bench.ecu_compare`), each
     followed by its own pair of ping-pongs, appended to ``into`` (``save`` after each)."""
-    from hil.bench.ecu_compare import ECU_IMPLS, run_session
+    from hil.bench.ecu_compare import SESSIONS, run_session
 
-    for impl in ECU_IMPLS:
-        s = run_session(folder, impl)
-        c_after, after = _c_pingpong(c_pingpong), _pingpong(folder, f"pingpong_ecu_{impl}")
+    for spec in SESSIONS:
+        s = run_session(folder, spec)
+        c_after = _c_pingpong(c_pingpong)
+        after = _pingpong(folder, f"pingpong_ecu_{spec.label.replace(', ', '_')}")
         s["c_pingpongs_around"] = [_rate(c_before), _rate(c_after)]
         s["pingpongs_around"] = [_rate(before), _rate(after)]
         into.append(s)
@@ -357,6 +359,10 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--ecu-session", type=Path, help="one ECU session's result file")
     p.add_argument("--ecu", choices=("c", "model"), default="c",
                    help="the ECU of the session (--ecu-session)")
+    p.add_argument("--busy-poll", action="store_true",
+                   help="the session's ECU busy-polls (--ecu-session)")
+    p.add_argument("--pace", choices=[m.value for m in Pace], default=Pace.SLEEP.value,
+                   help="the plant's wait for each realtime cycle (--ecu-session)")
     p.add_argument("--third", choices=[t.value for t in Third], default=Third.NONE.value,
                    help="what else is on vcan0 during the segment (--segment)")
     p.add_argument("--c-pingpong", type=Path, help="the C ping-pong executable (--guest)")
@@ -365,9 +371,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.segment:
         segment(args.segment, Third(args.third))
     elif args.ecu_session:
-        from hil.bench.ecu_compare import ecu_session
+        from hil.bench.ecu_compare import SessionSpec, ecu_session
 
-        ecu_session(args.ecu_session, args.ecu)
+        ecu_session(args.ecu_session, SessionSpec(args.ecu, busy_poll=args.busy_poll,
+                                                  pace=Pace(args.pace)))
     else:
         guest(args.guest, c_pingpong=args.c_pingpong)
     return 0

@@ -6,7 +6,7 @@ from typing import Any
 
 from hil.bench.bus.stall_probe import stall_row
 from hil.bench.bus.vcan import C_GOAL
-from hil.bench.ecu_compare import ecu_rows
+from hil.bench.ecu_compare import ecu_rows, limit_rows
 
 
 def _rates(values: list[float | None], fmt: str = ".0f") -> str:
@@ -75,6 +75,7 @@ def vcan_rows(v: dict[str, Any]) -> list[str]:
             f"on vcan0 (docs/hil.md) |")
     rows += ecu_rows(v.get("ecu_sessions"))
     rows.append(stall_row("VM, before the ECU sessions", v.get("vm_stalls")))
+    rows += limit_rows(v.get("vm_stalls"), v.get("ecu_sessions"))
     if v.get("cut_off"):
         rows.append(f"| vcan_run | cut off | - | {v['cut_off']}: the rows above hold what it "
                     "measured, the parts not reached say so |")
