@@ -109,3 +109,25 @@ def reachability_rank(A: np.ndarray, B: np.ndarray) -> int:
 def observability_rank(A: np.ndarray, C: np.ndarray) -> int:
     """Rank of ``[C; CA; ...; CA^(n-1)]``."""
     return reachability_rank(A.T, C.T)
+
+
+def pbh_rank(A: np.ndarray, B: np.ndarray) -> int:
+    """The reachable dimension by the Popov-Belevitch-Hautus test: ``n`` less the largest
+    rank deficiency of ``[A - lambda I, B]`` over ``A``'s eigenvalues.
+
+    For badly scaled models (the half-car's: metres, radians and newtons, entries from 1e-3
+    to 1e4) the Kalman matrix's powers of ``A`` lose the small columns to rounding; here
+    ``A`` is balanced first (a diagonal similarity, :func:`scipy.linalg.matrix_balance`) and
+    ``B``'s columns are scaled to unit norm, neither of which changes a rank.
+    """
+    import scipy.linalg
+
+    n = A.shape[0]
+    a_bal, T = scipy.linalg.matrix_balance(A)  # a_bal = T^-1 A T
+    b_bal = np.linalg.solve(T, B)
+    b_bal = b_bal / np.linalg.norm(b_bal, axis=0)
+    worst = 0
+    for lam in np.linalg.eigvals(a_bal):
+        m = np.hstack([a_bal - lam * np.eye(n), b_bal])
+        worst = max(worst, n - int(np.linalg.matrix_rank(m)))
+    return n - worst

@@ -19,12 +19,23 @@ conserved up to the step's position error; the wheels are untouched.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 from plant_sim.errors import ParameterError
 from plant_sim.jit import jit
 
 State8 = tuple[float, float, float, float, float, float, float, float]
+
+
+def as_state8(x: Sequence[float] | np.ndarray) -> State8:
+    """The half-car's state as the compiled functions take it, from any sequence of 8."""
+    if len(x) != 8:
+        raise ParameterError(f"expected the half-car's 8 states, got {len(x)}")
+    return (float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(x[4]), float(x[5]),
+            float(x[6]), float(x[7]))
 
 
 @dataclass(frozen=True)

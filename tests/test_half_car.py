@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hil.cli import main
-from hil.loop.half_simulation import simulate_half
+from hil.half.simulation import simulate_half
 from hil.loop.simulation import SimConfig, speed_samples
 from plant_sim.environment import Environment
 from plant_sim.errors import ParameterError

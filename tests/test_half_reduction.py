@@ -13,7 +13,7 @@ The accelerations' bound is the heights' times the stiffest mode's ``omega^2``.
 import numpy as np
 import pytest
 
-from hil.loop.half_simulation import simulate_half
+from hil.half.simulation import simulate_half
 from hil.loop.simulation import SimConfig, simulate
 from plant_sim.half_params import HalfCarParams
 from plant_sim.half_run import Log

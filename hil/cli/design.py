@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 from firmware_model.tuning import SensorSet
 from hil.cli.options import add_schedule_grid, add_sensors, add_tuning
 from hil.cli.output import add_json, emit
+from hil.config.half_options import ModelOptionError, add_model, is_half
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -25,6 +26,7 @@ def add_subparser(subparsers: Subparsers) -> None:
         "design at each of these speeds instead (each at its own equilibrium, the "
         "same reference height) and check the interpolated loop at frozen speeds "
         "between them"))
+    add_model(p)
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -34,6 +36,8 @@ def _run(args: argparse.Namespace) -> int:
     from hil.config.run_config import design_inputs
     from hil.study.design_report import design_report
 
+    if is_half(args):
+        return _half(args)
     if args.schedule:
         return _schedule(args)
     ctrl = design(design_inputs(args))
@@ -58,4 +62,25 @@ def _schedule(args: argparse.Namespace) -> int:
                                eps1_scales=args.schedule_eps1_scale)
     rep = schedule_report(schedule, frozen_speed_sweep(schedule), dwell_check(schedule))
     emit(rep, as_json=args.json, text=schedule_text(rep))
+    return 0
+
+
+def _half(args: argparse.Namespace) -> int:
+    """The half-car's MIMO design (docs/half-car.md): the two-sensor firmware, unscheduled."""
+    from firmware_model.half_design import HalfDesignInputs, design_half
+    from hil.config.half_options import half_car
+    from hil.config.run_config import design_inputs
+    from hil.study.half_design_report import half_design_report, half_design_text
+
+    if args.schedule:
+        raise ModelOptionError("--schedule: the half-car's design is not scheduled yet, got "
+                               "--model half with --schedule")
+    if args.sensors != SensorSet.ACC_POT.value:
+        raise ModelOptionError(f"--sensors: the half-car's design takes acc,pot (its lasers "
+                               f"are still to come), got {args.sensors}")
+    quarter = design_inputs(args)
+    d = design_half(HalfDesignInputs(params=half_car(args), v_star_mps=quarter.v_star_mps,
+                                     lqi=quarter.lqi, observer=quarter.observer))
+    rep = half_design_report(d)
+    emit(rep, as_json=args.json, text=half_design_text(rep))
     return 0

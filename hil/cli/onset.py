@@ -75,7 +75,7 @@ def _run_half(args: argparse.Namespace) -> int:
                               "equilibrium_loss_kmh": equilibrium_loss_kmh(car),
                               "points": [dataclasses.asdict(p) for p in points]}
     if args.plot:
-        from hil.half_plots import plot_half_onset
+        from hil.half.plots import plot_half_onset
 
         report["plot"] = str(plot_half_onset(points, Path(args.plot)))
     text = f"half-car porpoising onset: {onset} km/h\n" + "\n".join(

@@ -64,7 +64,7 @@ def _run_half(args: argparse.Namespace) -> int:
     import time
 
     from hil.config.half_options import ModelOptionError, half_car, half_run_report, half_run_text
-    from hil.loop.half_simulation import simulate_half
+    from hil.half.simulation import simulate_half
 
     refused = [flag for flag, on in (("a controller (give --open-loop)", not args.open_loop),
                                      ("--compare", args.compare),
@@ -76,7 +76,7 @@ def _run_half(args: argparse.Namespace) -> int:
     r = simulate_half(_config(args, closed_loop=False), half_car(args))
     report = half_run_report(r, wall_s=time.perf_counter() - t0)
     if args.plot:
-        from hil.half_plots import plot_half_run
+        from hil.half.plots import plot_half_run
 
         report["plot"] = str(plot_half_run(r, Path(args.plot)))
     emit(report, as_json=args.json, text=half_run_text(report))

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 from hil.errors import HilError
 
 if TYPE_CHECKING:
-    from hil.loop.half_simulation import HalfResult
+    from hil.half.simulation import HalfResult
     from plant_sim.half_params import HalfCarParams
 
 MODELS = ("quarter", "half")
@@ -55,7 +55,7 @@ def add_model(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("model (docs/half-car.md)")
     g.add_argument("--model", choices=MODELS, default=MODELS[0],
                    help="quarter: the study's quarter car (default); half: the half-car in "
-                   "heave and pitch, open loop only for now")
+                   "heave and pitch (open loop; `design` gives its MIMO design)")
     g.add_argument("--ride-height-offset", type=_offsets, default=None,
                    metavar="FRONT_MM,REAR_MM",
                    help="half only: static ride-height offsets at the axles [mm]; default 0,0")

@@ -3,7 +3,8 @@
 The laser design is the shipped one: a command left without ``--sensors`` runs it
 (:func:`settle_sensors`), unless an option of the study's firmware alone says otherwise
 (``--calibration``, ``--schedule``, ``check --method tustin`` or ``--plot``, the in-process C
-receive path, a realtime run on the compiled wire loops): then the study's design, which is
+receive path, a realtime run on the compiled wire loops, ``--model half``, whose lasers are
+still to come): then the study's design, which is
 always one option away (``--sensors acc,pot``). ``porpoise replay`` and ``play`` take the
 sensors of their log (its LaserHeight frames).
 
@@ -66,6 +67,7 @@ def default_sensors(args: argparse.Namespace) -> SensorSet:
     if getattr(args, FROM_LOG, False):
         return sensors_of_log(Path(args.log))
     study = (any(getattr(args, o, None) for o in STUDY_ONLY)
+             or getattr(args, "model", "quarter") == "half"  # its lasers are still to come
              or getattr(args, "method", "zoh") != "zoh"
              or any(getattr(args, o, None) in C_IMPLS for o in IN_PROCESS_C)
              or realtime_on_compiled_loops(args))

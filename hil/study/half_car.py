@@ -13,8 +13,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from hil.loop.half_metrics import HalfMetrics
-from hil.loop.half_simulation import simulate_half
+from hil.half.metrics import HalfMetrics
+from hil.half.simulation import simulate_half
 from hil.loop.simulation import SimConfig
 from hil.study.onset_search import onset_search
 from plant_sim.half_equilibrium import equilibrium_loss_kmh

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil.errors import SimulationError
-from hil.loop.half_metrics import HalfMetrics, half_metrics
+from hil.half.metrics import HalfMetrics, half_metrics
 from hil.loop.simulation import SimConfig, speed_samples
 from plant_sim.half_equilibrium import equilibrium_branch
 from plant_sim.half_inputs import half_inputs

@@ -11,7 +11,7 @@ from hil.plots import FIA_ACCEL_GUIDELINE_G, drawn_samples, plt, save_figure
 from plant_sim.half_run import Log
 
 if TYPE_CHECKING:
-    from hil.loop.half_simulation import HalfResult
+    from hil.half.simulation import HalfResult
     from hil.study.half_car import HalfOnsetPoint
 
 

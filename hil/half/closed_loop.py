@@ -1,0 +1,173 @@
+"""The half-car in closed loop with its MIMO design in floats (issue 26, before the firmware).
+
+The compiled open-loop run (:func:`plant_sim.half_run.run_open_loop`) with the discrete
+controller of :func:`firmware_model.half_loop.half_realise` in the loop, at the ECU's
+sample time, as the quarter car's float reference runs its realisation: at sample ``k`` the
+accelerometers over the axles read the state with the force of the step just ended (their
+feed-through, :mod:`firmware_model.half_loop`'s convention) and the potentiometers the
+suspensions' lengths; the observer and the integrators update; the command computed at
+``k`` acts from ``k + 1`` (one sample's actuation delay, the quarter car's default),
+saturated at :data:`AXLE_FORCE_LIMIT_N` per axle with the integrators frozen while it
+saturates. No quantisation yet: this is the design's check on the nonlinear car (stall
+hysteresis, bump stops, the plank), before its fixed-point firmware.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from firmware_model.discretise import ActuatorSpec
+from firmware_model.half_design import HalfControllerDesign
+from firmware_model.half_loop import HalfRealisation
+from firmware_model.half_reference import reference_table
+from plant_sim.aero import update_stall_flag
+from plant_sim.half_dynamics import (
+    accelerations,
+    floor_height,
+    plank_heights,
+    ride_heights,
+    rk4_step,
+)
+from plant_sim.half_params import CORNERS_PER_AXLE, HalfConstants
+from plant_sim.jit import jit
+from plant_sim.plank import plank_impact
+
+AXLE_FORCE_LIMIT_N = CORNERS_PER_AXLE * ActuatorSpec().force_limit_n
+"""An axle's two corners' actuators: twice the quarter car's limit."""
+N_CLOSED_LOG = 9
+"""Columns of the log: front ride, rear ride, effective height, stalled, u_f, u_r, saturated,
+front spring length, rear spring length."""
+
+
+@dataclass(frozen=True)
+class HalfClosedRun:
+    """A closed-loop run's log (:data:`N_CLOSED_LOG` columns) and the plank's impacts."""
+
+    log: np.ndarray
+    plank_impacts: int
+
+    @property
+    def front_ride_m(self) -> np.ndarray:
+        return self.log[:, 0]
+
+    @property
+    def rear_ride_m(self) -> np.ndarray:
+        return self.log[:, 1]
+
+    @property
+    def floor_height_m(self) -> np.ndarray:
+        return self.log[:, 2]
+
+    @property
+    def stalled(self) -> np.ndarray:
+        return self.log[:, 3] > 0.5
+
+    @property
+    def force_n(self) -> np.ndarray:
+        """``(n, 2)``: the forces acting, front and rear [N]."""
+        return self.log[:, 4:6]
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Samples whose command was saturated."""
+        return self.log[:, 6] > 0.5
+
+    @property
+    def springs_m(self) -> np.ndarray:
+        """``(n, 2)``: the suspensions' lengths, front and rear [m]."""
+        return self.log[:, 7:9]
+
+
+@jit
+def _mv(m: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+    """``out += m @ v`` (no BLAS in compiled code)."""
+    for i in range(m.shape[0]):
+        s = 0.0
+        for j in range(m.shape[1]):
+            s += m[i, j] * v[j]
+        out[i] += s
+
+
+@jit
+def closed_loop_cycles(x0: np.ndarray, v_half: np.ndarray, rf_half: np.ndarray,
+                       rr_half: np.ndarray, dt: float, c: HalfConstants, phi: np.ndarray,
+                       g_act: np.ndarray, g_meas: np.ndarray, g_y: np.ndarray,
+                       k_s: np.ndarray, k_i: np.ndarray, ts_ce: np.ndarray,
+                       u_star: np.ndarray, y_star: np.ndarray, limit: float,
+                       ref: np.ndarray, log: np.ndarray) -> int:
+    """Integrate ``log.shape[0]`` samples from ``x0`` (the design point's state) in closed
+    loop (module docstring); returns the plank's impacts."""
+    x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5], x0[6], x0[7])
+    xh, eta = np.zeros(8), np.zeros(2)
+    u_act, u_meas = u_star.copy(), u_star.copy()  # acting now; acting when last read
+    y, nxt, du_act, du_meas, cmd = np.zeros(4), np.zeros(8), np.zeros(2), np.zeros(2), np.zeros(2)
+    stalled, impacts = False, 0
+    for k in range(log.shape[0]):
+        j = 2 * k
+        heave, pitch, _, _ = accelerations(x, u_meas[0], u_meas[1], v_half[j], stalled, c)
+        z_f, z_r, _, _ = ride_heights(x, c)
+        y[0] = heave - c.a * pitch - y_star[0]
+        y[1] = heave + c.b * pitch - y_star[1]
+        y[2] = z_f + c.h - x[4] - y_star[2]
+        y[3] = z_r + c.h - x[6] - y_star[3]
+        cmd[:] = u_star
+        _mv(k_s, xh, cmd)
+        _mv(k_i, eta, cmd)
+        saturated = False
+        for i in range(2):
+            if abs(cmd[i]) > limit:
+                cmd[i] = limit if cmd[i] > 0 else -limit
+                saturated = True
+        log[k, 0], log[k, 1], log[k, 2] = z_f, z_r, floor_height(x, c)
+        log[k, 3] = 1.0 if stalled else 0.0
+        log[k, 4], log[k, 5] = u_act[0], u_act[1]
+        log[k, 6] = 1.0 if saturated else 0.0
+        log[k, 7], log[k, 8] = z_f + c.h - x[4], z_r + c.h - x[6]
+        nxt[:] = 0.0
+        du_act[:] = u_act - u_star
+        du_meas[:] = u_meas - u_star
+        _mv(phi, xh, nxt)
+        _mv(g_act, du_act, nxt)
+        _mv(g_meas, du_meas, nxt)
+        _mv(g_y, y, nxt)
+        if not saturated:  # eta' = Ce x^ - r~, r~ the set points' deviation from the design's
+            _mv(ts_ce, xh, eta)
+            eta[0] -= dt * ref[k, 0]
+            eta[1] -= dt * ref[k, 1]
+        xh[:] = nxt
+        x = rk4_step(x, u_act[0], u_act[1], v_half[j], v_half[j + 1], v_half[j + 2],
+                     rf_half[j], rf_half[j + 1], rf_half[j + 2], rr_half[j], rr_half[j + 1],
+                     rr_half[j + 2], stalled, dt, c)
+        p_f, p_r = plank_heights(x, c)
+        x, hits = plank_impact(x, p_f, p_r, c.plank_front, c.plank_rear, c.inv_ms, c.inv_iyy)
+        impacts += hits
+        stalled = update_stall_flag(floor_height(x, c), stalled, c.floor)
+        u_meas[:] = u_act
+        u_act[:] = cmd  # the command computed at k acts from k + 1
+    return impacts
+
+
+def run_half_closed_loop(design: HalfControllerDesign, r: HalfRealisation, *,
+                         airspeed_half: np.ndarray, road_front_half: np.ndarray,
+                         road_rear_half: np.ndarray) -> HalfClosedRun:
+    """``(len(airspeed_half) - 1) / 2`` samples in closed loop from the design point (the
+    airspeed and road heights at every half step, as :func:`~plant_sim.half_run.
+    run_open_loop` takes them), the set points of :func:`~firmware_model.half_reference.
+    reference_table` at each sample's airspeed."""
+    n = (airspeed_half.size - 1) // 2
+    log = np.zeros((n, N_CLOSED_LOG))
+    params = design.inputs.params
+    c = params.constants()
+    op = design.op
+    speeds, rides = reference_table(params)
+    v = airspeed_half[0:2 * n:2]
+    ref = np.column_stack([np.interp(v, speeds, rides[:, i]) - op.ride_star_m[i]
+                           for i in range(2)])
+    impacts = closed_loop_cycles(op.x_star, airspeed_half, road_front_half, road_rear_half,
+                                 r.ts, c, r.phi, r.g_act, r.g_meas, r.g_y,
+                                 np.ascontiguousarray(r.k_s), np.ascontiguousarray(r.k_i),
+                                 np.ascontiguousarray(r.ts_ce), op.u_star_n, op.y_star,
+                                 AXLE_FORCE_LIMIT_N, ref, log)
+    return HalfClosedRun(log=log, plank_impacts=int(impacts))
