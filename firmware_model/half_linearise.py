@@ -130,10 +130,12 @@ def off_the_stops(params: HalfCarParams) -> HalfCarParams:
         rear=dataclasses.replace(params.rear, bump_rate_n_per_m=0.0, bump_rate2_n_per_m2=0.0))
 
 
-def half_linearise(params: HalfCarParams, op: HalfOperatingPoint) -> HalfLinearModel:
-    """The Jacobians of the design model (``params`` :func:`off_the_stops`) at ``op``
-    (module docstring)."""
-    c = off_the_stops(params).constants()
+def half_linearise(params: HalfCarParams, op: HalfOperatingPoint, *,
+                   stops_open: bool = True) -> HalfLinearModel:
+    """The Jacobians at ``op`` of the design model (``params`` :func:`off_the_stops`, module
+    docstring), or with ``stops_open=False`` of the car as it is, its stops included (the
+    perturbed cars of :mod:`firmware_model.half_robust`)."""
+    c = (off_the_stops(params) if stops_open else params).constants()
     x0, u0 = op.x_star, op.u_star_n
     w0 = np.array([op.v_star_mps, 0.0, 0.0])
     x_floor = np.array([1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3])

@@ -18,7 +18,7 @@ import numpy as np
 from firmware_model.discretise import SAMPLE_TIME_S, Discretisation
 from firmware_model.errors import DesignError
 from firmware_model.half_design import HalfControllerDesign
-from firmware_model.half_linearise import MEASURED, N_INPUTS, N_STATES
+from firmware_model.half_linearise import MEASURED, N_INPUTS, N_STATES, HalfLinearModel
 
 N_Y = len(MEASURED)
 
@@ -63,12 +63,27 @@ def half_realise(d: HalfControllerDesign, *, ts: float = SAMPLE_TIME_S,
 def half_continuous_closed_loop(d: HalfControllerDesign) -> np.ndarray:
     """The 18 x 18 closed loop ``[x, eta, x^]`` of plant, integrators and observer; its
     eigenvalues are the state feedback's and the observer's (separation)."""
+    return mismatched_closed_loop(d, d.model)
+
+
+def mismatched_closed_loop(d: HalfControllerDesign, plant: HalfLinearModel) -> np.ndarray:
+    """The closed loop ``[x, eta, x^]`` of ``plant`` (another car's, or the same car
+    elsewhere) with ``d``'s observer, integrators and gains, continuous: the observer runs
+    on ``d``'s model, ``x^' = A x^ + B1 u + K_O (y - C x^ - D1 u)``, the measurements are
+    ``plant``'s, ``y = C_p x + D1_p u``."""
     m = d.model
-    A, B, C = m.A, m.B1, m.C
-    top = np.hstack([A, B @ d.K_I, B @ d.K_S])
-    mid = np.hstack([np.zeros((N_INPUTS, N_STATES)), np.zeros((N_INPUTS, N_INPUTS)), m.Ce])
-    obs = np.hstack([d.K_O @ C, B @ d.K_I, d.A_O + B @ d.K_S])  # D1 u cancels in x - x^
-    return np.vstack([top, mid, obs])
+    n_ext = N_STATES + N_INPUTS
+    u = np.zeros((N_INPUTS, n_ext + N_STATES))  # u = K_S x^ + K_I eta
+    u[:, N_STATES:n_ext], u[:, n_ext:] = d.K_I, d.K_S
+    x = np.zeros((N_STATES, n_ext + N_STATES))
+    x[:, :N_STATES] = np.eye(N_STATES)
+    xh = np.zeros((N_STATES, n_ext + N_STATES))
+    xh[:, n_ext:] = np.eye(N_STATES)
+    y = plant.C @ x + plant.D1 @ u
+    plant_rows = plant.A @ x + plant.B1 @ u
+    eta_rows = m.Ce @ xh
+    obs_rows = m.A @ xh + m.B1 @ u + d.K_O @ (y - m.C @ xh - m.D1 @ u)
+    return np.vstack([plant_rows, eta_rows, obs_rows])
 
 
 def half_discrete_closed_loop(d: HalfControllerDesign, r: HalfRealisation, *,

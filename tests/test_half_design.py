@@ -218,3 +218,71 @@ def test_porpoise_design_model_half_refuses_what_it_does_not_design(capsys, extr
     assert main(["design", "--model", "half", *extra]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and says in err
+
+
+def test_each_draw_lands_on_its_own_parameter():
+    from firmware_model.half_robust import perturbed_car
+
+    car = perturbed_car(CAR, {"k_s:front": 0.1, "cl_max": -0.05, "rear_wing_cla_m2": 0.1,
+                              "radius_of_gyration_m": 0.1, "front_weight_fraction": -0.02})
+    assert car.front.k_s == pytest.approx(1.1 * CAR.front.k_s) and car.rear.k_s == CAR.rear.k_s
+    assert car.floor.cl_max == pytest.approx(0.95 * CAR.floor.cl_max)
+    assert car.aero.rear_wing_cla_m2 == pytest.approx(1.1 * CAR.aero.rear_wing_cla_m2)
+    assert car.aero.front_wing_cla_m2 == CAR.aero.front_wing_cla_m2
+    assert car.radius_of_gyration_m == pytest.approx(1.32)
+    assert car.front_weight_fraction == pytest.approx(0.441)
+
+
+def test_the_draws_stay_within_their_ranges_and_repeat_with_their_seed():
+    from firmware_model.half_robust import HALF_VARY, PER_AXLE, perturbed_cars
+
+    cars = perturbed_cars(CAR, n=50, seed=3)
+    again = perturbed_cars(CAR, n=50, seed=3)
+    assert [d for _, d in cars] == [d for _, d in again]
+    keys = set(cars[0][1])
+    assert keys == {f"{k}:{a}" for k in PER_AXLE for a in ("front", "rear")} | (
+        set(HALF_VARY) - set(PER_AXLE))
+    for _, draws in cars:
+        for key, d in draws.items():
+            assert abs(d) <= HALF_VARY[key.partition(":")[0]] / 100.0
+
+
+def test_the_nominal_loop_holds_every_perturbed_car_at_every_speed(design):
+    # a car unstable at one speed would be a finding: the float design is judged on them
+    from firmware_model.half_robust import CHECK_SPEEDS_KMH, check_car, robustness
+
+    nominal = check_car(design, CAR, {})
+    assert set(nominal.max_real) == set(CHECK_SPEEDS_KMH) and nominal.stable
+    # at v* the nominal car at its set point is the design's own loop
+    assert nominal.max_real[252.0] == pytest.approx(
+        np.linalg.eigvals(half_continuous_closed_loop(design)).real.max(), abs=1e-6)
+    checks = robustness(design, n=100, seed=11)
+    assert all(c.stable for c in checks)
+
+
+def test_a_car_the_loop_cannot_hold_is_found(design):
+    # the check can fail: stops 20 % nearer (28 mm, not 35) close at the nominal set points,
+    # which clear the nominal stops by 2 mm, and the loop designed off them is unstable
+    # there (docs/half-car.md: unstable from 2.5 mm nearer)
+    from firmware_model.half_robust import check_car, perturbed_car
+
+    near = perturbed_car(CAR, {"bump_gap_m:front": -0.2, "bump_gap_m:rear": -0.2})
+    assert near.front.bump_gap_m == pytest.approx(0.028)
+    assert not check_car(design, near, {}).stable
+
+
+def test_porpoise_design_model_half_reports_its_perturbed_cars(capsys):
+    import json
+
+    from hil.cli import main
+
+    assert main(["design", "--model", "half", "--cars", "20", "--seed", "4", "--json"]) == 0
+    rob = json.loads(capsys.readouterr().out)["robustness"]
+    assert rob["cars"] == 20 and rob["seed"] == 4 and rob["unstable"] == 0
+    assert rob["unstable_share_95_upper"] == pytest.approx(3 / 20)
+    assert rob["worst_max_real"] == max(rob["worst_max_real_per_speed"].values()) < 0
+    assert main(["design", "--model", "half", "--cars", "0", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["robustness"] is None
+    for bad in (["--cars", "5"], ["--seed", "1"], ["--model", "half", "--cars", "-1"]):
+        assert main(["design", *bad]) == 2
+        assert capsys.readouterr().err.count("\n") == 1

@@ -27,6 +27,11 @@ def add_subparser(subparsers: Subparsers) -> None:
         "same reference height) and check the interpolated loop at frozen speeds "
         "between them"))
     add_model(p)
+    p.add_argument("--cars", type=int, default=None, metavar="N",
+                   help="--model half: perturbed cars the design is checked on (default 200; "
+                   "0: none; docs/half-car.md)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="--model half: the cars' draw (default 0)")
     add_json(p)
     p.set_defaults(func=_run)
 
@@ -38,6 +43,10 @@ def _run(args: argparse.Namespace) -> int:
 
     if is_half(args):
         return _half(args)
+    given = [f"--{n}" for n in ("cars", "seed") if getattr(args, n) is not None]
+    if given:
+        raise ModelOptionError(f"{', '.join(given)}: only with --model half, got --model "
+                               f"{args.model}")
     if args.schedule:
         return _schedule(args)
     ctrl = design(design_inputs(args))
@@ -81,6 +90,9 @@ def _half(args: argparse.Namespace) -> int:
     quarter = design_inputs(args)
     d = design_half(HalfDesignInputs(params=half_car(args), v_star_mps=quarter.v_star_mps,
                                      lqi=quarter.lqi, observer=quarter.observer))
-    rep = half_design_report(d)
+    if args.cars is not None and args.cars < 0:
+        raise ModelOptionError(f"--cars: expected 0 or more cars, got {args.cars}")
+    rep = half_design_report(d, **({} if args.cars is None else {"cars": args.cars}),
+                             seed=args.seed or 0)
     emit(rep, as_json=args.json, text=half_design_text(rep))
     return 0

@@ -16,6 +16,7 @@ from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_linearise import MEASURED
 from firmware_model.half_loop import half_discrete_closed_loop, half_realise
 from firmware_model.half_reference import CLEARANCE_M, reference_table
+from firmware_model.half_robust import ROBUST_CARS, robustness_summary
 from firmware_model.loop_analysis import spectral_radius
 from hil.config.half_options import setup_report
 from hil.study.design_report import eigen_pairs
@@ -25,8 +26,10 @@ def _rows(m: np.ndarray) -> list[list[float]]:
     return [[float(v) for v in row] for row in np.atleast_2d(m)]
 
 
-def half_design_report(d: HalfControllerDesign) -> dict[str, Any]:
-    """Everything ``porpoise design --model half --json`` prints."""
+def half_design_report(d: HalfControllerDesign, *, cars: int = ROBUST_CARS,
+                       seed: int = 0) -> dict[str, Any]:
+    """Everything ``porpoise design --model half --json`` prints (``cars`` perturbed cars
+    of :mod:`firmware_model.half_robust`, none: not checked)."""
     op = d.op
     r = half_realise(d)
     speeds, rides = reference_table(d.inputs.params)
@@ -49,6 +52,7 @@ def half_design_report(d: HalfControllerDesign) -> dict[str, Any]:
                        "speed_kmh": [float(v) * 3.6 for v in speeds],
                        "front_mm": [float(v) * 1e3 for v in rides[:, 0]],
                        "rear_mm": [float(v) * 1e3 for v in rides[:, 1]]},
+        "robustness": robustness_summary(d, n=cars, seed=seed) if cars else None,
     }
 
 
@@ -69,4 +73,14 @@ def half_design_text(rep: dict[str, Any]) -> str:
         f"{rep['discrete_spectral_radius']['delay_1']:.6f} (one sample's delay)",
         f"K_S: {rep['K_S']}", f"K_I: {rep['K_I']}", f"ranks: {rep['ranks']}",
         "set points (front/rear, clear of the stops by "
-        f"{pts['clearance_mm']:g} mm): " + ", ".join(raised)])
+        f"{pts['clearance_mm']:g} mm): " + ", ".join(raised), _robust_text(rep["robustness"])])
+
+
+def _robust_text(rob: dict[str, Any] | None) -> str:
+    if rob is None:
+        return "perturbed cars: not checked (--cars 0)"
+    bound = rob["unstable_share_95_upper"]
+    share = "" if bound is None else f" (unstable share below {bound:.1%} at 95 %)"
+    return (f"perturbed cars: {rob['unstable']} of {rob['cars']} unstable at one of "
+            f"{', '.join(f'{v:g}' for v in rob['speeds_kmh'])} km/h{share}; the least damped: "
+            f"largest real part {rob['worst_max_real']:.2f} 1/s")
