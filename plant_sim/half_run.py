@@ -52,12 +52,13 @@ N_LOG = len(Log)
 
 
 @jit
-def _log_row(x: State8, stalled: bool, v: float, r_f: float, r_r: float, c: HalfConstants,
-             log: np.ndarray, k: int) -> None:
+def log_row(x: State8, stalled: bool, v: float, r_f: float, r_r: float, u_f: float,
+            u_r: float, c: HalfConstants, log: np.ndarray, k: int) -> None:
+    """Row ``k`` of ``log`` (:class:`Log`) at state ``x``, the actuators' forces acting."""
     z_f, z_r, zd_f, zd_r = ride_heights(x, c)
     loads = aero_loads(z_f, z_r, zd_f, zd_r, stalled, v, c.aero, c.floor)
     fz, _ = aero_heave_pitch(loads, c.a, c.aero)
-    heave, pitch, _, _ = accelerations(x, 0.0, 0.0, v, stalled, c)
+    heave, pitch, _, _ = accelerations(x, u_f, u_r, v, stalled, c)
     p_f, p_r = plank_heights(x, c)
     log[k, 0] = x[0]
     log[k, 1] = x[2]
@@ -103,7 +104,7 @@ def run_open_loop(x0: np.ndarray, v_half: np.ndarray, rf_half: np.ndarray,
     impacts = 0
     for k in range(log.shape[0]):
         j = 2 * k
-        _log_row(x, stalled, v_half[j], rf_half[j], rr_half[j], c, log, k)
+        log_row(x, stalled, v_half[j], rf_half[j], rr_half[j], 0.0, 0.0, c, log, k)
         x = rk4_step(x, 0.0, 0.0, v_half[j], v_half[j + 1], v_half[j + 2], rf_half[j],
                      rf_half[j + 1], rf_half[j + 2], rr_half[j], rr_half[j + 1],
                      rr_half[j + 2], stalled, dt, c)

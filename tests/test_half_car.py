@@ -94,10 +94,12 @@ def test_altitude_lowers_the_downforce():
     assert f1 < 0.85 * f0
 
 
-def test_sim_half_refuses_a_controller_and_runs_open_loop(capsys):
-    assert main(["sim", "--model", "half", "--scenario", "const:250:1"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "open loop only" in err
+def test_sim_half_refuses_its_firmware_and_runs_open_loop(capsys):
+    for controller in ("fixed", "c"):
+        assert main(["sim", "--model", "half", "--scenario", "const:250:1",
+                     "--controller", controller]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "fixed-point firmware is still to come" in err
     assert main(["sim", "--scenario", "const:250:1", "--open-loop",
                  "--spring-rate", "4e5,4e5"]) == 2
     assert "only with --model half" in capsys.readouterr().err
@@ -148,3 +150,30 @@ def test_axle_parameters_are_checked():
         AxleParams(k_s=0.0)
     with pytest.raises(ParameterError, match="within \\+-50 mm"):
         AxleParams(ride_height_offset_m=0.06)
+
+
+def test_sim_half_in_closed_loop_holds_the_floor_where_open_loop_porpoises(capsys):
+    ramp = ["--scenario", "ramp:250:330:4", "--json"]
+    assert main(["sim", "--model", "half", "--open-loop", *ramp]) == 0
+    open_loop = json.loads(capsys.readouterr().out)
+    assert main(["sim", "--model", "half", *ramp]) == 0  # --controller float, the default
+    closed = json.loads(capsys.readouterr().out)
+    assert open_loop["porpoising"] and open_loop["plank_impacts"] > 0
+    assert closed["closed_loop"] and closed["controller"] == "float"
+    assert not closed["porpoising"] and closed["stall_onsets"] == 0
+    assert closed["plank_impacts"] == 0 and closed["saturated_samples"] == 0
+    assert closed["min_floor_height_mm"] > 1e3 * HalfCarParams().floor.z_stall_m
+
+
+def test_the_closed_loop_takes_a_kerb_at_each_axle_a_wheelbase_apart():
+    cfg = SimConfig(profile=parse_scenario("const:300:2"), hold_s=0.5,
+                    environment=Environment(kerbs=(parse_kerb("sausage40@1"),)))
+    car = HalfCarParams()
+    r = simulate_half(cfg, car)
+    assert r.config.closed_loop and r.ctl is not None
+    peak_f = r.t_s[np.argmax(r.log[:, Log.FRONT_TYRE])]
+    peak_r = r.t_s[np.argmax(r.log[:, Log.REAR_TYRE])]
+    assert peak_r - peak_f == pytest.approx(car.wheelbase_m / (300 / 3.6), abs=5e-3)
+    assert r.metrics.as_dict()["stall_onsets"] == 0
+    base = simulate_half(SimConfig(profile=parse_scenario("const:300:2"), hold_s=0.5), car)
+    assert not np.array_equal(r.ctl, base.ctl)  # the loop answered the kerb

@@ -60,20 +60,23 @@ def _loop_name(closed: bool) -> str:
 
 
 def _run_half(args: argparse.Namespace) -> int:
-    """The half-car, open loop only: anything needing its controller is refused."""
+    """The half-car, open loop or with its float MIMO design; its firmware is refused."""
     import time
 
     from hil.config.half_options import ModelOptionError, half_car, half_run_report, half_run_text
     from hil.half.simulation import simulate_half
 
-    refused = [flag for flag, on in (("a controller (give --open-loop)", not args.open_loop),
-                                     ("--compare", args.compare),
-                                     ("--schedule", args.schedule is not None)) if on]
+    closed = not args.open_loop
+    firmware = closed and args.controller != "float"
+    refused = [flag for flag, on in (
+        (f"--controller {args.controller} (its fixed-point firmware is still to come: "
+         "--controller float, or --open-loop)", firmware),
+        ("--compare", args.compare), ("--schedule", args.schedule is not None)) if on]
     if refused:
-        raise ModelOptionError(f"--model half runs open loop only for now, got "
-                               f"{', '.join(refused)}")
+        raise ModelOptionError(f"--model half runs open loop or its float design only for "
+                               f"now, got {', '.join(refused)}")
     t0 = time.perf_counter()
-    r = simulate_half(_config(args, closed_loop=False), half_car(args))
+    r = simulate_half(_config(args, closed_loop=closed), half_car(args))
     report = half_run_report(r, wall_s=time.perf_counter() - t0)
     if args.plot:
         from hil.half.plots import plot_half_run

@@ -103,13 +103,23 @@ def half_run_report(r: HalfResult, *, wall_s: float) -> dict[str, Any]:
     """JSON report of one half-car run."""
     c = r.config
     report = {"scenario": c.profile.name, "description": c.profile.description,
-              "closed_loop": False, **setup_report(r.car), "duration_s": c.trace_duration_s,
+              "closed_loop": c.closed_loop,
+              "controller": c.controller.value if c.closed_loop else None,
+              **setup_report(r.car), "duration_s": c.trace_duration_s,
               "hold_s": c.hold_s, "run_up_s": c.run_up_s,
               "environment": c.environment.describe(),
               "start_equilibrium_speed_kmh": r.start_speed_used_mps * 3.6,
               "samples": int(r.t_s.size), "plank_impacts": r.plank_impacts,
               "wall_time_s": wall_s}
     report.update(r.metrics.as_dict())
+    if r.ctl is not None:
+        import numpy as np
+
+        from hil.half.closed_loop import CtlLog
+
+        forces = r.ctl[:, [CtlLog.FORCE_FRONT, CtlLog.FORCE_REAR]]
+        report["max_force_n"] = [float(v) for v in np.abs(forces).max(axis=0)]
+        report["saturated_samples"] = int((r.ctl[:, CtlLog.SATURATED] > 0.5).sum())
     return report
 
 
@@ -118,12 +128,18 @@ def half_run_text(report: dict[str, Any]) -> str:
     f = report["porpoising_frequency_hz"]
     fr, rr = report["front_ride_mm"], report["rear_ride_mm"]
     freq = "no" if f is None else f"{f:.2f} Hz"
-    return "\n".join([
-        f"half-car, open loop: {report['description']}",
+    loop = ("closed loop (the float MIMO design)" if report["closed_loop"] else "open loop")
+    lines = [
+        f"half-car, {loop}: {report['description']}",
         f"  porpoising: {freq} ({report['stall_onsets']} stall onsets)",
         f"  peak heave accel. {report['heave_accel_amplitude_g']:.3f} g, heave "
         f"±{report['heave_amplitude_mm']:.2f} mm, pitch ±{report['pitch_amplitude_mrad']:.2f} mrad",
         f"  front ride {fr[0]:.1f}-{fr[1]:.1f} mm, rear ride {rr[0]:.1f}-{rr[1]:.1f} mm, "
         f"min floor {report['min_floor_height_mm']:.2f} mm, plank impacts "
         f"{report['plank_impacts']}",
-    ])
+    ]
+    if report["closed_loop"]:
+        fmax = report["max_force_n"]
+        lines.append(f"  actuators: up to {fmax[0]:.0f}/{fmax[1]:.0f} N (front/rear), "
+                     f"{report['saturated_samples']} samples saturated")
+    return "\n".join(lines)

@@ -10,18 +10,26 @@ suspensions' lengths; the observer and the integrators update; the command compu
 saturated at :data:`AXLE_FORCE_LIMIT_N` per axle with the integrators frozen while it
 saturates. No quantisation yet: this is the design's check on the nonlinear car (stall
 hysteresis, bump stops, the plank), before its fixed-point firmware.
+
+A run starts where the loop would hold the car at its starting airspeed (the set points'
+balance there, :func:`~firmware_model.half_reference.reference_balance`), bumpless: the
+estimate is that state's deviation from the design point and the integrators give that
+balance's forces (:func:`bumpless_start`). It logs the open loop's columns
+(:class:`plant_sim.half_run.Log`, the accelerations with the actuators' forces) and the
+loop's own (:class:`CtlLog`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
 from firmware_model.discretise import ActuatorSpec
 from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_loop import HalfRealisation
-from firmware_model.half_reference import reference_table
+from firmware_model.half_reference import reference_balance, reference_table
 from plant_sim.aero import update_stall_flag
 from plant_sim.half_dynamics import (
     accelerations,
@@ -30,54 +38,77 @@ from plant_sim.half_dynamics import (
     ride_heights,
     rk4_step,
 )
-from plant_sim.half_params import CORNERS_PER_AXLE, HalfConstants
+from plant_sim.half_params import CORNERS_PER_AXLE, HalfCarParams, HalfConstants
+from plant_sim.half_run import N_LOG, Log, log_row
 from plant_sim.jit import jit
 from plant_sim.plank import plank_impact
 
 AXLE_FORCE_LIMIT_N = CORNERS_PER_AXLE * ActuatorSpec().force_limit_n
 """An axle's two corners' actuators: twice the quarter car's limit."""
-N_CLOSED_LOG = 9
-"""Columns of the log: front ride, rear ride, effective height, stalled, u_f, u_r, saturated,
-front spring length, rear spring length."""
+
+
+class CtlLog(IntEnum):
+    """Columns of the loop's own log."""
+
+    FORCE_FRONT = 0  # the forces acting [N]
+    FORCE_REAR = 1
+    SATURATED = 2  # 1: the command computed at this sample was saturated
+    SPRING_FRONT = 3  # the suspensions' lengths [m]
+    SPRING_REAR = 4
+
+
+N_CTL_LOG = len(CtlLog)
+
+
+@dataclass(frozen=True)
+class BumplessStart:
+    """The plant's starting state, the estimate, the integrators and the forces acting."""
+
+    x0: np.ndarray  # (8,)
+    xh0: np.ndarray  # (8,)
+    eta0: np.ndarray  # (2,)
+    u0: np.ndarray  # (2,)
 
 
 @dataclass(frozen=True)
 class HalfClosedRun:
-    """A closed-loop run's log (:data:`N_CLOSED_LOG` columns) and the plank's impacts."""
+    """A closed-loop run's logs (:class:`~plant_sim.half_run.Log`, :class:`CtlLog`) and the
+    plank's impacts."""
 
     log: np.ndarray
+    ctl: np.ndarray
     plank_impacts: int
 
     @property
     def front_ride_m(self) -> np.ndarray:
-        return self.log[:, 0]
+        return self.log[:, Log.FRONT_RIDE]
 
     @property
     def rear_ride_m(self) -> np.ndarray:
-        return self.log[:, 1]
+        return self.log[:, Log.REAR_RIDE]
 
     @property
     def floor_height_m(self) -> np.ndarray:
-        return self.log[:, 2]
+        return self.log[:, Log.FLOOR_HEIGHT]
 
     @property
     def stalled(self) -> np.ndarray:
-        return self.log[:, 3] > 0.5
+        return self.log[:, Log.STALLED] > 0.5
 
     @property
     def force_n(self) -> np.ndarray:
         """``(n, 2)``: the forces acting, front and rear [N]."""
-        return self.log[:, 4:6]
+        return self.ctl[:, CtlLog.FORCE_FRONT:CtlLog.FORCE_REAR + 1]
 
     @property
     def saturated(self) -> np.ndarray:
         """Samples whose command was saturated."""
-        return self.log[:, 6] > 0.5
+        return self.ctl[:, CtlLog.SATURATED] > 0.5
 
     @property
     def springs_m(self) -> np.ndarray:
         """``(n, 2)``: the suspensions' lengths, front and rear [m]."""
-        return self.log[:, 7:9]
+        return self.ctl[:, CtlLog.SPRING_FRONT:CtlLog.SPRING_REAR + 1]
 
 
 @jit
@@ -91,27 +122,37 @@ def _mv(m: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
 
 
 @jit
-def closed_loop_cycles(x0: np.ndarray, v_half: np.ndarray, rf_half: np.ndarray,
-                       rr_half: np.ndarray, dt: float, c: HalfConstants, phi: np.ndarray,
-                       g_act: np.ndarray, g_meas: np.ndarray, g_y: np.ndarray,
-                       k_s: np.ndarray, k_i: np.ndarray, ts_ce: np.ndarray,
-                       u_star: np.ndarray, y_star: np.ndarray, limit: float,
-                       ref: np.ndarray, log: np.ndarray) -> int:
-    """Integrate ``log.shape[0]`` samples from ``x0`` (the design point's state) in closed
-    loop (module docstring); returns the plank's impacts."""
+def _measure(x: tuple[float, float, float, float, float, float, float, float], u_f: float,
+             u_r: float, v: float, stalled: bool, c: HalfConstants, y_star: np.ndarray,
+             y: np.ndarray) -> None:
+    """The four measurements' deviations from the design point's into ``y``."""
+    heave, pitch, _, _ = accelerations(x, u_f, u_r, v, stalled, c)
+    z_f, z_r, _, _ = ride_heights(x, c)
+    y[0] = heave - c.a * pitch - y_star[0]
+    y[1] = heave + c.b * pitch - y_star[1]
+    y[2] = z_f + c.h - x[4] - y_star[2]
+    y[3] = z_r + c.h - x[6] - y_star[3]
+
+
+@jit
+def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np.ndarray,
+                       v_half: np.ndarray, rf_half: np.ndarray, rr_half: np.ndarray,
+                       dt: float, c: HalfConstants, phi: np.ndarray, g_act: np.ndarray,
+                       g_meas: np.ndarray, g_y: np.ndarray, k_s: np.ndarray,
+                       k_i: np.ndarray, ts_ce: np.ndarray, u_star: np.ndarray,
+                       y_star: np.ndarray, limit: float, ref: np.ndarray, log: np.ndarray,
+                       ctl: np.ndarray) -> int:
+    """Integrate ``log.shape[0]`` samples from ``x0`` (the estimate ``xh0``, integrators
+    ``eta0``, forces ``u0`` acting) in closed loop (module docstring); returns the plank's
+    impacts."""
     x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5], x0[6], x0[7])
-    xh, eta = np.zeros(8), np.zeros(2)
-    u_act, u_meas = u_star.copy(), u_star.copy()  # acting now; acting when last read
+    xh, eta = xh0.copy(), eta0.copy()
+    u_act, u_meas = u0.copy(), u0.copy()  # acting now; acting when last read
     y, nxt, du_act, du_meas, cmd = np.zeros(4), np.zeros(8), np.zeros(2), np.zeros(2), np.zeros(2)
     stalled, impacts = False, 0
     for k in range(log.shape[0]):
         j = 2 * k
-        heave, pitch, _, _ = accelerations(x, u_meas[0], u_meas[1], v_half[j], stalled, c)
-        z_f, z_r, _, _ = ride_heights(x, c)
-        y[0] = heave - c.a * pitch - y_star[0]
-        y[1] = heave + c.b * pitch - y_star[1]
-        y[2] = z_f + c.h - x[4] - y_star[2]
-        y[3] = z_r + c.h - x[6] - y_star[3]
+        _measure(x, u_meas[0], u_meas[1], v_half[j], stalled, c, y_star, y)
         cmd[:] = u_star
         _mv(k_s, xh, cmd)
         _mv(k_i, eta, cmd)
@@ -120,11 +161,11 @@ def closed_loop_cycles(x0: np.ndarray, v_half: np.ndarray, rf_half: np.ndarray,
             if abs(cmd[i]) > limit:
                 cmd[i] = limit if cmd[i] > 0 else -limit
                 saturated = True
-        log[k, 0], log[k, 1], log[k, 2] = z_f, z_r, floor_height(x, c)
-        log[k, 3] = 1.0 if stalled else 0.0
-        log[k, 4], log[k, 5] = u_act[0], u_act[1]
-        log[k, 6] = 1.0 if saturated else 0.0
-        log[k, 7], log[k, 8] = z_f + c.h - x[4], z_r + c.h - x[6]
+        log_row(x, stalled, v_half[j], rf_half[j], rr_half[j], u_act[0], u_act[1], c, log, k)
+        z_f, z_r, _, _ = ride_heights(x, c)
+        ctl[k, 0], ctl[k, 1] = u_act[0], u_act[1]
+        ctl[k, 2] = 1.0 if saturated else 0.0
+        ctl[k, 3], ctl[k, 4] = z_f + c.h - x[4], z_r + c.h - x[6]
         nxt[:] = 0.0
         du_act[:] = u_act - u_star
         du_meas[:] = u_meas - u_star
@@ -149,25 +190,37 @@ def closed_loop_cycles(x0: np.ndarray, v_half: np.ndarray, rf_half: np.ndarray,
     return impacts
 
 
+def bumpless_start(design: HalfControllerDesign, v0_mps: float) -> BumplessStart:
+    """Where the loop would hold the nominal car at ``v0_mps`` (module docstring)."""
+    b = reference_balance(design.inputs.params, v0_mps)
+    op = design.op
+    xh0 = b.x - op.x_star
+    eta0 = np.linalg.solve(design.K_I, b.u_n - op.u_star_n - design.K_S @ xh0)
+    return BumplessStart(x0=b.x, xh0=xh0, eta0=eta0, u0=b.u_n)
+
+
 def run_half_closed_loop(design: HalfControllerDesign, r: HalfRealisation, *,
                          airspeed_half: np.ndarray, road_front_half: np.ndarray,
-                         road_rear_half: np.ndarray) -> HalfClosedRun:
-    """``(len(airspeed_half) - 1) / 2`` samples in closed loop from the design point (the
-    airspeed and road heights at every half step, as :func:`~plant_sim.half_run.
-    run_open_loop` takes them), the set points of :func:`~firmware_model.half_reference.
-    reference_table` at each sample's airspeed."""
+                         road_rear_half: np.ndarray, car: HalfCarParams | None = None,
+                         start: BumplessStart | None = None) -> HalfClosedRun:
+    """``(len(airspeed_half) - 1) / 2`` samples in closed loop (the airspeed and road
+    heights at every half step, as :func:`~plant_sim.half_run.run_open_loop` takes them),
+    the set points of :func:`~firmware_model.half_reference.reference_table` at each
+    sample's airspeed; on ``car`` (default: the design's own), from ``start`` (default:
+    :func:`bumpless_start` at the first airspeed)."""
     n = (airspeed_half.size - 1) // 2
-    log = np.zeros((n, N_CLOSED_LOG))
+    log, ctl = np.zeros((n, N_LOG)), np.zeros((n, N_CTL_LOG))
     params = design.inputs.params
-    c = params.constants()
+    c = (car or params).constants()
     op = design.op
+    s = start or bumpless_start(design, float(airspeed_half[0]))
     speeds, rides = reference_table(params)
     v = airspeed_half[0:2 * n:2]
     ref = np.column_stack([np.interp(v, speeds, rides[:, i]) - op.ride_star_m[i]
                            for i in range(2)])
-    impacts = closed_loop_cycles(op.x_star, airspeed_half, road_front_half, road_rear_half,
-                                 r.ts, c, r.phi, r.g_act, r.g_meas, r.g_y,
+    impacts = closed_loop_cycles(s.x0, s.xh0, s.eta0, s.u0, airspeed_half, road_front_half,
+                                 road_rear_half, r.ts, c, r.phi, r.g_act, r.g_meas, r.g_y,
                                  np.ascontiguousarray(r.k_s), np.ascontiguousarray(r.k_i),
                                  np.ascontiguousarray(r.ts_ce), op.u_star_n, op.y_star,
-                                 AXLE_FORCE_LIMIT_N, ref, log)
-    return HalfClosedRun(log=log, plank_impacts=int(impacts))
+                                 AXLE_FORCE_LIMIT_N, ref, log, ctl)
+    return HalfClosedRun(log=log, ctl=ctl, plank_impacts=int(impacts))

@@ -40,7 +40,8 @@ def plot_half_run(r: HalfResult, path: Path) -> Path:
     axes[2].set_ylabel("pitch [mrad] (nose down +)")
     axes[3].set_ylabel("airspeed [km/h]")
     axes[3].set_xlabel("time [s] (grey: run-up and hold before the trace)")
-    fig.suptitle(f"half-car, open loop: {r.config.profile.description}")
+    loop = "closed loop (float MIMO design)" if r.config.closed_loop else "open loop"
+    fig.suptitle(f"half-car, {loop}: {r.config.profile.description}")
     return save_figure(fig, path)
 
 

@@ -4,8 +4,12 @@ A run is described by the same :class:`~hil.loop.simulation.SimConfig` as the qu
 car's (scenario, duration, hold, run-up, environment, step) and a
 :class:`~plant_sim.half_params.HalfCarParams`; it starts, as the quarter car's, from the
 open-loop equilibrium at the starting airspeed (or, above the equilibrium's loss, at the
-highest speed that has one, reported), holds it, then follows the trace. Open loop only:
-the half-car's controller is the issue's later part, and a closed-loop config is refused.
+highest speed that has one, reported), holds it, then follows the trace. In closed loop
+(``controller`` ``FLOAT`` only: the half-car's fixed-point firmware is still to come) the
+float MIMO design runs in the loop (:mod:`hil.half.closed_loop`), designed on the car at sea
+level (the firmware's design) and started bumpless where it would hold the car at the
+starting airspeed; its measurements are exact (the half-car's sensor models, noise and
+counts, are still to come).
 """
 
 from __future__ import annotations
@@ -16,9 +20,9 @@ import numpy as np
 
 from hil.errors import SimulationError
 from hil.half.metrics import HalfMetrics, half_metrics
-from hil.loop.simulation import SimConfig, speed_samples
+from hil.loop.simulation import ControllerKind, SimConfig, speed_samples
 from plant_sim.half_equilibrium import equilibrium_branch
-from plant_sim.half_inputs import half_inputs
+from plant_sim.half_inputs import HalfInputs, half_inputs
 from plant_sim.half_params import HalfCarParams
 from plant_sim.half_run import N_LOG, run_open_loop
 
@@ -34,6 +38,7 @@ class HalfResult:
     plank_impacts: int
     start_speed_used_mps: float
     metrics: HalfMetrics
+    ctl: np.ndarray | None = None  # closed loop: hil.half.closed_loop.CtlLog columns
 
 
 def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
@@ -53,24 +58,47 @@ def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
     Raises
     ------
     SimulationError
-        A closed-loop config.
+        A closed-loop config with another controller than ``FLOAT``.
     """
-    if config.closed_loop:
-        raise SimulationError("the half-car runs open loop only (its controller is still to "
-                              "come), got a closed-loop run")
-    car = car or HalfCarParams()
+    if config.closed_loop and config.controller is not ControllerKind.FLOAT:
+        raise SimulationError(f"the half-car's closed loop runs its float design only (its "
+                              f"fixed-point firmware is still to come), got controller "
+                              f"{config.controller.value}")
+    nominal = car or HalfCarParams()
     env = config.environment
-    car = car.with_air_density(env.atmosphere.density(car.floor.rho))
+    car = nominal.with_air_density(env.atmosphere.density(nominal.floor.rho))
     inputs = half_inputs(env, speed_samples(config), dt_s=0.5 * config.dt_s,
                          trace_start_s=config.pre_roll_s, wheelbase_m=car.wheelbase_m)
-    x0, v_used = equilibrium_branch(float(inputs.airspeed_mps[0]), car)
     n = config.n_steps
-    log = np.empty((n, N_LOG))
-    impacts = run_open_loop(x0, inputs.airspeed_mps, inputs.road_front_m, inputs.road_rear_m,
-                            config.dt_s, car.constants(), log)
+    ctl = None
+    if config.closed_loop:
+        log, ctl, impacts = _closed(config, nominal, car, inputs)
+        v_used = float(inputs.airspeed_mps[0])
+    else:
+        x0, v_used = equilibrium_branch(float(inputs.airspeed_mps[0]), car)
+        log = np.empty((n, N_LOG))
+        impacts = run_open_loop(x0, inputs.airspeed_mps, inputs.road_front_m,
+                                inputs.road_rear_m, config.dt_s, car.constants(), log)
     t = np.arange(n) * config.dt_s
     start = config.pre_roll_s if window_s is None else t[-1] - window_s
     window = t >= start - 1e-12
     metrics = half_metrics(t, log, window=window, g=car.g, z_stall_m=car.floor.z_stall_m)
     return HalfResult(config=config, car=car, t_s=t, log=log, plank_impacts=int(impacts),
-                      start_speed_used_mps=v_used, metrics=metrics)
+                      start_speed_used_mps=v_used, metrics=metrics, ctl=ctl)
+
+
+def _closed(config: SimConfig, nominal: HalfCarParams, car: HalfCarParams,
+            inputs: HalfInputs) -> tuple[np.ndarray, np.ndarray, int]:
+    """The closed-loop run: the float design of ``nominal`` on ``car`` (module docstring)."""
+    from firmware_model.half_design import HalfDesignInputs, design_half
+    from firmware_model.half_loop import half_realise
+    from hil.half.closed_loop import run_half_closed_loop
+
+    d = config.design_inputs
+    design = design_half(HalfDesignInputs(params=nominal, v_star_mps=d.v_star_mps, lqi=d.lqi,
+                                          observer=d.observer))
+    run = run_half_closed_loop(design, half_realise(design, ts=config.dt_s),
+                               airspeed_half=inputs.airspeed_mps,
+                               road_front_half=inputs.road_front_m,
+                               road_rear_half=inputs.road_rear_m, car=car)
+    return run.log, run.ctl, run.plank_impacts
