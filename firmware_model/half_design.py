@@ -41,6 +41,7 @@ from firmware_model.half_linearise import (
     half_linearise,
     half_operating_point,
 )
+from firmware_model.half_reference import reference_table
 from firmware_model.linearise import pbh_rank
 from firmware_model.tuning import V_STAR_MPS, LqiTuning, ObserverTuning
 from plant_sim.half_params import CORNERS_PER_AXLE, HalfCarParams
@@ -73,6 +74,8 @@ class HalfControllerDesign:
     K_S: np.ndarray  # (2, 8)
     K_I: np.ndarray  # (2, 2)
     K_O: np.ndarray  # (8, 4)
+    set_point_speeds_mps: np.ndarray  # (n,) the set points' table (half_reference): speeds
+    set_points_m: np.ndarray  # (n, 2) front and rear ride heights there
 
     @property
     def A_e(self) -> np.ndarray:
@@ -175,5 +178,7 @@ def design_half(inputs: HalfDesignInputs | None = None) -> HalfControllerDesign:
     model = half_linearise(inputs.params, op)
     K_S, K_I, Q, R = design_half_lqi(inputs, model)
     K_O, Qd, Rd = design_half_observer(inputs, model)
+    speeds, rides = reference_table(inputs.params, through_mps=inputs.v_star_mps)
     return HalfControllerDesign(inputs=inputs, op=op, model=model, Q=Q, R=R, Qd=Qd, Rd=Rd,
-                                K_S=K_S, K_I=K_I, K_O=K_O)
+                                K_S=K_S, K_I=K_I, K_O=K_O, set_point_speeds_mps=speeds,
+                                set_points_m=rides)

@@ -123,9 +123,13 @@ REFERENCE_STEP_KMH = 10.0
 
 
 def reference_table(params: HalfCarParams, *, top_kmh: float = 400.0,
-                    clearance_m: float = CLEARANCE_M) -> tuple[np.ndarray, np.ndarray]:
-    """The set points every :data:`REFERENCE_STEP_KMH` from rest to ``top_kmh``: the speeds
-    [m/s] and the front and rear ride heights ``(n, 2)`` [m], to interpolate linearly."""
-    kmh = np.arange(0.0, top_kmh + 0.5 * REFERENCE_STEP_KMH, REFERENCE_STEP_KMH)
-    rides = np.array([reference_rides(params, v / 3.6, clearance_m=clearance_m) for v in kmh])
-    return kmh / 3.6, rides
+                    clearance_m: float = CLEARANCE_M,
+                    through_mps: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The set points every :data:`REFERENCE_STEP_KMH` from rest to ``top_kmh`` and at
+    ``through_mps`` (the design point's speed: there the table is exact): the speeds [m/s]
+    and the front and rear ride heights ``(n, 2)`` [m], to interpolate linearly."""
+    mps = np.arange(0.0, top_kmh + 0.5 * REFERENCE_STEP_KMH, REFERENCE_STEP_KMH) / 3.6
+    if through_mps is not None:
+        mps = np.union1d(mps, [through_mps])
+    rides = np.array([reference_rides(params, v, clearance_m=clearance_m) for v in mps])
+    return mps, rides

@@ -9,9 +9,9 @@ distribution, the pitch inertia (its radius of gyration) and the aero balance (e
 ``C_L A`` on its own, the floor's centre-of-pressure travel with rake).
 
 For each car and each speed of :data:`CHECK_SPEEDS_KMH` the nominal controller holds the
-nominal set points (its firmware's table: :func:`~firmware_model.half_reference.
-reference_rides` of the nominal car), so the car sits where its own balance puts it with
-those ride heights (:func:`~firmware_model.half_reference.balance`); it is linearised there
+nominal set points (its firmware's table, the design's :func:`~firmware_model.
+half_reference.reference_table`, interpolated), so the car sits where its own balance puts
+it with those ride heights (:func:`~firmware_model.half_reference.balance`); it is linearised there
 as it is, its stops included (a closed stop is the car's, not the design model's), and the
 loop of that plant with the nominal observer and gains (:func:`~firmware_model.half_loop.
 mismatched_closed_loop`) is stable or not: its largest real part.
@@ -28,7 +28,7 @@ import numpy as np
 from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_linearise import HalfOperatingPoint, half_linearise
 from firmware_model.half_loop import mismatched_closed_loop
-from firmware_model.half_reference import balance, reference_rides
+from firmware_model.half_reference import balance
 from plant_sim.half_params import HalfCarParams
 
 HALF_VARY = {"sprung_mass_kg": 5.0, "unsprung_mass_kg": 10.0, "k_s": 10.0, "c_s": 20.0,
@@ -105,11 +105,12 @@ def perturbed_cars(nominal: HalfCarParams, *, n: int, seed: int = 0,
 def check_car(design: HalfControllerDesign, car: HalfCarParams, draws: dict[str, float], *,
               speeds_kmh: tuple[float, ...] = CHECK_SPEEDS_KMH) -> CarCheck:
     """The nominal loop on ``car`` at each speed (module docstring)."""
-    nominal = design.inputs.params
+    speeds, table = design.set_point_speeds_mps, design.set_points_m
     max_real = {}
     for kmh in speeds_kmh:
         v = kmh / 3.6
-        b = balance(car, v, rides_m=reference_rides(nominal, v), springs_m=np.zeros(2))
+        rides = np.array([np.interp(v, speeds, table[:, i]) for i in range(2)])
+        b = balance(car, v, rides_m=rides, springs_m=np.zeros(2))
         op = HalfOperatingPoint(v_star_mps=v, x_star=b.x, u_star_n=b.u_n, ride_star_m=b.rides_m,
                                 y_star=np.zeros(4))
         plant = half_linearise(car, op, stops_open=False)

@@ -459,3 +459,15 @@ def test_each_session_spec_names_its_rows_and_its_guest_command():
     spec = SessionSpec("model", busy_poll=True, pace=Pace.SPIN)
     assert spec.argv() == ["--ecu", "model", "--pace", "spin", "--busy-poll"]
     assert SessionSpec("c").argv() == ["--ecu", "c", "--pace", "sleep"]
+
+
+def test_the_half_car_row_is_its_loop_over_the_quarter_cars_side_by_side():
+    from hil.bench.half import GOAL, bench_half_offline, half_offline_row
+
+    r = bench_half_offline(scenario="ramp:250:300:1", repeats=1)
+    walls = r["median_wall_s"]
+    assert r["ratio"] == pytest.approx(walls["half"] / walls["quarter"])
+    assert r["simulated_s"] == pytest.approx(1.0 + 50 / 3.6 / 5.0, abs=2e-4)  # run-up at 5 m/s^2
+    assert r["x_realtime"]["half"] == pytest.approx(r["simulated_s"] / walls["half"])
+    row = half_offline_row(r)
+    assert row.startswith(f"| half_offline_vs_quarter | {r['ratio']:.2f} | <= {GOAL:g} |")

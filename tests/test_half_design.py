@@ -164,15 +164,12 @@ def test_the_loop_holds_the_floor_off_its_stops_from_100_to_330_kmh(design, ramp
 
 @pytest.mark.parametrize("name", ["up", "down"])
 def test_the_loop_returns_to_its_design_point(design, ramps, name):
-    # back at v* for 3 s: the set points there are the closed loop's equilibrium (its error
-    # 0 but for the observer's bias off the design point, which the table's interpolation
-    # leaves 2.6 um away: 2e-11 m measured), and the slowest pole (8.9 1/s) leaves exp(-26)
-    # of any transient: a micrometre left would be a loop that does not return
+    # back at v* for 3 s: the design point is the closed loop's equilibrium (the table passes
+    # through it: its error 0), and the slowest pole (8.5 1/s) leaves exp(-25) of any
+    # transient: a micrometre left would be a loop that does not return
     _, run = ramps[name]
-    speeds, rides = reference_table(CAR)  # the set points the loop is given: the table's
-    asked = [np.interp(design.op.v_star_mps, speeds, rides[:, i]) for i in range(2)]
-    assert np.abs(run.front_ride_m[-1] - asked[0]) < 1e-6
-    assert np.abs(run.rear_ride_m[-1] - asked[1]) < 1e-6
+    assert np.abs(run.front_ride_m[-1] - design.op.ride_star_m[0]) < 1e-6
+    assert np.abs(run.rear_ride_m[-1] - design.op.ride_star_m[1]) < 1e-6
 
 
 def test_without_the_loop_the_same_ramp_porpoises(ramps):
@@ -197,7 +194,7 @@ def test_porpoise_design_model_half_reports_the_design_it_computes(capsys, desig
     np.testing.assert_allclose(rep["K_O"], design.K_O)
     assert rep["ranks"] == design.ranks()
     assert 0 < rep["discrete_spectral_radius"]["delay_1"] < 1
-    speeds, rides = reference_table(CAR)
+    speeds, rides = reference_table(CAR, through_mps=design.op.v_star_mps)
     np.testing.assert_allclose(rep["set_points"]["speed_kmh"], speeds * 3.6)
     np.testing.assert_allclose(rep["set_points"]["front_mm"], rides[:, 0] * 1e3)
     # a set-up option reaches the design: a stiffer front spring, another gain

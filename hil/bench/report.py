@@ -60,6 +60,8 @@ from hil.bench.bus.receive_path import bench_receive_path, receive_path_row
 from hil.bench.bus.socketpair_rt import bench_socketpair, socketpair_rows
 from hil.bench.bus.vcan import bench_hil_vs_pingpong
 from hil.bench.bus.vcan_rows import vcan_rows
+from hil.bench.half import GOAL as HALF_GOAL
+from hil.bench.half import bench_half_offline, half_offline_row
 from hil.bench.laser import (
     OFFLINE_GOAL,
     STEP_GOAL,
@@ -264,6 +266,8 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
     laser_step = bench_laser_step(n=100_000, repeats=3 if quick else 7)
     laser_offline = bench_laser_offline(scenario=CL_SCENARIO, repeats=3 if quick else 7)
     campaign_rate = bench_campaign_rate(samples=1 if quick else 2, rounds=2 if quick else 5)
+    progress("the half car's closed loop against the quarter car's (float controllers)")
+    half = bench_half_offline(scenario=CL_SCENARIO, repeats=3 if quick else 7)
     progress("offline closed loop (pure Python)")
     pure = bench_pure_python(duration_s=0.2 if quick else 1.0)
     progress("replay against LogReader")
@@ -302,6 +306,7 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
         "offline_x_realtime_float": offline["x_realtime"],
         "offline": offline,
         "offline_x_realtime_pure_python": pure,
+        "half_offline_vs_quarter": half["ratio"], "half_offline": half,
         "firmware_step_us": fw,
         "scheduled_step_vs_unscheduled": sched_step["ratio"],
         "scheduled_step": sched_step,
@@ -341,6 +346,7 @@ def run_benchmarks(*, quick: bool = False, progress: Callable[[str], None]) -> d
                   "ecu_cycle_us": 25.0, "hil_vs_pingpong": 0.7, "replay_vs_logreader": 0.5,
                   "hil_vs_c_pingpong": 0.5, "hil_logged_vs_c_pingpong": 0.4,
                   "make_hil_loop_s": 30.0, "c_receive_path_vs_model": 1.0,
+                  "half_offline_vs_quarter": HALF_GOAL,
                   "make_hil_start_vs_boot": 1.0, "make_hil_after_s": 10.0,
                   "scheduled_step_vs_unscheduled": 2.0,
                   "scheduled_offline_vs_unscheduled": 1.5,
@@ -405,6 +411,7 @@ def write_markdown(results: dict[str, Any], path: Path) -> Path:
         "the same run with the float reference controller |",
         f"| offline_x_realtime_pure_python | {results['offline_x_realtime_pure_python']:.1f} x "
         "| - | same source, `NUMBA_DISABLE_JIT=1` |",
+        half_offline_row(results["half_offline"]),
         f"| firmware_step_us (compiled loop) | {results['firmware_step_us']['compiled_loop']:.3f}"
         " us | - | `fw_step_many`, 100k samples, RUN mode |",
         f"| firmware_step_us (compiled, called from Python) | "

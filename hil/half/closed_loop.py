@@ -29,7 +29,7 @@ import numpy as np
 from firmware_model.discretise import ActuatorSpec
 from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_loop import HalfRealisation
-from firmware_model.half_reference import reference_balance, reference_table
+from firmware_model.half_reference import reference_balance
 from plant_sim.aero import update_stall_flag
 from plant_sim.half_dynamics import (
     accelerations,
@@ -167,8 +167,9 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
         ctl[k, 2] = 1.0 if saturated else 0.0
         ctl[k, 3], ctl[k, 4] = z_f + c.h - x[4], z_r + c.h - x[6]
         nxt[:] = 0.0
-        du_act[:] = u_act - u_star
-        du_meas[:] = u_meas - u_star
+        for i in range(2):  # no temporaries in the loop
+            du_act[i] = u_act[i] - u_star[i]
+            du_meas[i] = u_meas[i] - u_star[i]
         _mv(phi, xh, nxt)
         _mv(g_act, du_act, nxt)
         _mv(g_meas, du_meas, nxt)
@@ -205,8 +206,8 @@ def run_half_closed_loop(design: HalfControllerDesign, r: HalfRealisation, *,
                          start: BumplessStart | None = None) -> HalfClosedRun:
     """``(len(airspeed_half) - 1) / 2`` samples in closed loop (the airspeed and road
     heights at every half step, as :func:`~plant_sim.half_run.run_open_loop` takes them),
-    the set points of :func:`~firmware_model.half_reference.reference_table` at each
-    sample's airspeed; on ``car`` (default: the design's own), from ``start`` (default:
+    the design's set points (its :func:`~firmware_model.half_reference.reference_table`)
+    at each sample's airspeed; on ``car`` (default: the design's own), from ``start`` (default:
     :func:`bumpless_start` at the first airspeed)."""
     n = (airspeed_half.size - 1) // 2
     log, ctl = np.zeros((n, N_LOG)), np.zeros((n, N_CTL_LOG))
@@ -214,7 +215,7 @@ def run_half_closed_loop(design: HalfControllerDesign, r: HalfRealisation, *,
     c = (car or params).constants()
     op = design.op
     s = start or bumpless_start(design, float(airspeed_half[0]))
-    speeds, rides = reference_table(params)
+    speeds, rides = design.set_point_speeds_mps, design.set_points_m
     v = airspeed_half[0:2 * n:2]
     ref = np.column_stack([np.interp(v, speeds, rides[:, i]) - op.ride_star_m[i]
                            for i in range(2)])

@@ -15,6 +15,7 @@ counts, are still to come).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from plant_sim.half_equilibrium import equilibrium_branch
 from plant_sim.half_inputs import HalfInputs, half_inputs
 from plant_sim.half_params import HalfCarParams
 from plant_sim.half_run import N_LOG, run_open_loop
+
+if TYPE_CHECKING:
+    from firmware_model.half_design import HalfControllerDesign
 
 
 @dataclass(frozen=True)
@@ -42,7 +46,8 @@ class HalfResult:
 
 
 def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
-                  window_s: float | None = None) -> HalfResult:
+                  window_s: float | None = None,
+                  design: HalfControllerDesign | None = None) -> HalfResult:
     """Run ``config`` open loop on the half-car ``car`` (default: :class:`HalfCarParams`).
 
     Parameters
@@ -54,6 +59,9 @@ def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
     window_s : float, optional
         Metrics over the run's last ``window_s`` seconds; by default over the trace after
         the pre-roll.
+    design : HalfControllerDesign, optional
+        Closed loop: the design to run (default: designed here from ``car`` and the
+        config's design inputs).
 
     Raises
     ------
@@ -72,7 +80,7 @@ def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
     n = config.n_steps
     ctl = None
     if config.closed_loop:
-        log, ctl, impacts = _closed(config, nominal, car, inputs)
+        log, ctl, impacts = _closed(config, design or _design(config, nominal), car, inputs)
         v_used = float(inputs.airspeed_mps[0])
     else:
         x0, v_used = equilibrium_branch(float(inputs.airspeed_mps[0]), car)
@@ -87,16 +95,21 @@ def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
                       start_speed_used_mps=v_used, metrics=metrics, ctl=ctl)
 
 
-def _closed(config: SimConfig, nominal: HalfCarParams, car: HalfCarParams,
-            inputs: HalfInputs) -> tuple[np.ndarray, np.ndarray, int]:
-    """The closed-loop run: the float design of ``nominal`` on ``car`` (module docstring)."""
+def _design(config: SimConfig, nominal: HalfCarParams) -> HalfControllerDesign:
+    """The float design of ``nominal`` with the config's design inputs."""
     from firmware_model.half_design import HalfDesignInputs, design_half
+
+    d = config.design_inputs
+    return design_half(HalfDesignInputs(params=nominal, v_star_mps=d.v_star_mps, lqi=d.lqi,
+                                        observer=d.observer))
+
+
+def _closed(config: SimConfig, design: HalfControllerDesign, car: HalfCarParams,
+            inputs: HalfInputs) -> tuple[np.ndarray, np.ndarray, int]:
+    """The closed-loop run: ``design`` on ``car`` (module docstring)."""
     from firmware_model.half_loop import half_realise
     from hil.half.closed_loop import run_half_closed_loop
 
-    d = config.design_inputs
-    design = design_half(HalfDesignInputs(params=nominal, v_star_mps=d.v_star_mps, lqi=d.lqi,
-                                          observer=d.observer))
     run = run_half_closed_loop(design, half_realise(design, ts=config.dt_s),
                                airspeed_half=inputs.airspeed_mps,
                                road_front_half=inputs.road_front_m,

@@ -15,7 +15,7 @@ import numpy as np
 from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_linearise import MEASURED
 from firmware_model.half_loop import half_discrete_closed_loop, half_realise
-from firmware_model.half_reference import CLEARANCE_M, reference_table
+from firmware_model.half_reference import CLEARANCE_M
 from firmware_model.half_robust import ROBUST_CARS, robustness_summary
 from firmware_model.loop_analysis import spectral_radius
 from hil.config.half_options import setup_report
@@ -32,7 +32,7 @@ def half_design_report(d: HalfControllerDesign, *, cars: int = ROBUST_CARS,
     of :mod:`firmware_model.half_robust`, none: not checked)."""
     op = d.op
     r = half_realise(d)
-    speeds, rides = reference_table(d.inputs.params)
+    speeds, rides = d.set_point_speeds_mps, d.set_points_m
     return {
         **setup_report(d.inputs.params),
         "v_star_kmh": op.v_star_mps * 3.6,
