@@ -20,7 +20,7 @@ new state, and the plank's impacts (:mod:`plant_sim.plank`) are applied between 
 
 from __future__ import annotations
 
-from plant_sim.half_aero import aero_heave_pitch, aero_loads, effective_height
+from plant_sim.half_aero import AeroLoads, aero_heave_pitch, aero_loads, effective_height
 from plant_sim.half_params import HalfConstants
 from plant_sim.half_suspension import suspension_force
 from plant_sim.jit import jit
@@ -36,11 +36,25 @@ def ride_heights(x: State8, c: HalfConstants) -> tuple[float, float, float, floa
 
 
 @jit
+def loads_at(x: State8, v: float, stalled: bool, c: HalfConstants) -> AeroLoads:
+    """The aero loads at state ``x`` (they do not depend on the actuators' forces)."""
+    z_f, z_r, zd_f, zd_r = ride_heights(x, c)
+    return aero_loads(z_f, z_r, zd_f, zd_r, stalled, v, c.aero, c.floor)
+
+
+@jit
 def accelerations(x: State8, u_f: float, u_r: float, v: float, stalled: bool,
                   c: HalfConstants) -> tuple[float, float, float, float]:
-    """``(z_s'', theta'', z_uf'', z_ur'')`` (inertial; gravity included)."""
+    """``(z_s'', theta'', F_sf, F_sr)``: the body's accelerations (inertial; gravity
+    included) and the suspensions' forces on it."""
+    return accelerations_with(x, u_f, u_r, loads_at(x, v, stalled, c), c)
+
+
+@jit
+def accelerations_with(x: State8, u_f: float, u_r: float, loads: AeroLoads,
+                       c: HalfConstants) -> tuple[float, float, float, float]:
+    """:func:`accelerations` with the aero loads already known (:func:`loads_at`)."""
     z_f, z_r, zd_f, zd_r = ride_heights(x, c)
-    loads = aero_loads(z_f, z_r, zd_f, zd_r, stalled, v, c.aero, c.floor)
     fz, moment = aero_heave_pitch(loads, c.a, c.aero)
     f_sf = suspension_force(z_f + c.h - x[4], zd_f - x[5], u_f, c.front)
     f_sr = suspension_force(z_r + c.h - x[6], zd_r - x[7], u_r, c.rear)

@@ -15,10 +15,11 @@ from enum import IntEnum
 import numpy as np
 
 from plant_sim.aero import update_stall_flag
-from plant_sim.half_aero import aero_heave_pitch, aero_loads
+from plant_sim.half_aero import AeroLoads, aero_heave_pitch
 from plant_sim.half_dynamics import (
-    accelerations,
+    accelerations_with,
     floor_height,
+    loads_at,
     plank_heights,
     ride_heights,
     rk4_step,
@@ -55,10 +56,17 @@ N_LOG = len(Log)
 def log_row(x: State8, stalled: bool, v: float, r_f: float, r_r: float, u_f: float,
             u_r: float, c: HalfConstants, log: np.ndarray, k: int) -> None:
     """Row ``k`` of ``log`` (:class:`Log`) at state ``x``, the actuators' forces acting."""
-    z_f, z_r, zd_f, zd_r = ride_heights(x, c)
-    loads = aero_loads(z_f, z_r, zd_f, zd_r, stalled, v, c.aero, c.floor)
+    log_row_with(x, loads_at(x, v, stalled, c), stalled, v, r_f, r_r, u_f, u_r, c, log, k)
+
+
+@jit
+def log_row_with(x: State8, loads: AeroLoads, stalled: bool, v: float, r_f: float,
+                 r_r: float, u_f: float, u_r: float, c: HalfConstants, log: np.ndarray,
+                 k: int) -> None:
+    """:func:`log_row` with the aero loads already known (one evaluation per sample)."""
+    z_f, z_r, _, _ = ride_heights(x, c)
     fz, _ = aero_heave_pitch(loads, c.a, c.aero)
-    heave, pitch, _, _ = accelerations(x, u_f, u_r, v, stalled, c)
+    heave, pitch, _, _ = accelerations_with(x, u_f, u_r, loads, c)
     p_f, p_r = plank_heights(x, c)
     log[k, 0] = x[0]
     log[k, 1] = x[2]

@@ -1,6 +1,7 @@
 """The half-car: its parameters, plank impact, kerbs per axle, equilibrium, CLI and table."""
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,7 @@ from plant_sim.half_suspension import AxleParams, bump_force
 from plant_sim.kerbs import parse_kerb
 from plant_sim.plank import point_impact
 from plant_sim.scenarios import parse_scenario
+from plant_sim.sensors import SensorSuite
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 RECORDS = Path(__file__).resolve().parent / "files" / "half_car.json"
@@ -177,3 +179,17 @@ def test_the_closed_loop_takes_a_kerb_at_each_axle_a_wheelbase_apart():
     assert r.metrics.as_dict()["stall_onsets"] == 0
     base = simulate_half(SimConfig(profile=parse_scenario("const:300:2"), hold_s=0.5), car)
     assert not np.array_equal(r.ctl, base.ctl)  # the loop answered the kerb
+
+
+@pytest.mark.parametrize("noise_scale", [1.0, 100.0])  # 100: the study's robustness test
+def test_the_closed_loop_reads_the_quarter_cars_sensors_at_each_axle(noise_scale):
+    cfg = SimConfig(profile=parse_scenario("ramp:250:330:4"), hold_s=0.5,
+                    sensors=SensorSuite(noise_scale=noise_scale), seed=5)
+    r = simulate_half(cfg, HalfCarParams())
+    m = r.metrics.as_dict()
+    assert m["stall_onsets"] == 0 and r.plank_impacts == 0 and not m["porpoising"]
+    assert m["min_floor_height_mm"] > 1e3 * HalfCarParams().floor.z_stall_m
+    again = simulate_half(cfg, HalfCarParams())
+    np.testing.assert_array_equal(r.log, again.log)  # the seed's noise, repeated
+    other = simulate_half(replace(cfg, seed=6), HalfCarParams())
+    assert not np.array_equal(r.log, other.log)

@@ -9,7 +9,13 @@ suspensions' lengths; the observer and the integrators update; the command compu
 ``k`` acts from ``k + 1`` (one sample's actuation delay, the quarter car's default),
 saturated at :data:`AXLE_FORCE_LIMIT_N` per axle with the integrators frozen while it
 saturates. No quantisation yet: this is the design's check on the nonlinear car (stall
-hysteresis, bump stops, the plank), before its fixed-point firmware.
+hysteresis, bump stops, the plank), before its fixed-point firmware. Its measurements are
+exact, or (``sensors``) read as the quarter car reads its own, one accelerometer and one
+potentiometer per axle (:mod:`plant_sim.sensors`: the accelerometer's filter, noise and
+counts, the potentiometer's mounting offset, noise and counts; unit normals drawn from a
+seed, ``(n, 4)``), and converted back to metres and m/s^2 as the quarter car's firmware does
+(its 1 g is the standard gravity, the car's is 9.81: the same 0.34 mg bias as the quarter
+car's).
 
 A run starts where the loop would hold the car at its starting airspeed (the set points'
 balance there, :func:`~firmware_model.half_reference.reference_balance`), bumpless: the
@@ -31,17 +37,27 @@ from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_loop import HalfRealisation
 from firmware_model.half_reference import reference_balance
 from plant_sim.aero import update_stall_flag
+from plant_sim.half_aero import AeroLoads
 from plant_sim.half_dynamics import (
     accelerations,
+    accelerations_with,
     floor_height,
+    loads_at,
     plank_heights,
     ride_heights,
     rk4_step,
 )
 from plant_sim.half_params import CORNERS_PER_AXLE, HalfCarParams, HalfConstants
-from plant_sim.half_run import N_LOG, Log, log_row
+from plant_sim.half_run import N_LOG, Log, log_row_with
 from plant_sim.jit import jit
 from plant_sim.plank import plank_impact
+from plant_sim.sensors import (
+    SensorConstants,
+    SensorSuite,
+    accelerometer_counts,
+    accelerometer_filter,
+    potentiometer_counts,
+)
 
 AXLE_FORCE_LIMIT_N = CORNERS_PER_AXLE * ActuatorSpec().force_limit_n
 """An axle's two corners' actuators: twice the quarter car's limit."""
@@ -123,62 +139,86 @@ def _mv(m: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
 
 @jit
 def _measure(x: tuple[float, float, float, float, float, float, float, float], u_f: float,
-             u_r: float, v: float, stalled: bool, c: HalfConstants, y_star: np.ndarray,
+             u_r: float, loads: AeroLoads, c: HalfConstants, y_star: np.ndarray,
+             sensed: bool, s: SensorConstants, noise: np.ndarray, acc_filter: np.ndarray,
              y: np.ndarray) -> None:
-    """The four measurements' deviations from the design point's into ``y``."""
-    heave, pitch, _, _ = accelerations(x, u_f, u_r, v, stalled, c)
+    """The four measurements' deviations from the design point's into ``y``: exact, or
+    (``sensed``) read as the quarter car's sensors read them, one of each per axle (module
+    docstring), and converted back as its firmware does."""
+    heave, pitch, _, _ = accelerations_with(x, u_f, u_r, loads, c)
     z_f, z_r, _, _ = ride_heights(x, c)
-    y[0] = heave - c.a * pitch - y_star[0]
-    y[1] = heave + c.b * pitch - y_star[1]
-    y[2] = z_f + c.h - x[4] - y_star[2]
-    y[3] = z_r + c.h - x[6] - y_star[3]
+    acc = (heave - c.a * pitch, heave + c.b * pitch)
+    length = (z_f + c.h - x[4], z_r + c.h - x[6])
+    ls = (c.front.ls, c.rear.ls)
+    for i in range(2):
+        if sensed:
+            specific = acc[i] + c.g
+            if s.acc_alpha > 0.0:
+                acc_filter[i] = accelerometer_filter(acc_filter[i], specific, s)
+                specific = acc_filter[i]
+            a_cnt = accelerometer_counts(specific, noise[i], s)
+            p_cnt = potentiometer_counts(length[i] - ls[i], noise[2 + i], s)
+            y[i] = a_cnt * s.acc_lsb - s.g - y_star[i]  # the firmware's 1 g: G_STANDARD
+            y[2 + i] = p_cnt * s.pot_lsb - s.pot_offset + ls[i] - y_star[2 + i]
+        else:
+            y[i] = acc[i] - y_star[i]
+            y[2 + i] = length[i] - y_star[2 + i]
 
 
 @jit
 def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np.ndarray,
                        v_half: np.ndarray, rf_half: np.ndarray, rr_half: np.ndarray,
-                       dt: float, c: HalfConstants, phi: np.ndarray, g_act: np.ndarray,
-                       g_meas: np.ndarray, g_y: np.ndarray, k_s: np.ndarray,
-                       k_i: np.ndarray, ts_ce: np.ndarray, u_star: np.ndarray,
-                       y_star: np.ndarray, limit: float, ref: np.ndarray, log: np.ndarray,
-                       ctl: np.ndarray) -> int:
+                       dt: float, c: HalfConstants, obs: np.ndarray, gains: np.ndarray,
+                       ts_ce: np.ndarray, u_star: np.ndarray, y_star: np.ndarray,
+                       limit: float, ref: np.ndarray, sensed: bool, s: SensorConstants,
+                       noise: np.ndarray, log: np.ndarray, ctl: np.ndarray) -> int:
     """Integrate ``log.shape[0]`` samples from ``x0`` (the estimate ``xh0``, integrators
-    ``eta0``, forces ``u0`` acting) in closed loop (module docstring); returns the plank's
-    impacts."""
+    ``eta0``, forces ``u0`` acting) in closed loop (module docstring), the measurements
+    exact or ``sensed`` (``noise``: unit normals, ``(n, 4)``); ``obs`` is the observer's
+    ``[phi g_act g_meas g_y]`` (8 x 16) on ``[x^, u_act - u*, u_meas - u*, y~]``, ``gains``
+    ``[K_S K_I]`` (2 x 10) on ``[x^, eta]``; returns the plank's impacts."""
     x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5], x0[6], x0[7])
-    xh, eta = xh0.copy(), eta0.copy()
+    z = np.zeros(16)  # the observer's inputs: x^ (0-7), u_act~, u_meas~, y~ (8-15)
+    w = np.zeros(10)  # the gains' inputs: x^ (0-7), eta (8-9)
+    z[:8], w[:8], w[8:] = xh0, xh0, eta0
     u_act, u_meas = u0.copy(), u0.copy()  # acting now; acting when last read
-    y, nxt, du_act, du_meas, cmd = np.zeros(4), np.zeros(8), np.zeros(2), np.zeros(2), np.zeros(2)
+    y, nxt, cmd = np.zeros(4), np.zeros(8), np.zeros(2)
     stalled, impacts = False, 0
+    heave0, pitch0, _, _ = accelerations(x, u0[0], u0[1], v_half[0], False, c)
+    acc_filter = np.array([heave0 - c.a * pitch0 + c.g, heave0 + c.b * pitch0 + c.g])
     for k in range(log.shape[0]):
         j = 2 * k
-        _measure(x, u_meas[0], u_meas[1], v_half[j], stalled, c, y_star, y)
-        cmd[:] = u_star
-        _mv(k_s, xh, cmd)
-        _mv(k_i, eta, cmd)
+        loads = loads_at(x, v_half[j], stalled, c)  # one evaluation for the sensors and log
+        _measure(x, u_meas[0], u_meas[1], loads, c, y_star, sensed, s, noise[k], acc_filter, y)
+        cmd[0], cmd[1] = u_star[0], u_star[1]
+        _mv(gains, w, cmd)
         saturated = False
         for i in range(2):
             if abs(cmd[i]) > limit:
                 cmd[i] = limit if cmd[i] > 0 else -limit
                 saturated = True
-        log_row(x, stalled, v_half[j], rf_half[j], rr_half[j], u_act[0], u_act[1], c, log, k)
+        log_row_with(x, loads, stalled, v_half[j], rf_half[j], rr_half[j], u_act[0], u_act[1],
+                     c, log, k)
         z_f, z_r, _, _ = ride_heights(x, c)
         ctl[k, 0], ctl[k, 1] = u_act[0], u_act[1]
         ctl[k, 2] = 1.0 if saturated else 0.0
         ctl[k, 3], ctl[k, 4] = z_f + c.h - x[4], z_r + c.h - x[6]
-        nxt[:] = 0.0
         for i in range(2):  # no temporaries in the loop
-            du_act[i] = u_act[i] - u_star[i]
-            du_meas[i] = u_meas[i] - u_star[i]
-        _mv(phi, xh, nxt)
-        _mv(g_act, du_act, nxt)
-        _mv(g_meas, du_meas, nxt)
-        _mv(g_y, y, nxt)
+            z[8 + i] = u_act[i] - u_star[i]
+            z[10 + i] = u_meas[i] - u_star[i]
+        for i in range(4):
+            z[12 + i] = y[i]
+        nxt[:] = 0.0
+        _mv(obs, z, nxt)
         if not saturated:  # eta' = Ce x^ - r~, r~ the set points' deviation from the design's
-            _mv(ts_ce, xh, eta)
-            eta[0] -= dt * ref[k, 0]
-            eta[1] -= dt * ref[k, 1]
-        xh[:] = nxt
+            for i in range(2):
+                acc = -dt * ref[k, i]
+                for m in range(8):
+                    acc += ts_ce[i, m] * z[m]
+                w[8 + i] += acc
+        for m in range(8):
+            z[m] = nxt[m]
+            w[m] = nxt[m]
         x = rk4_step(x, u_act[0], u_act[1], v_half[j], v_half[j + 1], v_half[j + 2],
                      rf_half[j], rf_half[j + 1], rf_half[j + 2], rr_half[j], rr_half[j + 1],
                      rr_half[j + 2], stalled, dt, c)
@@ -186,8 +226,8 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
         x, hits = plank_impact(x, p_f, p_r, c.plank_front, c.plank_rear, c.inv_ms, c.inv_iyy)
         impacts += hits
         stalled = update_stall_flag(floor_height(x, c), stalled, c.floor)
-        u_meas[:] = u_act
-        u_act[:] = cmd  # the command computed at k acts from k + 1
+        u_meas[0], u_meas[1] = u_act[0], u_act[1]
+        u_act[0], u_act[1] = cmd[0], cmd[1]  # the command computed at k acts from k + 1
     return impacts
 
 
@@ -203,12 +243,14 @@ def bumpless_start(design: HalfControllerDesign, v0_mps: float) -> BumplessStart
 def run_half_closed_loop(design: HalfControllerDesign, r: HalfRealisation, *,
                          airspeed_half: np.ndarray, road_front_half: np.ndarray,
                          road_rear_half: np.ndarray, car: HalfCarParams | None = None,
-                         start: BumplessStart | None = None) -> HalfClosedRun:
+                         start: BumplessStart | None = None,
+                         sensors: SensorSuite | None = None, seed: int = 0) -> HalfClosedRun:
     """``(len(airspeed_half) - 1) / 2`` samples in closed loop (the airspeed and road
     heights at every half step, as :func:`~plant_sim.half_run.run_open_loop` takes them),
     the design's set points (its :func:`~firmware_model.half_reference.reference_table`)
     at each sample's airspeed; on ``car`` (default: the design's own), from ``start`` (default:
-    :func:`bumpless_start` at the first airspeed)."""
+    :func:`bumpless_start` at the first airspeed); the measurements exact, or read by
+    ``sensors`` with noise drawn from ``seed``."""
     n = (airspeed_half.size - 1) // 2
     log, ctl = np.zeros((n, N_LOG)), np.zeros((n, N_CTL_LOG))
     params = design.inputs.params
@@ -219,9 +261,12 @@ def run_half_closed_loop(design: HalfControllerDesign, r: HalfRealisation, *,
     v = airspeed_half[0:2 * n:2]
     ref = np.column_stack([np.interp(v, speeds, rides[:, i]) - op.ride_star_m[i]
                            for i in range(2)])
+    obs = np.ascontiguousarray(np.hstack([r.phi, r.g_act, r.g_meas, r.g_y]))
+    gains = np.ascontiguousarray(np.hstack([r.k_s, r.k_i]))
     impacts = closed_loop_cycles(s.x0, s.xh0, s.eta0, s.u0, airspeed_half, road_front_half,
-                                 road_rear_half, r.ts, c, r.phi, r.g_act, r.g_meas, r.g_y,
-                                 np.ascontiguousarray(r.k_s), np.ascontiguousarray(r.k_i),
+                                 road_rear_half, r.ts, c, obs, gains,
                                  np.ascontiguousarray(r.ts_ce), op.u_star_n, op.y_star,
-                                 AXLE_FORCE_LIMIT_N, ref, log, ctl)
+                                 AXLE_FORCE_LIMIT_N, ref, sensors is not None,
+                                 (sensors or SensorSuite()).constants(dt_s=r.ts),
+                                 np.random.default_rng(seed).standard_normal((n, 4)), log, ctl)
     return HalfClosedRun(log=log, ctl=ctl, plank_impacts=int(impacts))

@@ -8,8 +8,8 @@ highest speed that has one, reported), holds it, then follows the trace. In clos
 (``controller`` ``FLOAT`` only: the half-car's fixed-point firmware is still to come) the
 float MIMO design runs in the loop (:mod:`hil.half.closed_loop`), designed on the car at sea
 level (the firmware's design) and started bumpless where it would hold the car at the
-starting airspeed; its measurements are exact (the half-car's sensor models, noise and
-counts, are still to come).
+starting airspeed; it reads the config's sensors (the quarter car's, one accelerometer and
+one potentiometer per axle: noise, counts, the seed), as the quarter car's loop does.
 """
 
 from __future__ import annotations
@@ -113,5 +113,6 @@ def _closed(config: SimConfig, design: HalfControllerDesign, car: HalfCarParams,
     run = run_half_closed_loop(design, half_realise(design, ts=config.dt_s),
                                airspeed_half=inputs.airspeed_mps,
                                road_front_half=inputs.road_front_m,
-                               road_rear_half=inputs.road_rear_m, car=car)
+                               road_rear_half=inputs.road_rear_m, car=car,
+                               sensors=config.sensors, seed=config.seed)
     return run.log, run.ctl, run.plank_impacts
