@@ -94,6 +94,12 @@ class HalfControllerDesign:
         """The observer's dynamics ``A - K_O C``."""
         return self.model.A - self.K_O @ self.model.C
 
+    def set_points_at(self, v_mps: np.ndarray | float) -> np.ndarray:
+        """The set points' table interpolated linearly at ``v_mps`` [m/s] (as the firmware
+        will): ``(..., 2)``, front and rear [m]."""
+        return np.stack([np.interp(v_mps, self.set_point_speeds_mps, self.set_points_m[:, i])
+                         for i in range(N_INPUTS)], axis=-1)
+
     def eig_closed_loop(self) -> np.ndarray:
         """Eigenvalues of ``A_e + B_1e [K_S K_I]`` (full state feedback)."""
         return np.linalg.eigvals(self.A_e + self.B_1e @ np.hstack([self.K_S, self.K_I]))

@@ -35,7 +35,7 @@ import numpy as np
 from firmware_model.errors import DesignError
 from firmware_model.half_reference import reference_balance
 from firmware_model.tuning import V_STAR_MPS
-from plant_sim.half_dynamics import accelerations, derivative, ride_heights
+from plant_sim.half_dynamics import axle_readings, derivative, loads_at
 from plant_sim.half_params import HalfCarParams, HalfConstants
 from plant_sim.plank import as_state8
 
@@ -74,10 +74,8 @@ class HalfLinearModel:
 def _measure(x: np.ndarray, u: np.ndarray, w: np.ndarray, c: HalfConstants) -> np.ndarray:
     """``[acc_f, acc_r, pot_f, pot_r]`` of state ``x`` (absolute), forces ``u``, ``w``."""
     s = as_state8(x)
-    heave, pitch, _, _ = accelerations(s, float(u[0]), float(u[1]), float(w[0]), False, c)
-    z_f, z_r, _, _ = ride_heights(s, c)
-    return np.array([heave - c.a * pitch, heave + c.b * pitch,
-                     z_f + c.h - x[4], z_r + c.h - x[6]])
+    return np.array(axle_readings(s, float(u[0]), float(u[1]), loads_at(s, float(w[0]), False, c),
+                                  c))
 
 
 def _derivative(x: np.ndarray, u: np.ndarray, w: np.ndarray, c: HalfConstants) -> np.ndarray:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from firmware_model.errors import DesignError
-from plant_sim.half_dynamics import derivative, ride_heights
+from plant_sim.half_dynamics import derivative, ride_heights, suspension_lengths
 from plant_sim.half_params import HalfCarParams, HalfConstants
 from plant_sim.plank import as_state8
 
@@ -46,7 +46,7 @@ class Balance:
 
 
 def _lengths(x: np.ndarray, c: HalfConstants) -> np.ndarray:
-    return np.array([x[0] - c.a * x[2] - x[4], x[0] + c.b * x[2] - x[6]])
+    return np.array(suspension_lengths(as_state8(x), c))
 
 
 def _rides(x: np.ndarray, c: HalfConstants) -> np.ndarray:

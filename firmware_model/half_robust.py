@@ -105,12 +105,10 @@ def perturbed_cars(nominal: HalfCarParams, *, n: int, seed: int = 0,
 def check_car(design: HalfControllerDesign, car: HalfCarParams, draws: dict[str, float], *,
               speeds_kmh: tuple[float, ...] = CHECK_SPEEDS_KMH) -> CarCheck:
     """The nominal loop on ``car`` at each speed (module docstring)."""
-    speeds, table = design.set_point_speeds_mps, design.set_points_m
     max_real = {}
     for kmh in speeds_kmh:
         v = kmh / 3.6
-        rides = np.array([np.interp(v, speeds, table[:, i]) for i in range(2)])
-        b = balance(car, v, rides_m=rides, springs_m=np.zeros(2))
+        b = balance(car, v, rides_m=design.set_points_at(v), springs_m=np.zeros(2))
         op = HalfOperatingPoint(v_star_mps=v, x_star=b.x, u_star_n=b.u_n, ride_star_m=b.rides_m,
                                 y_star=np.zeros(4))
         plant = half_linearise(car, op, stops_open=False)

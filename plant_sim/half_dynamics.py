@@ -82,6 +82,24 @@ def _axpy(x: State8, h: float, k: State8) -> State8:
 
 
 @jit
+def suspension_lengths(x: State8, c: HalfConstants) -> tuple[float, float]:
+    """The body-to-wheel lengths at the front and rear axles [m] (the suspensions' own)."""
+    z_f, z_r, _, _ = ride_heights(x, c)
+    return z_f + c.h - x[4], z_r + c.h - x[6]
+
+
+@jit
+def axle_readings(x: State8, u_f: float, u_r: float, loads: AeroLoads,
+                  c: HalfConstants) -> tuple[float, float, float, float]:
+    """What an accelerometer and a potentiometer at each axle measure, gravity left out:
+    the body's vertical acceleration over the front and the rear axle [m/s^2] and the two
+    suspensions' lengths [m]."""
+    heave, pitch, _, _ = accelerations_with(x, u_f, u_r, loads, c)
+    l_f, l_r = suspension_lengths(x, c)
+    return heave - c.a * pitch, heave + c.b * pitch, l_f, l_r
+
+
+@jit
 def rk4_step(x: State8, u_f: float, u_r: float, v0: float, v_mid: float, v1: float,
              rf0: float, rf_mid: float, rf1: float, rr0: float, rr_mid: float, rr1: float,
              stalled: bool, dt: float, c: HalfConstants) -> State8:

@@ -113,11 +113,20 @@ def run_open_loop(x0: np.ndarray, v_half: np.ndarray, rf_half: np.ndarray,
     for k in range(log.shape[0]):
         j = 2 * k
         log_row(x, stalled, v_half[j], rf_half[j], rr_half[j], 0.0, 0.0, c, log, k)
-        x = rk4_step(x, 0.0, 0.0, v_half[j], v_half[j + 1], v_half[j + 2], rf_half[j],
-                     rf_half[j + 1], rf_half[j + 2], rr_half[j], rr_half[j + 1],
-                     rr_half[j + 2], stalled, dt, c)
-        p_f, p_r = plank_heights(x, c)
-        x, hits = plank_impact(x, p_f, p_r, c.plank_front, c.plank_rear, c.inv_ms, c.inv_iyy)
+        x, stalled, hits = step_sample(x, 0.0, 0.0, v_half, rf_half, rr_half, j, stalled, dt, c)
         impacts += hits
-        stalled = update_stall_flag(floor_height(x, c), stalled, c.floor)
     return impacts
+
+
+@jit
+def step_sample(x: State8, u_f: float, u_r: float, v_half: np.ndarray, rf_half: np.ndarray,
+                rr_half: np.ndarray, j: int, stalled: bool, dt: float,
+                c: HalfConstants) -> tuple[State8, bool, int]:
+    """One sample from half step ``j`` (``2 k``): RK4 with the forces held and the flag
+    frozen, the plank's impacts, the stall flag updated; (the state, the flag, impacts)."""
+    x = rk4_step(x, u_f, u_r, v_half[j], v_half[j + 1], v_half[j + 2], rf_half[j],
+                 rf_half[j + 1], rf_half[j + 2], rr_half[j], rr_half[j + 1], rr_half[j + 2],
+                 stalled, dt, c)
+    p_f, p_r = plank_heights(x, c)
+    x, hits = plank_impact(x, p_f, p_r, c.plank_front, c.plank_rear, c.inv_ms, c.inv_iyy)
+    return x, update_stall_flag(floor_height(x, c), stalled, c.floor), hits

@@ -52,6 +52,11 @@ class SessionSpec:
         return ", ".join([self.impl, *(["busy-poll"] if self.busy_poll else []),
                           self.pace.value])
 
+    @property
+    def file_stem(self) -> str:
+        """``c`` or ``c_busy-poll_spin``: the session's result and ping-pong files."""
+        return self.label.replace(", ", "_")
+
     def argv(self) -> list[str]:
         """The session's options of ``python -m hil.bench.bus.vcan --ecu-session``."""
         return ["--ecu", self.impl, "--pace", self.pace.value,
@@ -164,7 +169,7 @@ def ecu_session(out: Path, spec: SessionSpec) -> dict[str, Any]:
 
 def run_session(folder: Path, spec: SessionSpec) -> dict[str, Any]:
     """:func:`ecu_session` in its own process (as the guest runs every part)."""
-    out = folder / f"ecu_{spec.label.replace(', ', '_')}.json"
+    out = folder / f"ecu_{spec.file_stem}.json"
     r = subprocess.run([sys.executable, "-B", "-m", "hil.bench.bus.vcan", "--ecu-session",
                         str(out), *spec.argv()], check=False, capture_output=True, text=True)
     if not out.exists():

@@ -36,21 +36,10 @@ from firmware_model.discretise import ActuatorSpec
 from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_loop import HalfRealisation
 from firmware_model.half_reference import reference_balance
-from plant_sim.aero import update_stall_flag
-from plant_sim.half_aero import AeroLoads
-from plant_sim.half_dynamics import (
-    accelerations,
-    accelerations_with,
-    floor_height,
-    loads_at,
-    plank_heights,
-    ride_heights,
-    rk4_step,
-)
+from plant_sim.half_dynamics import axle_readings, loads_at
 from plant_sim.half_params import CORNERS_PER_AXLE, HalfCarParams, HalfConstants
-from plant_sim.half_run import N_LOG, Log, log_row_with
+from plant_sim.half_run import N_LOG, Log, log_row_with, step_sample
 from plant_sim.jit import jit
-from plant_sim.plank import plank_impact
 from plant_sim.sensors import (
     SensorConstants,
     SensorSuite,
@@ -138,31 +127,28 @@ def _mv(m: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
 
 
 @jit
-def _measure(x: tuple[float, float, float, float, float, float, float, float], u_f: float,
-             u_r: float, loads: AeroLoads, c: HalfConstants, y_star: np.ndarray,
-             sensed: bool, s: SensorConstants, noise: np.ndarray, acc_filter: np.ndarray,
-             y: np.ndarray) -> None:
-    """The four measurements' deviations from the design point's into ``y``: exact, or
+def _measure(readings: tuple[float, float, float, float], c: HalfConstants,
+             y_star: np.ndarray, sensed: bool, s: SensorConstants, noise: np.ndarray,
+             acc_filter: np.ndarray, y: np.ndarray) -> None:
+    """The four measurements' deviations from the design point's into ``y``, from the
+    axles' ``readings`` (:func:`~plant_sim.half_dynamics.axle_readings`): exact, or
     (``sensed``) read as the quarter car's sensors read them, one of each per axle (module
     docstring), and converted back as its firmware does."""
-    heave, pitch, _, _ = accelerations_with(x, u_f, u_r, loads, c)
-    z_f, z_r, _, _ = ride_heights(x, c)
-    acc = (heave - c.a * pitch, heave + c.b * pitch)
-    length = (z_f + c.h - x[4], z_r + c.h - x[6])
     ls = (c.front.ls, c.rear.ls)
     for i in range(2):
+        acc, length = readings[i], readings[2 + i]
         if sensed:
-            specific = acc[i] + c.g
+            specific = acc + c.g
             if s.acc_alpha > 0.0:
                 acc_filter[i] = accelerometer_filter(acc_filter[i], specific, s)
                 specific = acc_filter[i]
             a_cnt = accelerometer_counts(specific, noise[i], s)
-            p_cnt = potentiometer_counts(length[i] - ls[i], noise[2 + i], s)
+            p_cnt = potentiometer_counts(length - ls[i], noise[2 + i], s)
             y[i] = a_cnt * s.acc_lsb - s.g - y_star[i]  # the firmware's 1 g: G_STANDARD
             y[2 + i] = p_cnt * s.pot_lsb - s.pot_offset + ls[i] - y_star[2 + i]
         else:
-            y[i] = acc[i] - y_star[i]
-            y[2 + i] = length[i] - y_star[2 + i]
+            y[i] = acc - y_star[i]
+            y[2 + i] = length - y_star[2 + i]
 
 
 @jit
@@ -184,12 +170,13 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
     u_act, u_meas = u0.copy(), u0.copy()  # acting now; acting when last read
     y, nxt, cmd = np.zeros(4), np.zeros(8), np.zeros(2)
     stalled, impacts = False, 0
-    heave0, pitch0, _, _ = accelerations(x, u0[0], u0[1], v_half[0], False, c)
-    acc_filter = np.array([heave0 - c.a * pitch0 + c.g, heave0 + c.b * pitch0 + c.g])
+    first = axle_readings(x, u0[0], u0[1], loads_at(x, v_half[0], False, c), c)
+    acc_filter = np.array([first[0] + c.g, first[1] + c.g])
     for k in range(log.shape[0]):
         j = 2 * k
         loads = loads_at(x, v_half[j], stalled, c)  # one evaluation for the sensors and log
-        _measure(x, u_meas[0], u_meas[1], loads, c, y_star, sensed, s, noise[k], acc_filter, y)
+        readings = axle_readings(x, u_meas[0], u_meas[1], loads, c)
+        _measure(readings, c, y_star, sensed, s, noise[k], acc_filter, y)
         cmd[0], cmd[1] = u_star[0], u_star[1]
         _mv(gains, w, cmd)
         saturated = False
@@ -199,10 +186,9 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
                 saturated = True
         log_row_with(x, loads, stalled, v_half[j], rf_half[j], rr_half[j], u_act[0], u_act[1],
                      c, log, k)
-        z_f, z_r, _, _ = ride_heights(x, c)
         ctl[k, 0], ctl[k, 1] = u_act[0], u_act[1]
         ctl[k, 2] = 1.0 if saturated else 0.0
-        ctl[k, 3], ctl[k, 4] = z_f + c.h - x[4], z_r + c.h - x[6]
+        ctl[k, 3], ctl[k, 4] = readings[2], readings[3]
         for i in range(2):  # no temporaries in the loop
             z[8 + i] = u_act[i] - u_star[i]
             z[10 + i] = u_meas[i] - u_star[i]
@@ -219,13 +205,9 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
         for m in range(8):
             z[m] = nxt[m]
             w[m] = nxt[m]
-        x = rk4_step(x, u_act[0], u_act[1], v_half[j], v_half[j + 1], v_half[j + 2],
-                     rf_half[j], rf_half[j + 1], rf_half[j + 2], rr_half[j], rr_half[j + 1],
-                     rr_half[j + 2], stalled, dt, c)
-        p_f, p_r = plank_heights(x, c)
-        x, hits = plank_impact(x, p_f, p_r, c.plank_front, c.plank_rear, c.inv_ms, c.inv_iyy)
+        x, stalled, hits = step_sample(x, u_act[0], u_act[1], v_half, rf_half, rr_half, j,
+                                       stalled, dt, c)
         impacts += hits
-        stalled = update_stall_flag(floor_height(x, c), stalled, c.floor)
         u_meas[0], u_meas[1] = u_act[0], u_act[1]
         u_act[0], u_act[1] = cmd[0], cmd[1]  # the command computed at k acts from k + 1
     return impacts
@@ -257,10 +239,7 @@ def run_half_closed_loop(design: HalfControllerDesign, r: HalfRealisation, *,
     c = (car or params).constants()
     op = design.op
     s = start or bumpless_start(design, float(airspeed_half[0]))
-    speeds, rides = design.set_point_speeds_mps, design.set_points_m
-    v = airspeed_half[0:2 * n:2]
-    ref = np.column_stack([np.interp(v, speeds, rides[:, i]) - op.ride_star_m[i]
-                           for i in range(2)])
+    ref = design.set_points_at(airspeed_half[0:2 * n:2]) - op.ride_star_m
     obs = np.ascontiguousarray(np.hstack([r.phi, r.g_act, r.g_meas, r.g_y]))
     gains = np.ascontiguousarray(np.hstack([r.k_s, r.k_i]))
     impacts = closed_loop_cycles(s.x0, s.xh0, s.eta0, s.u0, airspeed_half, road_front_half,

@@ -224,7 +224,7 @@ def _ecu_sessions(folder: Path, c_pingpong: Path | None, c_before: dict[str, Any
     for spec in SESSIONS:
         s = run_session(folder, spec)
         c_after = _c_pingpong(c_pingpong)
-        after = _pingpong(folder, f"pingpong_ecu_{spec.label.replace(', ', '_')}")
+        after = _pingpong(folder, f"pingpong_ecu_{spec.file_stem}")
         s["c_pingpongs_around"] = [_rate(c_before), _rate(c_after)]
         s["pingpongs_around"] = [_rate(before), _rate(after)]
         into.append(s)
