@@ -67,10 +67,14 @@ def _source_digest() -> str:
     return h.hexdigest()[:16]
 
 
+def cache_root() -> Path:
+    """The project's folder in the user's cache (``$XDG_CACHE_HOME/porpoise``)."""
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "porpoise"
+
+
 def cache_dir() -> str:
     """The cache folder of this source tree (the VM runs use a sibling ``-vm`` folder)."""
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return str(base / "porpoise" / "numba" / _source_digest())
+    return str(cache_root() / "numba" / _source_digest())
 
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
@@ -152,3 +156,37 @@ def jit(func: F) -> F:
         The numba dispatcher (or ``func`` itself when ``NUMBA_DISABLE_JIT=1``).
     """
     return cast("F", numba.njit(cache=True, nogil=True)(func))
+
+
+def light_cache_loads() -> None:
+    """Load compiled code from the cache without numba's full target refresh (this process).
+
+    numba refreshes its CPU target before every cache load (``FunctionCache.load_overload``:
+    ``target_context.refresh()``): the first time, that imports every lowering
+    implementation it has (``numba.np.arraymath``, ``arrayobj``, ``linalg``, the typed
+    containers, ...) and installs their registries, which only a compilation uses. Machine
+    code loaded from the cache needs none of them; it needs numba's runtime (``NRT_*``
+    symbols, :func:`numba.core.runtime.rtsys.initialize`), which this keeps. In the
+    emulated VM the full refresh took 7.6-9 s of a node's start, the runtime 1.5-2 s
+    (docs/hil.md, "Start-up").
+
+    Only the cache load is changed: a miss still compiles, and numba's compiler then runs
+    the full refresh itself (``CompilerBase.__init__``). Idempotent; the HIL node processes
+    call it before they load their code.
+    """
+    from numba.core.caching import FunctionCache
+    from numba.core.runtime import rtsys
+
+    full_load = FunctionCache.load_overload
+    if getattr(full_load, "light", False):
+        return
+
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+        target_context.refresh = lambda: rtsys.initialize(target_context)
+        try:
+            return full_load(self, sig, target_context)
+        finally:
+            del target_context.refresh  # the class's own again, for any compilation
+
+    load_overload.light = True  # type: ignore[attr-defined]
+    FunctionCache.load_overload = load_overload  # type: ignore[method-assign]

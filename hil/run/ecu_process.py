@@ -21,6 +21,7 @@ from hil.logger.logger import buffer_bus
 from hil.nodes.ecu import EcuNode, ecu_node
 from hil.nodes.ecu_laser import EcuLaserNode, laser_ecu_node
 from hil.run.start_trace import Stage, StartTrace
+from plant_sim.jit import light_cache_loads
 
 RX_BUFFER_S = 1.0
 """The ECU socket's receive buffer holds this long of the loop at its design rate: a play at
@@ -32,6 +33,7 @@ def run_ecu(args: argparse.Namespace, *, trace: StartTrace) -> dict[str, Any]:
     """Serve as the ECU until STOP or until no frame came for ``--timeout`` seconds; the
     start-up's stages go to ``trace`` (:mod:`hil.run.start_trace`)."""
     trace.mark(Stage.IMPORTS)
+    light_cache_loads()  # the node's code from the cache, without numba's lowering registries
     laser = laser_firmware_from(args)
     cal, schedule = firmware_from(args)  # the shipped calibration beside a laser firmware
     trace.mark(Stage.FIRMWARE)

@@ -208,16 +208,17 @@ def run_hil(args: argparse.Namespace, progress: Callable[[str], None], *,
             f"--interface {args.interface}: expected a bus shared between processes (the ECU "
             f"and the plant run as two), got python-can's in-process {args.interface!r} bus; "
             "use socketcan (vcan0, or --vm auto), or `porpoise cosim` for an in-process run")
+    runner = StartTrace(path=None)
+    runner.mark(Stage.IMPORTS)  # its interpreter and the command line
     if args.interface == "socketcan" or args.vm == VmPolicy.ALWAYS.value:
         door = open_door(args.channel, policy=VmPolicy(args.vm), progress=progress)
         if not door.on_host:
             return _in_vm(args, progress)
+    runner.mark(Stage.DOOR)
     root = Path(args.out)
     run_dir = new_run_dir(root, args.scenario)
     log_path = run_dir / (args.log or "can.log")
     traces = {name: run_dir / f".start-{name}.json" for name in ("logger", "ecu", "plant")}
-    runner = StartTrace(path=None)
-    runner.mark(Stage.IMPORTS)  # its interpreter, the command line, the door
     logger = _start_logger(args, log_path, start_trace=traces["logger"])
     started = {"logger": logger.started_at}
     procs: list[NodeProcess] = []

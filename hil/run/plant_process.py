@@ -11,6 +11,7 @@ in-process co-simulation (``bit_identical_to_cosim``) and draws the open loop be
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -39,6 +40,7 @@ from hil.not_imported import NUMBA_BLAS_PROBE, blocked_modules
 from hil.run.finish import finish_run, save_loop
 from hil.run.realtime import judge_report
 from hil.run.start_trace import Stage, StartTrace
+from plant_sim.jit import light_cache_loads
 
 
 def _start(ctl: RunController, bus: Any, *, run_id: int, mode: LoopMode,
@@ -83,6 +85,7 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
     stages go to ``trace`` (:mod:`hil.run.start_trace`), written after the loop; ``start``:
     the run's plant inputs, if computed already (:mod:`hil.config.plant_inputs`)."""
     trace = trace or StartTrace(path=None)
+    light_cache_loads()  # the node's code from the cache, without numba's lowering registries
     mode = LoopMode.REALTIME if args.mode == "realtime" else LoopMode.LOCKSTEP
     check_laser_frame_path(args)
     laser = laser_firmware_from(args, config)
@@ -110,8 +113,13 @@ def run_plant(args: argparse.Namespace, config: SimConfig,
         n = config.n_steps
         progress(f"plant: {mode.name.lower()} run of {n} cycles ({n * config.dt_s:.1f} s "
                  f"simulated) on {args.interface}:{args.channel}")
-        report = node.run(mode=mode, progress=lambda k, total: progress(
-            f"plant: cycle {k}/{total} ({100 * k / total:.0f} %)"))
+        # given its inputs the run needs no scipy, nor does a cache miss's first compile
+        # (numba's full refresh, :func:`plant_sim.jit.light_cache_loads`)
+        no_scipy = (blocked_modules(NUMBA_BLAS_PROBE) if start is not None
+                    else contextlib.nullcontext())
+        with no_scipy:
+            report = node.run(mode=mode, progress=lambda k, total: progress(
+                f"plant: cycle {k}/{total} ({100 * k / total:.0f} %)"))
         loop_started_at = time.time() - report.wall_s  # the node's warm-up is start-up
         trace.mark(Stage.LOOP, at=loop_started_at)
         trace.write()

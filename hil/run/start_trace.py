@@ -30,6 +30,7 @@ class Stage(enum.Enum):
     """The end of one start-up stage of a HIL process."""
 
     IMPORTS = "imports"  # the interpreter's start (or the fork) and the modules it imports
+    DOOR = "door"  # the runner: vcan0 found (or brought up) by the one door
     PRELOAD_ECU = "preload_ecu"  # the runner: the ECU's modules, DBC and calibration
     PRELOAD_PLANT = "preload_plant"  # the runner: the plant's modules (the simulator)
     CONFIG = "config"  # the plant: the scenario's configuration (speed trace, environment)

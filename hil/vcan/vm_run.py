@@ -28,6 +28,16 @@ def numba_vm_cache() -> Path:
     return path
 
 
+def guest_pyc_dir() -> Path:
+    """The guest's byte-code folder (``PYTHONPYCACHEPREFIX``, :mod:`hil.vcan.warm`): one for
+    every source tree, its files checked against their sources' times as Python does."""
+    from plant_sim.jit import cache_root
+
+    path = cache_root() / "pyc-vm"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
 def vm_command(script: Path, command: Sequence[str], *, vm: VmProbe, rwdirs: Sequence[Path],
                env: Mapping[str, str], timeout_s: float, cwd: Path) -> list[str]:
     """The argv that boots the VM (``vm``'s kernel and cache) and runs ``command`` there
@@ -52,11 +62,11 @@ def run_in_vm(command: Sequence[str], *, rwdirs: Sequence[Path], env: Mapping[st
     from hil.vcan.warm import portable_env, warm_vm_cache
 
     vm = ensure_vm_tools(progress=_say)
-    numba = numba_vm_cache()
-    warm_vm_cache(numba)
+    numba, pyc = numba_vm_cache(), guest_pyc_dir()
+    warm_vm_cache(numba, pyc=pyc)
     with as_file(vm_script()) as script:
         argv = vm_command(script, command, vm=vm, rwdirs=[*rwdirs, numba],
-                          env={**portable_env(numba), **env}, timeout_s=timeout_s,
+                          env={**portable_env(numba, pyc=pyc), **env}, timeout_s=timeout_s,
                           cwd=(cwd or Path.cwd()).resolve())
         return subprocess.run(argv, check=False, text=True, capture_output=capture)
 
