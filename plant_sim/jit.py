@@ -81,6 +81,34 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = cache_dir()  # type: ignore[attr-defined]
 
 
+def _check_cache_folders_once() -> None:
+    """numba checks that a function's cache folder is writable by creating and deleting a
+    file in it, for every cached function as it is decorated
+    (``_CacheLocator.ensure_cache_path``). In the VM, on its 9p mount, that was 22 ms a
+    function (0.4 ms on the host), 3 s of the guest runner's start for the 133 functions
+    the nodes import (docs/hil.md, "Start-up"). Here each folder is checked once in a
+    process: the first function's check, numba's own, stands for the others of its folder;
+    a check that fails is repeated, as numba would."""
+    from numba.core.caching import _CacheLocator
+
+    check = _CacheLocator.ensure_cache_path
+    if getattr(check, "once", False):
+        return
+    writable: set[str] = set()
+
+    def ensure_cache_path(self: Any) -> None:
+        path = self.get_cache_path()
+        if path not in writable:
+            check(self)
+            writable.add(path)
+
+    ensure_cache_path.once = True  # type: ignore[attr-defined]
+    _CacheLocator.ensure_cache_path = ensure_cache_path  # type: ignore[method-assign]
+
+
+_check_cache_folders_once()
+
+
 def jit_inline(func: F) -> F:
     """As :func:`jit`, and inlined into compiled callers at numba's IR level (the per-sample
     plant functions, so the loop keeps its state in registers)."""

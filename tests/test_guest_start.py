@@ -95,3 +95,28 @@ def test_the_warm_up_leaves_the_guest_no_module_to_compile(tmp_path):
     """, env=guest, cwd=Path.cwd())
     assert got == []
     assert any(pyc.rglob("hil/run/hil_run*.pyc")) and any(pyc.rglob("numba/__init__*.pyc"))
+
+
+def test_each_cache_folder_is_checked_for_writing_once_a_process(tmp_path):
+    """numba's writability check (a file created and deleted) once per folder, not once
+    per cached function; the functions still cache (a second process loads them)."""
+    (tmp_path / "many_kernels.py").write_text("import numba\n" + "".join(
+        f"\n@numba.njit(cache=True)\ndef f{i}(x):\n    return x + {i}\n" for i in range(5)))
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(tmp_path)}
+    code = """
+        import json, tempfile
+        made = []
+        temporary = tempfile.TemporaryFile
+        def counted(*a, **kw):
+            made.append(kw.get("dir"))
+            return temporary(*a, **kw)
+        tempfile.TemporaryFile = counted
+        import plant_sim.jit
+        import many_kernels as m
+        values = [getattr(m, f"f{i}")(10) for i in range(5)]
+        hits = sum(sum(getattr(m, f"f{i}").stats.cache_hits.values()) for i in range(5))
+        print(json.dumps({"checks": len(made), "values": values, "hits": hits}))
+    """
+    first, second = (_python(code, env=env, cwd=tmp_path) for _ in range(2))
+    assert first == {"checks": 1, "values": [10, 11, 12, 13, 14], "hits": 0}
+    assert second == {"checks": 1, "values": [10, 11, 12, 13, 14], "hits": 5}
