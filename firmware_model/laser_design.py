@@ -73,7 +73,7 @@ class LaserGain:
         return float(np.sqrt(self.P[0, 0] + 2 * self.P[0, 2] + self.P[2, 2]))
 
 
-def _van_loan(A: np.ndarray, G: np.ndarray, Qc: np.ndarray, ts: float) -> np.ndarray:
+def van_loan(A: np.ndarray, G: np.ndarray, Qc: np.ndarray, ts: float) -> np.ndarray:
     """Covariance over one sample of ``x' = A x + G w``, ``E[w w'] = Qc delta``."""
     import scipy.linalg
 
@@ -82,6 +82,16 @@ def _van_loan(A: np.ndarray, G: np.ndarray, Qc: np.ndarray, ts: float) -> np.nda
     e = scipy.linalg.expm(big)
     phi = e[n:, n:].T
     return phi @ e[:n, n:]
+
+
+def lifted_noise(phi: np.ndarray, q_w: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``Phi^n`` and the covariance ``sum_{i<n} Phi^i Q_w Phi^i'`` of the noise one period of
+    ``n`` samples adds (``Q_w`` per sample)."""
+    q_n, p_i = np.zeros_like(q_w), np.eye(phi.shape[0])
+    for _ in range(n):
+        q_n += p_i @ q_w @ p_i.T
+        p_i = phi @ p_i
+    return np.linalg.matrix_power(phi, n), q_n
 
 
 def sample_noise(design: ControllerDesign, *, q_force_n2_hz: float, ts: float) -> np.ndarray:
@@ -94,7 +104,7 @@ def sample_noise(design: ControllerDesign, *, q_force_n2_hz: float, ts: float) -
     m, k = design.model, design.K_O
     G = np.column_stack([m.B2[:, 0] - k @ m.D2[:, 0], -k[:, 0], -k[:, 1], m.B1[:, 0]])
     Qc = np.diag([design.Qd[0, 0], design.Rd[0, 0] * ts, design.Rd[1, 1] * ts, q_force_n2_hz])
-    return _van_loan(design.A_O, G, Qc, ts)
+    return van_loan(design.A_O, G, Qc, ts)
 
 
 def design_laser(design: ControllerDesign, *, phi: np.ndarray, ts: float, period_samples: int,
@@ -129,11 +139,7 @@ def design_laser(design: ControllerDesign, *, phi: np.ndarray, ts: float, period
         raise DesignError(f"the laser latency must be within 0..{MAX_LATENCY_SAMPLES} "
                           f"samples, got {latency_samples!r}")
     q_w = sample_noise(design, q_force_n2_hz=tuning.q_force_n2_hz, ts=ts)
-    a_n = np.linalg.matrix_power(phi, period_samples)
-    q_n, p_i = np.zeros((4, 4)), np.eye(4)
-    for _ in range(period_samples):
-        q_n += p_i @ q_w @ p_i.T
-        p_i = phi @ p_i
+    a_n, q_n = lifted_noise(phi, q_w, period_samples)
     c_e = design.model.Ce
     r = np.array([[(sigma_m if tuning.sigma_m is None else tuning.sigma_m) ** 2]])
     try:
