@@ -127,3 +127,35 @@ def steady_bias_m(error: np.ndarray, *, step: np.ndarray, ce: np.ndarray) -> np.
     period adds the constant error ``step`` (8,): a constant unmodelled force's, ``(I -
     error)^-1 step`` through ``C_e``."""
     return ce @ np.linalg.solve(np.eye(N_STATES) - error, step)
+
+
+def force_bias_m(d: HalfControllerDesign, gain: HalfLaserGain, *, phi: np.ndarray, ts: float,
+                 force_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(2,) twice: the ride-height estimates' steady error before a reading with the lasers
+    and with the four sensors alone, for a constant unmodelled force ``force_n`` (2,)
+    between body and wheel at the front and the rear axle (a spring that is not the
+    model's), acting on the observer's error through the actuators' columns (ZOH)."""
+    import scipy.signal
+
+    _, gam, *_ = scipy.signal.cont2discrete(
+        (d.A_O, d.model.B1, np.eye(N_STATES), np.zeros((N_STATES, N_INPUTS))), ts,
+        method="zoh")
+    n, ce = gain.period_samples, d.model.Ce
+    step = np.zeros(N_STATES)
+    for i in range(n):
+        step += np.linalg.matrix_power(phi, i) @ gam @ force_n
+    return (steady_bias_m(half_lifted_error(gain, phi=phi, ce=ce), step=step, ce=ce),
+            steady_bias_m(np.linalg.matrix_power(phi, n), step=step, ce=ce))
+
+
+def alone_height_std_m(d: HalfControllerDesign, gain: HalfLaserGain, *, phi: np.ndarray,
+                       ts: float, q_force_n2_hz: float) -> np.ndarray:
+    """(2,) the ride-height estimates' standard deviations the four sensors alone reach at
+    the same instants, with the same noise (the lifted Lyapunov equation) [m]."""
+    import scipy.linalg
+
+    a_n, q_n = lifted_noise(phi, half_sample_noise(d, q_force_n2_hz=q_force_n2_hz, ts=ts),
+                            gain.period_samples)
+    p = scipy.linalg.solve_discrete_lyapunov(a_n, 0.5 * (q_n + q_n.T))
+    ce = d.model.Ce
+    return np.sqrt(np.diag(ce @ p @ ce.T))

@@ -9,10 +9,11 @@ import scipy.linalg
 from firmware_model.errors import DesignError
 from firmware_model.half_design import design_half
 from firmware_model.half_laser import (
+    alone_height_std_m,
     design_half_laser,
+    force_bias_m,
     half_lifted_error,
     half_sample_noise,
-    steady_bias_m,
 )
 from firmware_model.half_loop import half_realise
 from firmware_model.laser_design import lifted_noise
@@ -60,29 +61,36 @@ def test_the_lasers_speed_the_errors_decay_over_a_period():
 
 def test_the_lasers_narrow_both_ride_height_estimates():
     """The prior covariance with the lasers against the four-sensor observer's own
-    steady-state covariance at the same instants (the lifted Lyapunov equation)."""
-    a_n, q_n = lifted_noise(PHI, half_sample_noise(DES, q_force_n2_hz=LaserTuning().q_force_n2_hz,
-                                                   ts=TS), N)
-    p_alone = scipy.linalg.solve_discrete_lyapunov(a_n, 0.5 * (q_n + q_n.T))
-    alone = np.sqrt(np.diag(CE @ p_alone @ CE.T))
+    steady-state covariance at the same instants (the lifted Lyapunov equation, checked
+    here against its definition)."""
+    q = LaserTuning().q_force_n2_hz
+    alone = alone_height_std_m(DES, GAIN, phi=PHI, ts=TS, q_force_n2_hz=q)
+    a_n, q_n = lifted_noise(PHI, half_sample_noise(DES, q_force_n2_hz=q, ts=TS), N)
+    p = scipy.linalg.solve_discrete_lyapunov(a_n, 0.5 * (q_n + q_n.T))
+    np.testing.assert_allclose(a_n @ p @ a_n.T + 0.5 * (q_n + q_n.T), p, rtol=1e-6, atol=1e-18)
     assert np.all(GAIN.height_std_m(CE) < alone)
 
 
 @pytest.mark.parametrize("axle", [0, 1])
 def test_a_constant_force_biases_the_estimates_less_with_the_lasers(axle):
     """A constant unmodelled force between body and wheel at one axle (a spring that is
-    not the model's): the steady error of both ride-height estimates before a reading."""
+    not the model's): the steady error of both ride-height estimates before a reading,
+    checked against the error simulated sample by sample, the lasers' update every N."""
     import scipy.signal
 
     force = np.zeros(2)
     force[axle] = 100.0
-    _, gam, *_ = scipy.signal.cont2discrete(
-        (DES.A_O, DES.model.B1, np.eye(8), np.zeros((8, 2))), TS, method="zoh")
-    step = sum(np.linalg.matrix_power(PHI, i) @ gam @ force for i in range(N))
-    alone = steady_bias_m(np.linalg.matrix_power(PHI, N), step=step, ce=CE)
-    lasers = steady_bias_m(half_lifted_error(GAIN, phi=PHI, ce=CE), step=step, ce=CE)
+    lasers, alone = force_bias_m(DES, GAIN, phi=PHI, ts=TS, force_n=force)
     assert np.abs(alone[axle]) > 1e-4  # the four sensors alone: a bias of 0.1 mm or more
     assert np.all(np.abs(lasers) < np.abs(alone))
+    _, gam, *_ = scipy.signal.cont2discrete(
+        (DES.A_O, DES.model.B1, np.eye(8), np.zeros((8, 2))), TS, method="zoh")
+    e = np.zeros(8)
+    for _ in range(3000):  # periods: the slowest mode decays as 0.9893 per period
+        e = e - GAIN.M @ (CE @ e)  # a reading's update
+        for _ in range(N):
+            e = PHI @ e + gam @ force
+    np.testing.assert_allclose(CE @ e, lasers, rtol=1e-6)
 
 
 @pytest.mark.parametrize(("period", "latency"), [(0, 0), (10, -1), (10, 64), (2.5, 0)])

@@ -13,11 +13,18 @@ from typing import Any
 import numpy as np
 
 from firmware_model.half_design import HalfControllerDesign
+from firmware_model.half_laser import (
+    alone_height_std_m,
+    design_half_laser,
+    force_bias_m,
+    half_lifted_error,
+)
 from firmware_model.half_linearise import MEASURED
 from firmware_model.half_loop import half_discrete_closed_loop, half_realise
 from firmware_model.half_reference import CLEARANCE_M
 from firmware_model.half_robust import ROBUST_CARS, robustness_summary
 from firmware_model.loop_analysis import spectral_radius
+from firmware_model.tuning import LaserTuning
 from hil.config.half_options import setup_report
 from hil.study.design_report import eigen_pairs
 
@@ -52,8 +59,45 @@ def half_design_report(d: HalfControllerDesign, *, cars: int = ROBUST_CARS,
                        "speed_kmh": [float(v) * 3.6 for v in speeds],
                        "front_mm": [float(v) * 1e3 for v in rides[:, 0]],
                        "rear_mm": [float(v) * 1e3 for v in rides[:, 1]]},
+        "lasers": half_laser_report(d, phi=r.phi, ts=r.ts),
         "robustness": robustness_summary(d, n=cars, seed=seed) if cars else None,
     }
+
+
+def half_laser_report(d: HalfControllerDesign, *, phi: np.ndarray, ts: float) -> dict[str, Any]:
+    """The two lasers' correction (:mod:`firmware_model.half_laser`) on the quarter car's
+    laser specification and tuning: its pattern, gains, the ride-height estimates' spread
+    before a reading and the lifted error's spectral radius, with and without the lasers."""
+    from plant_sim.laser import LaserSpec
+
+    laser, tuning = LaserSpec(), LaserTuning()
+    n = laser.period_samples(ts)
+    gain = design_half_laser(d, phi=phi, ts=ts, period_samples=n,
+                             latency_samples=int(laser.latency_samples),
+                             sigma_m=laser.design_sigma_m, tuning=tuning)
+    ce = d.model.Ce
+    alone = alone_height_std_m(d, gain, phi=phi, ts=ts, q_force_n2_hz=tuning.q_force_n2_hz)
+    bias = {axle: force_bias_m(d, gain, phi=phi, ts=ts, force_n=np.eye(2)[i] * BIAS_FORCE_N)
+            for i, axle in enumerate(("front", "rear"))}
+    return {"rate_hz": laser.rate_hz, "period_samples": n,
+            "latency_samples": gain.latency_samples, "sigma_m": laser.design_sigma_m,
+            "q_force_n2_hz": tuning.q_force_n2_hz, "M": _rows(gain.M),
+            "height_std_before_reading_mm": {"with_lasers": _mm(gain.height_std_m(ce)),
+                                             "without": _mm(alone)},
+            "lifted_error_spectral_radius": {
+                "with_lasers": spectral_radius(half_lifted_error(gain, phi=phi, ce=ce)),
+                "without": spectral_radius(np.linalg.matrix_power(phi, n))},
+            "bias_force_n": BIAS_FORCE_N,
+            "bias_mm": {axle: {"with_lasers": _mm(b[0]), "without": _mm(b[1])}
+                        for axle, b in bias.items()}}
+
+
+BIAS_FORCE_N = 100.0
+"""The constant unmodelled force at one axle whose estimation bias the report shows [N]."""
+
+
+def _mm(v: np.ndarray) -> list[float]:
+    return [float(x) * 1e3 for x in v]
 
 
 def half_design_text(rep: dict[str, Any]) -> str:
@@ -73,7 +117,22 @@ def half_design_text(rep: dict[str, Any]) -> str:
         f"{rep['discrete_spectral_radius']['delay_1']:.6f} (one sample's delay)",
         f"K_S: {rep['K_S']}", f"K_I: {rep['K_I']}", f"ranks: {rep['ranks']}",
         "set points (front/rear, clear of the stops by "
-        f"{pts['clearance_mm']:g} mm): " + ", ".join(raised), _robust_text(rep["robustness"])])
+        f"{pts['clearance_mm']:g} mm): " + ", ".join(raised), _laser_text(rep["lasers"]),
+        _robust_text(rep["robustness"])])
+
+
+def _laser_text(las: dict[str, Any]) -> str:
+    std, rad = las["height_std_before_reading_mm"], las["lifted_error_spectral_radius"]
+    front = las["bias_mm"]["front"]
+    return (f"lasers at both axles ({las['rate_hz']:g} Hz, {las['latency_samples']} samples "
+            f"late, sigma {las['sigma_m'] * 1e3:.2f} mm; designed, not in the closed loop "
+            f"yet): ride heights known to {std['with_lasers'][0]:.3f}/"
+            f"{std['with_lasers'][1]:.3f} mm before a reading (the four sensors alone "
+            f"{std['without'][0]:.3f}/{std['without'][1]:.3f}); a constant "
+            f"{las['bias_force_n']:g} N at the front axle biases them "
+            f"{front['with_lasers'][0]:+.3f}/{front['with_lasers'][1]:+.3f} mm (alone "
+            f"{front['without'][0]:+.3f}/{front['without'][1]:+.3f}); the error's radius over "
+            f"a period {rad['with_lasers']:.4f} (alone {rad['without']:.4f})")
 
 
 def _robust_text(rob: dict[str, Any] | None) -> str:
