@@ -33,7 +33,7 @@ import numpy as np
 from firmware_model.errors import DesignError
 from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_linearise import N_INPUTS, N_STATES
-from firmware_model.laser_design import MAX_LATENCY_SAMPLES, lifted_noise, van_loan
+from firmware_model.laser_design import check_pattern, lifted_noise, van_loan
 from firmware_model.tuning import LaserTuning
 
 
@@ -92,11 +92,7 @@ def design_half_laser(d: HalfControllerDesign, *, phi: np.ndarray, ts: float,
     """
     import scipy.linalg
 
-    if not (isinstance(period_samples, int) and period_samples >= 1):
-        raise DesignError(f"the laser period must be >= 1 sample, got {period_samples!r}")
-    if not (isinstance(latency_samples, int) and 0 <= latency_samples <= MAX_LATENCY_SAMPLES):
-        raise DesignError(f"the laser latency must be within 0..{MAX_LATENCY_SAMPLES} "
-                          f"samples, got {latency_samples!r}")
+    check_pattern(period_samples=period_samples, latency_samples=latency_samples)
     q_w = half_sample_noise(d, q_force_n2_hz=tuning.q_force_n2_hz, ts=ts)
     a_n, q_n = lifted_noise(phi, q_w, period_samples)
     ce = d.model.Ce

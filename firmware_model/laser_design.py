@@ -84,6 +84,22 @@ def van_loan(A: np.ndarray, G: np.ndarray, Qc: np.ndarray, ts: float) -> np.ndar
     return phi @ e[:n, n:]
 
 
+def check_pattern(*, period_samples: object, latency_samples: object) -> None:
+    """Refuse a laser pattern the firmware cannot run.
+
+    Raises
+    ------
+    DesignError
+        A period below one sample or a latency outside ``0..MAX_LATENCY_SAMPLES`` (or either
+        not an integer).
+    """
+    if not (isinstance(period_samples, int) and period_samples >= 1):
+        raise DesignError(f"the laser period must be >= 1 sample, got {period_samples!r}")
+    if not (isinstance(latency_samples, int) and 0 <= latency_samples <= MAX_LATENCY_SAMPLES):
+        raise DesignError(f"the laser latency must be within 0..{MAX_LATENCY_SAMPLES} "
+                          f"samples, got {latency_samples!r}")
+
+
 def lifted_noise(phi: np.ndarray, q_w: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """``Phi^n`` and the covariance ``sum_{i<n} Phi^i Q_w Phi^i'`` of the noise one period of
     ``n`` samples adds (``Q_w`` per sample)."""
@@ -133,11 +149,7 @@ def design_laser(design: ControllerDesign, *, phi: np.ndarray, ts: float, period
     """
     import scipy.linalg
 
-    if not (isinstance(period_samples, int) and period_samples >= 1):
-        raise DesignError(f"the laser period must be >= 1 sample, got {period_samples!r}")
-    if not (isinstance(latency_samples, int) and 0 <= latency_samples <= MAX_LATENCY_SAMPLES):
-        raise DesignError(f"the laser latency must be within 0..{MAX_LATENCY_SAMPLES} "
-                          f"samples, got {latency_samples!r}")
+    check_pattern(period_samples=period_samples, latency_samples=latency_samples)
     q_w = sample_noise(design, q_force_n2_hz=tuning.q_force_n2_hz, ts=ts)
     a_n, q_n = lifted_noise(phi, q_w, period_samples)
     c_e = design.model.Ce
