@@ -193,3 +193,21 @@ def test_the_closed_loop_reads_the_quarter_cars_sensors_at_each_axle(noise_scale
     np.testing.assert_array_equal(r.log, again.log)  # the seed's noise, repeated
     other = simulate_half(replace(cfg, seed=6), HalfCarParams())
     assert not np.array_equal(r.log, other.log)
+
+
+QUARTER_ONLY = ("cosim", "hil", "ecu", "plant", "check", "calibrate", "campaign", "report",
+                "bench")
+"""The issue's commands that do not run the half car yet."""
+
+
+@pytest.mark.parametrize("command", QUARTER_ONLY)
+def test_a_command_without_the_half_car_refuses_it_in_one_line(command, capsys):
+    from hil.cli import build_parser, main
+
+    required = ["--scenario", "constant:250"] if command == "plant" else []
+    assert build_parser().parse_args([command, *required]).model == "quarter"
+    assert main([command, *required, "--model", "half"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"porpoise {command}: error: --model half: "
+                                               "expected the quarter car here")
+    assert "`porpoise sim --model half`" in err[0]

@@ -45,6 +45,7 @@ from hil.cli import (
     vcan,
 )
 from hil.cli import hil as hil_command
+from hil.config.half_options import refuse_unbuilt_half
 from hil.config.sensor_choice import settle_sensors
 from hil.errors import HilError
 from hil.not_imported import block_for
@@ -92,6 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         settle_sensors(args)
+        refuse_unbuilt_half(args)
         return int(args.func(args))
     except (PlantSimError, FirmwareError, HilError) as exc:
         sys.stderr.write(f"porpoise {args.command}: error: {exc}\n")

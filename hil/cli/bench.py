@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hil.cli.output import add_json, emit, progress
+from hil.config.half_options import add_quarter_model
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -19,6 +20,7 @@ def add_subparser(subparsers: Subparsers) -> None:
                    help="shorter references, no VM (hil_vs_pingpong not measured): ~15 s")
     p.add_argument("--out", default="BENCHMARKS.md",
                    help="the Markdown file to write (default: BENCHMARKS.md here)")
+    add_quarter_model(p)
     add_json(p)
     p.set_defaults(func=_run)
 

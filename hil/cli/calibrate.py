@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 from firmware_model.tuning import SCHEDULE_GRID_KMH
 from hil.cli.options import add_schedule_grid, add_sensors
 from hil.cli.output import add_json, emit, metrics_text
+from hil.config.half_options import add_quarter_model
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -25,6 +26,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     add_schedule_grid(p, help_text=(
         "build the speed schedule designed at these speeds instead (its JSON and C header; "
         f"the shipped one: {','.join(f'{v:g}' for v in SCHEDULE_GRID_KMH)})"))
+    add_quarter_model(p)
     add_json(p)
     p.set_defaults(func=_run)
 

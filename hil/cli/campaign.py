@@ -12,6 +12,7 @@ from firmware_model.tuning import IntegralSource
 from hil.cli.options import add_executor, add_sensors
 from hil.cli.output import add_json, emit, progress
 from hil.config.defaults import DEFAULT_HOLD_S, DEFAULT_SCENARIO
+from hil.config.half_options import add_quarter_model
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -55,6 +56,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--retry-failed", action="store_true", help="rerun failed samples")
     p.add_argument("--no-plots", action="store_true")
     add_executor(p)
+    add_quarter_model(p)
     add_json(p)
     p.set_defaults(func=_run)
 

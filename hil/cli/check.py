@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 from firmware_model.tuning import SensorSet
 from hil.cli.options import add_executor, add_schedule_grid, add_sensors
 from hil.cli.output import add_json, emit, progress
+from hil.config.half_options import add_quarter_model
 from hil.errors import HilError
 
 if TYPE_CHECKING:
@@ -31,6 +32,7 @@ def add_subparser(subparsers: Subparsers) -> None:
         "check the speed schedule designed at these speeds instead: frozen and "
         "varying speed stability and the overflow proof of its fixed-point tables"))
     _add_robust(p)
+    add_quarter_model(p)
     add_json(p)
     p.set_defaults(func=_run)
 

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 from hil.cli.options import HIL_RUN, add_run_options, add_tuning
 from hil.cli.output import add_json, emit, flat_text, progress
+from hil.config.half_options import add_quarter_model
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -19,6 +20,7 @@ def add_subparser(subparsers: Subparsers) -> None:
                               "out/hil/<run>/ (default: the run of `make hil`)")
     add_run_options(p, defaults=HIL_RUN)
     p.add_argument("--out", default="out/hil", help="output folder")
+    add_quarter_model(p)
     add_json(p)
     add_tuning(p)
     p.set_defaults(func=_run)

@@ -17,6 +17,7 @@ from hil.cli.options import (
     add_start_trace,
 )
 from hil.cli.output import add_json, emit, flat_text
+from hil.config.half_options import add_quarter_model
 from hil.config.rt_host import (
     add_host_options,
     apply_host_options,
@@ -54,6 +55,7 @@ def add_subparser(subparsers: Subparsers) -> None:
                    "ECU's wire loop: raw SocketCAN or --interface fd; the C executable too)")
     add_host_options(p)
     add_start_trace(p)
+    add_quarter_model(p)
     add_json(p)
     p.set_defaults(func=_run)
 

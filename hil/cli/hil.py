@@ -28,6 +28,7 @@ from hil.cli.options import (
 from hil.cli.output import add_json, emit, flat_text, progress
 from hil.cli.plant import check_hil_delay
 from hil.config.defaults import FinishAt
+from hil.config.half_options import add_quarter_model
 from hil.config.rt_host import add_host_options
 from hil.vcan.door import VmPolicy
 
@@ -66,6 +67,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--plant-inputs", help=argparse.SUPPRESS)  # the host's, for the VM's plant
     # (hil/config/plant_inputs.py)
     add_host_options(p, cpu_flags=("--plant-cpu", "--ecu-cpu"))
+    add_quarter_model(p)
     add_json(p)
     p.set_defaults(func=_run)
 

@@ -19,6 +19,7 @@ from hil.cli.options import (
     add_tuning,
 )
 from hil.cli.output import add_json, emit, flat_text, progress
+from hil.config.half_options import add_quarter_model
 from hil.config.rt_host import add_host_options, apply_host_options, host_options
 from hil.errors import SimulationError
 
@@ -54,6 +55,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     # the run's traces and equilibrium (hil/config/plant_inputs.py)
     add_host_options(p)
     add_start_trace(p)
+    add_quarter_model(p)
     add_json(p)
     add_tuning(p)
     p.set_defaults(func=_run)

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hil.cli.output import add_json, emit
+from hil.config.half_options import add_quarter_model
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -20,6 +21,7 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--quick", action="store_true",
                    help="two straights instead of every lap and straight (under a minute)")
     p.add_argument("--out", default="out/report", help="report folder (default out/report)")
+    add_quarter_model(p)
     add_json(p)
     p.set_defaults(func=_run)
 

@@ -1,4 +1,5 @@
-"""``--model quarter|half`` and the half-car's set-up options (``porpoise sim``, ``onset``).
+"""``--model quarter|half`` and the half-car's set-up options (``porpoise sim``, ``onset``,
+``design``); the other commands take ``--model`` too and refuse ``half`` in one line.
 
 ``quarter`` (the study's car) stays the default. The set-up options are Gadola et al.'s
 changes and apply to the half-car only; given with the quarter car they are refused:
@@ -62,6 +63,35 @@ def add_model(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--spring-rate", type=_rates, default=None, metavar="FRONT,REAR",
                    help="half only: main spring wheel rates of the axles [N/m]; default "
                    "330000,330000 (twice the study's corner)")
+
+
+HALF_COMMANDS = ("sim", "design", "onset")
+"""The commands that run the half car so far."""
+
+
+def add_quarter_model(parser: argparse.ArgumentParser) -> None:
+    """``--model`` on a command that runs the quarter car only so far: ``half`` is refused
+    before anything runs (:func:`refuse_unbuilt_half`), with what exists instead."""
+    parser.add_argument("--model", choices=MODELS, default=MODELS[0],
+                        help="quarter: the study's quarter car (default, and the only one "
+                        "this command runs so far: docs/half-car.md)")
+    parser.set_defaults(half_runs=False)
+
+
+def refuse_unbuilt_half(args: argparse.Namespace) -> None:
+    """Refuse ``--model half`` on a command that does not run the half car yet.
+
+    Raises
+    ------
+    ModelOptionError
+        ``--model half`` given to such a command.
+    """
+    if getattr(args, "model", None) == "half" and not getattr(args, "half_runs", True):
+        half = ", ".join(f"`porpoise {c} --model half`" for c in HALF_COMMANDS)
+        raise ModelOptionError(
+            f"--model half: expected the quarter car here, got the half car, which has its "
+            f"plant, float MIMO design and closed loop ({half}) but not yet the firmware, "
+            f"frames and runs `porpoise {args.command}` needs (docs/half-car.md)")
 
 
 def is_half(args: argparse.Namespace) -> bool:
