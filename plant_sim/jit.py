@@ -193,8 +193,9 @@ def light_cache_loads() -> None:
     ``target_context.refresh()``): the first time, that imports every lowering
     implementation it has (``numba.np.arraymath``, ``arrayobj``, ``linalg``, the typed
     containers, ...) and installs their registries, which only a compilation uses. Machine
-    code loaded from the cache needs none of them; it needs numba's runtime (``NRT_*``
-    symbols, :func:`numba.core.runtime.rtsys.initialize`), which this keeps. In the
+    code loaded from the cache needs none of the registries; it needs numba's runtime (``NRT_*``
+    symbols, :func:`numba.core.runtime.rtsys.initialize`), which this keeps, and the modules
+    its code's environments live in, which numba's load imports itself. In the
     emulated VM the full refresh took 7.6-9 s of a node's start, the runtime 1.5-2 s
     (docs/hil.md, "Start-up").
 

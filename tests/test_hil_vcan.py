@@ -61,11 +61,16 @@ def test_the_log_plays_with_canplayer_against_a_live_ecu_process(vcan_session):
     assert rep["commands_checked"] == commands > 2000
     assert rep["mismatches"] == 0 and rep["missing"] == 0 and rep["unexpected"] == 0
     assert rep["ecu"]["ecu"] == "porpoise ecu process"
-    # at speed 1 canplayer keeps the logged timing: the play lasts at least the span of the
-    # frames it sent, read here from the log itself (a property of the VM's speed, not fixed)
+    # at speed 1 canplayer keeps the logged timing but for the pauses longer than
+    # --max-gap, which it shortens and reports (the plant's START before an ECU still
+    # loading its code: 1.36 s once): the play lasts at least the span of the frames it
+    # sent, read here from the log itself (a property of the VM's speed, not fixed)
     played = [float(ln.split(")")[0].lstrip("(")) for ln in lines
               if " 020#" in ln or " 040#" in ln]
-    assert rep["log_span_s"] == pytest.approx(played[-1] - played[0], abs=1e-6)
+    gaps = rep["shortened_gaps"]
+    assert all(g["gap_s"] > g["played_s"] == rep["max_gap_s"] for g in gaps)
+    cut = sum(g["gap_s"] - g["played_s"] for g in gaps)
+    assert rep["log_span_s"] == pytest.approx(played[-1] - played[0] - cut, abs=1e-6)
     assert rep["wall_s"] >= rep["log_span_s"] > 0
     seconds = [vcan_session.seconds(s) for s in ("hil", "play")]
     print(f"in the VM: HIL step {seconds[0]} s, play step {seconds[1] - seconds[0]} s; "
