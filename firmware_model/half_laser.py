@@ -118,6 +118,16 @@ def half_lifted_error(gain: HalfLaserGain, *, phi: np.ndarray, ce: np.ndarray) -
     return a_n @ (np.eye(N_STATES) - gain.M @ ce)
 
 
+def single_laser_error(gain: HalfLaserGain, *, phi: np.ndarray, ce: np.ndarray,
+                       axle: int) -> np.ndarray:
+    """(8, 8) the corrected error over one lasers' period when only ``axle``'s laser reads
+    (0 front, 1 rear) and the other's innovation is taken as zero, as the loop does with a
+    reading missing or refused (:mod:`firmware_model.half_laser_float`): ``Phi^N (I -
+    M[:, axle] C_e[axle])``."""
+    a_n = np.linalg.matrix_power(phi, gain.period_samples)
+    return a_n @ (np.eye(N_STATES) - np.outer(gain.M[:, axle], ce[axle]))
+
+
 def steady_bias_m(error: np.ndarray, *, step: np.ndarray, ce: np.ndarray) -> np.ndarray:
     """(2,) the ride-height estimates' steady error just before a reading when every lasers'
     period adds the constant error ``step`` (8,): a constant unmodelled force's, ``(I -

@@ -25,7 +25,8 @@ A failed laser (:attr:`plant_sim.laser.LaserSpec.fail_at_s`): from the sample ne
 end every sample drops out. The random streams are drawn all the same, so the samples before
 the failure are those of the same laser without it.
 
-Streams: the plan draws from ``SeedSequence(seed, spawn_key=(LASER_STREAM,))`` and three
+Streams: the plan draws from ``SeedSequence(seed, spawn_key=(LASER_STREAM,))`` (the half
+car's rear laser from ``REAR_LASER_STREAM``'s) and three
 children of it (noise, texture, dropouts), so it never touches the accelerometer and
 potentiometer stream (``default_rng(seed)``) and each of its own streams stays the same
 when another one's parameters change.
@@ -44,6 +45,8 @@ from plant_sim.laser import LaserSpec
 
 LASER_STREAM = zlib.crc32(b"plant_sim.laser")
 """Spawn key of the laser's random streams (a name's checksum: no other stream uses it)."""
+REAR_LASER_STREAM = zlib.crc32(b"plant_sim.laser.rear")
+"""Spawn key of the half car's rear laser (its front one draws from :data:`LASER_STREAM`)."""
 
 _FRACTION_TERMS = 1e-17
 """Where the product of :func:`dropout_fraction` stops: a factor closer to 1 than this."""
@@ -153,8 +156,8 @@ def _track_array(values: np.ndarray | None, name: str, n_samples: int) -> np.nda
 
 def laser_plan(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
                road_m: np.ndarray | None = None,
-               ground_mps: np.ndarray | None = None, trace_start_s: float = 0.0
-               ) -> LaserPlan:
+               ground_mps: np.ndarray | None = None, trace_start_s: float = 0.0,
+               stream: int = LASER_STREAM) -> LaserPlan:
     """The laser's measurement samples, noises, ground and dropouts of a run.
 
     Parameters
@@ -174,6 +177,9 @@ def laser_plan(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
     trace_start_s
         Where the trace begins in the run [s] (after its run-up and hold): the origin of
         ``spec.fail_at_s``.
+    stream
+        The spawn key of the plan's streams: :data:`LASER_STREAM` (the quarter car's laser,
+        the half car's front one) or another laser's (:data:`REAR_LASER_STREAM`).
 
     Raises
     ------
@@ -193,7 +199,7 @@ def laser_plan(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
     if np.any(speed < 0.0):
         raise ParameterError(f"laser plan: expected ground_mps >= 0, got {speed.min()!r}")
     noise_ss, texture_ss, dropout_ss = np.random.SeedSequence(
-        seed, spawn_key=(LASER_STREAM,)).spawn(3)
+        seed, spawn_key=(stream,)).spawn(3)
     edge = kerb_edges(spec, road_m=road, ground_mps=speed, dt_s=dt_s)
     failed = failed_samples(spec, n_samples=n_samples, dt_s=dt_s, trace_start_s=trace_start_s)
     dropped = random_dropouts(spec, n_samples=n_samples, dt_s=dt_s,

@@ -207,7 +207,6 @@ def test_porpoise_design_model_half_reports_the_design_it_computes(capsys, desig
 
 @pytest.mark.parametrize("extra, says", [
     (["--schedule", "100,200,300"], "--schedule: the half-car's design is not scheduled"),
-    (["--sensors", "acc,pot,laser"], "--sensors: the half-car's design takes acc,pot"),
 ])
 def test_porpoise_design_model_half_refuses_what_it_does_not_design(capsys, extra, says):
     from hil.cli import main

@@ -75,7 +75,8 @@ def _schedule(args: argparse.Namespace) -> int:
 
 
 def _half(args: argparse.Namespace) -> int:
-    """The half-car's MIMO design (docs/half-car.md): the two-sensor firmware, unscheduled."""
+    """The half-car's MIMO design (docs/half-car.md), unscheduled, with its lasers'
+    correction unless ``--sensors acc,pot``."""
     from firmware_model.half_design import HalfDesignInputs, design_half
     from hil.config.half_options import half_car
     from hil.config.run_config import design_inputs
@@ -84,15 +85,13 @@ def _half(args: argparse.Namespace) -> int:
     if args.schedule:
         raise ModelOptionError("--schedule: the half-car's design is not scheduled yet, got "
                                "--model half with --schedule")
-    if args.sensors != SensorSet.ACC_POT.value:
-        raise ModelOptionError(f"--sensors: the half-car's design takes acc,pot (its lasers "
-                               f"are still to come), got {args.sensors}")
     quarter = design_inputs(args)
     d = design_half(HalfDesignInputs(params=half_car(args), v_star_mps=quarter.v_star_mps,
                                      lqi=quarter.lqi, observer=quarter.observer))
     if args.cars is not None and args.cars < 0:
         raise ModelOptionError(f"--cars: expected 0 or more cars, got {args.cars}")
     rep = half_design_report(d, **({} if args.cars is None else {"cars": args.cars}),
-                             seed=args.seed or 0)
+                             seed=args.seed or 0,
+                             lasers=args.sensors == SensorSet.ACC_POT_LASER.value)
     emit(rep, as_json=args.json, text=half_design_text(rep))
     return 0

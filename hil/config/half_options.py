@@ -145,11 +145,17 @@ def half_run_report(r: HalfResult, *, wall_s: float) -> dict[str, Any]:
     if r.ctl is not None:
         import numpy as np
 
+        from firmware_model.tuning import SensorSet
         from hil.half.closed_loop import CtlLog
 
         forces = r.ctl[:, [CtlLog.FORCE_FRONT, CtlLog.FORCE_REAR]]
         report["max_force_n"] = [float(v) for v in np.abs(forces).max(axis=0)]
         report["saturated_samples"] = int((r.ctl[:, CtlLog.SATURATED] > 0.5).sum())
+        report["sensors"] = c.sensor_set.value
+        trusted = r.ctl[:, [CtlLog.TRUSTED_FRONT, CtlLog.TRUSTED_REAR]] > 0.5
+        report["laser_trusted_share"] = (
+            [float(v) for v in trusted.mean(axis=0)]
+            if c.sensor_set is SensorSet.ACC_POT_LASER else None)
     return report
 
 
@@ -172,4 +178,8 @@ def half_run_text(report: dict[str, Any]) -> str:
         fmax = report["max_force_n"]
         lines.append(f"  actuators: up to {fmax[0]:.0f}/{fmax[1]:.0f} N (front/rear), "
                      f"{report['saturated_samples']} samples saturated")
+        share = report["laser_trusted_share"]
+        lines.append("  sensors: accelerometer and potentiometer per axle" + (
+            "" if share is None else f", a laser at each axle (trusted {share[0]:.1%} / "
+            f"{share[1]:.1%} of the samples, front/rear)"))
     return "\n".join(lines)

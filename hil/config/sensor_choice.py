@@ -3,10 +3,10 @@
 The laser design is the shipped one: a command left without ``--sensors`` runs it
 (:func:`settle_sensors`), unless an option of the study's firmware alone says otherwise
 (``--calibration``, ``--schedule``, ``check --method tustin`` or ``--plot``, the in-process C
-receive path, a realtime run on the compiled wire loops, ``--model half``, whose lasers are
-still to come): then the study's design, which is
-always one option away (``--sensors acc,pot``). ``porpoise replay`` and ``play`` take the
-sensors of their log (its LaserHeight frames).
+receive path, a realtime run on the compiled wire loops): then the study's design, which is
+always one option away (``--sensors acc,pot``). The half car (``--model half``) runs its
+lasers whatever else is given (none of the study's firmware's options applies to it).
+``porpoise replay`` and ``play`` take the sensors of their log (its LaserHeight frames).
 
 Standard library and :mod:`firmware_model.tuning` only: read by every command line at start
 (:func:`hil.cli.main`), before any node decides what it imports.
@@ -66,8 +66,9 @@ def default_sensors(args: argparse.Namespace) -> SensorSet:
     """The sensor set of a command left without ``--sensors`` (module docstring)."""
     if getattr(args, FROM_LOG, False):
         return sensors_of_log(Path(args.log))
+    if getattr(args, "model", "quarter") == "half":
+        return SensorSet.ACC_POT_LASER  # no option of the study's firmware applies to it
     study = (any(getattr(args, o, None) for o in STUDY_ONLY)
-             or getattr(args, "model", "quarter") == "half"  # its lasers are still to come
              or getattr(args, "method", "zoh") != "zoh"
              or any(getattr(args, o, None) in C_IMPLS for o in IN_PROCESS_C)
              or realtime_on_compiled_loops(args))

@@ -15,10 +15,13 @@ potentiometer per axle (:mod:`plant_sim.sensors`: the accelerometer's filter, no
 counts, the potentiometer's mounting offset, noise and counts; unit normals drawn from a
 seed, ``(n, 4)``), and converted back to metres and m/s^2 as the quarter car's firmware does
 (its 1 g is the standard gravity, the car's is 9.81: the same 0.34 mg bias as the quarter
-car's).
+car's). With the lasers (:mod:`hil.half.lasers`), a laser at each axle reads the floor's
+ride height there and its float path (:mod:`firmware_model.half_laser_float`) corrects the
+estimate and drives each axle's integrator with its laser's readings.
 
 A run starts where the loop would hold the car at its starting airspeed (the set points'
-balance there, :func:`~firmware_model.half_reference.reference_balance`), bumpless: the
+balance there, :func:`~firmware_model.half_reference.reference_balance`; with the lasers,
+the set points raised by their ``ref_raise_m``), bumpless: the
 estimate is that state's deviation from the design point and the integrators give that
 balance's forces (:func:`bumpless_start`). It logs the open loop's columns
 (:class:`plant_sim.half_run.Log`, the accelerations with the actuators' forces) and the
@@ -34,9 +37,18 @@ import numpy as np
 
 from firmware_model.discretise import ActuatorSpec
 from firmware_model.half_design import HalfControllerDesign
+from firmware_model.half_laser_float import half_laser_sample, remember
 from firmware_model.half_loop import HalfRealisation
-from firmware_model.half_reference import reference_balance
-from plant_sim.half_dynamics import axle_readings, loads_at
+from firmware_model.half_reference import balance, reference_balance
+from hil.half.lasers import (
+    HalfLasers,
+    LaserSetup,
+    half_lasers,
+    no_half_lasers,
+    pre_measure,
+    sense_axles,
+)
+from plant_sim.half_dynamics import axle_readings, loads_at, ride_heights
 from plant_sim.half_params import CORNERS_PER_AXLE, HalfCarParams, HalfConstants
 from plant_sim.half_run import N_LOG, Log, log_row_with, step_sample
 from plant_sim.jit import jit
@@ -60,6 +72,8 @@ class CtlLog(IntEnum):
     SATURATED = 2  # 1: the command computed at this sample was saturated
     SPRING_FRONT = 3  # the suspensions' lengths [m]
     SPRING_REAR = 4
+    TRUSTED_FRONT = 5  # 1: the axle's laser is trusted at this sample (0 without lasers)
+    TRUSTED_REAR = 6
 
 
 N_CTL_LOG = len(CtlLog)
@@ -77,12 +91,15 @@ class BumplessStart:
 
 @dataclass(frozen=True)
 class HalfClosedRun:
-    """A closed-loop run's logs (:class:`~plant_sim.half_run.Log`, :class:`CtlLog`) and the
-    plank's impacts."""
+    """A closed-loop run's logs (:class:`~plant_sim.half_run.Log`, :class:`CtlLog`), the
+    plank's impacts and, with the lasers, what they delivered (``(n, 4)``: front count and
+    status, rear count and status, :data:`~hil.loop.laser_loop.NOT_DELIVERED` between
+    readings; ``None`` without)."""
 
     log: np.ndarray
     ctl: np.ndarray
     plank_impacts: int
+    lasers: np.ndarray | None = None
 
     @property
     def front_ride_m(self) -> np.ndarray:
@@ -109,6 +126,11 @@ class HalfClosedRun:
     def saturated(self) -> np.ndarray:
         """Samples whose command was saturated."""
         return self.ctl[:, CtlLog.SATURATED] > 0.5
+
+    @property
+    def trusted(self) -> np.ndarray:
+        """``(n, 2)`` bool: each axle's laser trusted, front and rear."""
+        return self.ctl[:, CtlLog.TRUSTED_FRONT:CtlLog.TRUSTED_REAR + 1] > 0.5
 
     @property
     def springs_m(self) -> np.ndarray:
@@ -157,12 +179,14 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
                        dt: float, c: HalfConstants, obs: np.ndarray, gains: np.ndarray,
                        ts_ce: np.ndarray, u_star: np.ndarray, y_star: np.ndarray,
                        limit: float, ref: np.ndarray, sensed: bool, s: SensorConstants,
-                       noise: np.ndarray, log: np.ndarray, ctl: np.ndarray) -> int:
+                       noise: np.ndarray, lz: HalfLasers, log: np.ndarray, ctl: np.ndarray
+                       ) -> int:
     """Integrate ``log.shape[0]`` samples from ``x0`` (the estimate ``xh0``, integrators
     ``eta0``, forces ``u0`` acting) in closed loop (module docstring), the measurements
-    exact or ``sensed`` (``noise``: unit normals, ``(n, 4)``); ``obs`` is the observer's
-    ``[phi g_act g_meas g_y]`` (8 x 16) on ``[x^, u_act - u*, u_meas - u*, y~]``, ``gains``
-    ``[K_S K_I]`` (2 x 10) on ``[x^, eta]``; returns the plank's impacts."""
+    exact or ``sensed`` (``noise``: unit normals, ``(n, 4)``), with the lasers ``lz`` when
+    they are on; ``obs`` is the observer's ``[phi g_act g_meas g_y]`` (8 x 16) on ``[x^,
+    u_act - u*, u_meas - u*, y~]``, ``gains`` ``[K_S K_I]`` (2 x 10) on ``[x^, eta]``;
+    returns the plank's impacts."""
     x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5], x0[6], x0[7])
     z = np.zeros(16)  # the observer's inputs: x^ (0-7), u_act~, u_meas~, y~ (8-15)
     w = np.zeros(10)  # the gains' inputs: x^ (0-7), eta (8-9)
@@ -172,6 +196,10 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
     stalled, impacts = False, 0
     first = axle_readings(x, u0[0], u0[1], loads_at(x, v_half[0], False, c), c)
     acc_filter = np.array([first[0] + c.g, first[1] + c.g])
+    set_point, eta_step, trusted = np.zeros(2), np.zeros(2), np.zeros(2)
+    if lz.on:
+        z_f0, z_r0, _, _ = ride_heights(x, c)
+        pre_measure(lz, z_f0, z_r0)
     for k in range(log.shape[0]):
         j = 2 * k
         loads = loads_at(x, v_half[j], stalled, c)  # one evaluation for the sensors and log
@@ -189,6 +217,9 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
         ctl[k, 0], ctl[k, 1] = u_act[0], u_act[1]
         ctl[k, 2] = 1.0 if saturated else 0.0
         ctl[k, 3], ctl[k, 4] = readings[2], readings[3]
+        if lz.on:
+            remember(lz.front_state, 0, k, z, lz.ctrl)
+            remember(lz.rear_state, 1, k, z, lz.ctrl)
         for i in range(2):  # no temporaries in the loop
             z[8 + i] = u_act[i] - u_star[i]
             z[10 + i] = u_meas[i] - u_star[i]
@@ -196,12 +227,21 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
             z[12 + i] = y[i]
         nxt[:] = 0.0
         _mv(obs, z, nxt)
-        if not saturated:  # eta' = Ce x^ - r~, r~ the set points' deviation from the design's
+        if lz.on:
+            z_f, z_r, _, _ = ride_heights(x, c)
+            at_f, at_r = sense_axles(lz, z_f, z_r, k)
+            set_point[0], set_point[1] = ref[k, 0], ref[k, 1]
+            half_laser_sample(lz.front_state, lz.rear_state, at_f, at_r, k, z, nxt, set_point,
+                              eta_step, trusted, lz.ctrl)
+            ctl[k, 5], ctl[k, 6] = trusted[0], trusted[1]
+        else:  # eta' = Ce x^ - r~, r~ the set points' deviation from the design's
             for i in range(2):
                 acc = -dt * ref[k, i]
                 for m in range(8):
                     acc += ts_ce[i, m] * z[m]
-                w[8 + i] += acc
+                eta_step[i] = acc
+        if not saturated:
+            w[8], w[9] = w[8] + eta_step[0], w[9] + eta_step[1]
         for m in range(8):
             z[m] = nxt[m]
             w[m] = nxt[m]
@@ -213,9 +253,17 @@ def closed_loop_cycles(x0: np.ndarray, xh0: np.ndarray, eta0: np.ndarray, u0: np
     return impacts
 
 
-def bumpless_start(design: HalfControllerDesign, v0_mps: float) -> BumplessStart:
-    """Where the loop would hold the nominal car at ``v0_mps`` (module docstring)."""
-    b = reference_balance(design.inputs.params, v0_mps)
+def bumpless_start(design: HalfControllerDesign, v0_mps: float, *,
+                   raise_m: float = 0.0) -> BumplessStart:
+    """Where the loop would hold the nominal car at ``v0_mps`` (module docstring), its set
+    points raised by ``raise_m`` (the lasers' :attr:`~firmware_model.tuning.LaserTuning.
+    ref_raise_m`; then at the table's set points, as the loop interpolates them)."""
+    params = design.inputs.params
+    if raise_m:
+        rides = design.set_points_at(v0_mps) + raise_m
+        b = balance(params, v0_mps, rides_m=rides, springs_m=np.zeros(2))
+    else:
+        b = reference_balance(params, v0_mps)
     op = design.op
     xh0 = b.x - op.x_star
     eta0 = np.linalg.solve(design.K_I, b.u_n - op.u_star_n - design.K_S @ xh0)
@@ -226,20 +274,27 @@ def run_half_closed_loop(design: HalfControllerDesign, r: HalfRealisation, *,
                          airspeed_half: np.ndarray, road_front_half: np.ndarray,
                          road_rear_half: np.ndarray, car: HalfCarParams | None = None,
                          start: BumplessStart | None = None,
-                         sensors: SensorSuite | None = None, seed: int = 0) -> HalfClosedRun:
+                         sensors: SensorSuite | None = None, seed: int = 0,
+                         lasers: LaserSetup | None = None) -> HalfClosedRun:
     """``(len(airspeed_half) - 1) / 2`` samples in closed loop (the airspeed and road
     heights at every half step, as :func:`~plant_sim.half_run.run_open_loop` takes them),
     the design's set points (its :func:`~firmware_model.half_reference.reference_table`)
     at each sample's airspeed; on ``car`` (default: the design's own), from ``start`` (default:
     :func:`bumpless_start` at the first airspeed); the measurements exact, or read by
-    ``sensors`` with noise drawn from ``seed``."""
+    ``sensors`` with noise drawn from ``seed``; with the ``lasers`` (a laser at each axle,
+    :mod:`hil.half.lasers`) when given, their noise drawn from ``seed`` too."""
     n = (airspeed_half.size - 1) // 2
     log, ctl = np.zeros((n, N_LOG)), np.zeros((n, N_CTL_LOG))
     params = design.inputs.params
     c = (car or params).constants()
     op = design.op
-    s = start or bumpless_start(design, float(airspeed_half[0]))
+    raise_m = 0.0 if lasers is None else lasers.tuning.ref_raise_m
+    s = start or bumpless_start(design, float(airspeed_half[0]), raise_m=raise_m)
     ref = design.set_points_at(airspeed_half[0:2 * n:2]) - op.ride_star_m
+    lz = no_half_lasers() if lasers is None else half_lasers(
+        design, lasers, phi=r.phi, ts=r.ts, n_samples=n, seed=seed,
+        road_front_m=road_front_half[0:2 * n:2], road_rear_m=road_rear_half[0:2 * n:2],
+        xh0=s.xh0)
     obs = np.ascontiguousarray(np.hstack([r.phi, r.g_act, r.g_meas, r.g_y]))
     gains = np.ascontiguousarray(np.hstack([r.k_s, r.k_i]))
     impacts = closed_loop_cycles(s.x0, s.xh0, s.eta0, s.u0, airspeed_half, road_front_half,
@@ -247,5 +302,7 @@ def run_half_closed_loop(design: HalfControllerDesign, r: HalfRealisation, *,
                                  np.ascontiguousarray(r.ts_ce), op.u_star_n, op.y_star,
                                  AXLE_FORCE_LIMIT_N, ref, sensors is not None,
                                  (sensors or SensorSuite()).constants(dt_s=r.ts),
-                                 np.random.default_rng(seed).standard_normal((n, 4)), log, ctl)
-    return HalfClosedRun(log=log, ctl=ctl, plank_impacts=int(impacts))
+                                 np.random.default_rng(seed).standard_normal((n, 4)), lz,
+                                 log, ctl)
+    return HalfClosedRun(log=log, ctl=ctl, plank_impacts=int(impacts),
+                         lasers=lz.delivered() if lz.on else None)

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from firmware_model.tuning import SensorSet
 from hil.plots import FIA_ACCEL_GUIDELINE_G, drawn_samples, plt, save_figure
 from plant_sim.half_run import Log
 
@@ -40,7 +41,9 @@ def plot_half_run(r: HalfResult, path: Path) -> Path:
     axes[2].set_ylabel("pitch [mrad] (nose down +)")
     axes[3].set_ylabel("airspeed [km/h]")
     axes[3].set_xlabel("time [s] (grey: run-up and hold before the trace)")
-    loop = "closed loop (float MIMO design)" if r.config.closed_loop else "open loop"
+    lasers = (", a laser at each axle" if r.config.sensor_set is SensorSet.ACC_POT_LASER
+              else "")
+    loop = f"closed loop (float MIMO design{lasers})" if r.config.closed_loop else "open loop"
     fig.suptitle(f"half-car, {loop}: {r.config.profile.description}")
     return save_figure(fig, path)
 

@@ -9,7 +9,9 @@ highest speed that has one, reported), holds it, then follows the trace. In clos
 float MIMO design runs in the loop (:mod:`hil.half.closed_loop`), designed on the car at sea
 level (the firmware's design) and started bumpless where it would hold the car at the
 starting airspeed; it reads the config's sensors (the quarter car's, one accelerometer and
-one potentiometer per axle: noise, counts, the seed), as the quarter car's loop does.
+one potentiometer per axle: noise, counts, the seed), as the quarter car's loop does, and
+with the laser sensor set (the shipped default, as the quarter car's) a ride-height laser at
+each axle (:mod:`hil.half.lasers`).
 """
 
 from __future__ import annotations
@@ -75,12 +77,14 @@ def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
     nominal = car or HalfCarParams()
     env = config.environment
     car = nominal.with_air_density(env.atmosphere.density(nominal.floor.rho))
-    inputs = half_inputs(env, speed_samples(config), dt_s=0.5 * config.dt_s,
+    ground = speed_samples(config)
+    inputs = half_inputs(env, ground, dt_s=0.5 * config.dt_s,
                          trace_start_s=config.pre_roll_s, wheelbase_m=car.wheelbase_m)
     n = config.n_steps
     ctl = None
     if config.closed_loop:
-        log, ctl, impacts = _closed(config, design or _design(config, nominal), car, inputs)
+        log, ctl, impacts = _closed(config, design or _design(config, nominal), car, inputs,
+                                    ground)
         v_used = float(inputs.airspeed_mps[0])
     else:
         x0, v_used = equilibrium_branch(float(inputs.airspeed_mps[0]), car)
@@ -105,14 +109,23 @@ def _design(config: SimConfig, nominal: HalfCarParams) -> HalfControllerDesign:
 
 
 def _closed(config: SimConfig, design: HalfControllerDesign, car: HalfCarParams,
-            inputs: HalfInputs) -> tuple[np.ndarray, np.ndarray, int]:
-    """The closed-loop run: ``design`` on ``car`` (module docstring)."""
+            inputs: HalfInputs, ground_half_mps: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, int]:
+    """The closed-loop run: ``design`` on ``car`` (module docstring), with a laser at each
+    axle (the config's :attr:`~hil.loop.sim_config.SimConfig.laser` both, its laser
+    tuning) when its sensor set has the laser."""
     from firmware_model.half_loop import half_realise
+    from firmware_model.tuning import SensorSet
     from hil.half.closed_loop import run_half_closed_loop
+    from hil.half.lasers import LaserSetup
 
+    lasers = None
+    if config.sensor_set is SensorSet.ACC_POT_LASER:
+        lasers = LaserSetup(specs=(config.laser, config.laser), ground_half_mps=ground_half_mps,
+                            tuning=config.laser_tuning, trace_start_s=config.pre_roll_s)
     run = run_half_closed_loop(design, half_realise(design, ts=config.dt_s),
                                airspeed_half=inputs.airspeed_mps,
                                road_front_half=inputs.road_front_m,
                                road_rear_half=inputs.road_rear_m, car=car,
-                               sensors=config.sensors, seed=config.seed)
+                               sensors=config.sensors, seed=config.seed, lasers=lasers)
     return run.log, run.ctl, run.plank_impacts

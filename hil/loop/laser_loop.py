@@ -19,7 +19,7 @@ from firmware_model.laser_float import LaserController, LaserState, laser_init, 
 from plant_sim.jit import jit_inline
 from plant_sim.laser import LaserConstants, LaserSpec, laser_reading
 from plant_sim.laser_delay import LaserDelay, laser_delay_init, laser_delay_step
-from plant_sim.laser_plan import laser_plan
+from plant_sim.laser_plan import LASER_STREAM, laser_plan
 
 NOT_DELIVERED = -1
 """Count and status of :attr:`LaserLoop.log` at a sample that delivered no reading."""
@@ -45,12 +45,14 @@ class LaserLoop(NamedTuple):
 
 def laser_loop(spec: LaserSpec, *, n_samples: int, dt_s: float, seed: int,
                road_m: np.ndarray, ground_mps: np.ndarray, ctrl: LaserController,
-               fixed: LaserFixed | None = None, trace_start_s: float = 0.0) -> LaserLoop:
+               fixed: LaserFixed | None = None, trace_start_s: float = 0.0,
+               stream: int = LASER_STREAM) -> LaserLoop:
     """The laser of a run of ``n_samples`` (road height and ground speed per sample; the
-    trace, where a failure's time counts from, begins at ``trace_start_s``): the float
-    laser path ``ctrl`` and, for the firmware, its integer twin ``fixed``."""
+    trace, where a failure's time counts from, begins at ``trace_start_s``; its random
+    streams spawned with ``stream``): the float laser path ``ctrl`` and, for the firmware,
+    its integer twin ``fixed``."""
     plan = laser_plan(spec, n_samples=n_samples, dt_s=dt_s, seed=seed, road_m=road_m,
-                      ground_mps=ground_mps, trace_start_s=trace_start_s)
+                      ground_mps=ground_mps, trace_start_s=trace_start_s, stream=stream)
     return LaserLoop(
         on=True, measure=plan.measure, unit_noise=plan.unit_noise,
         unit_texture=plan.unit_texture, ground_m=np.ascontiguousarray(plan.ground_m),

@@ -18,6 +18,7 @@ from firmware_model.half_laser import (
     design_half_laser,
     force_bias_m,
     half_lifted_error,
+    single_laser_error,
 )
 from firmware_model.half_linearise import MEASURED
 from firmware_model.half_loop import half_discrete_closed_loop, half_realise
@@ -34,9 +35,10 @@ def _rows(m: np.ndarray) -> list[list[float]]:
 
 
 def half_design_report(d: HalfControllerDesign, *, cars: int = ROBUST_CARS,
-                       seed: int = 0) -> dict[str, Any]:
+                       seed: int = 0, lasers: bool = True) -> dict[str, Any]:
     """Everything ``porpoise design --model half --json`` prints (``cars`` perturbed cars
-    of :mod:`firmware_model.half_robust`, none: not checked)."""
+    of :mod:`firmware_model.half_robust`, none: not checked; the lasers' correction unless
+    ``lasers`` is false: ``--sensors acc,pot``)."""
     op = d.op
     r = half_realise(d)
     speeds, rides = d.set_point_speeds_mps, d.set_points_m
@@ -59,7 +61,7 @@ def half_design_report(d: HalfControllerDesign, *, cars: int = ROBUST_CARS,
                        "speed_kmh": [float(v) * 3.6 for v in speeds],
                        "front_mm": [float(v) * 1e3 for v in rides[:, 0]],
                        "rear_mm": [float(v) * 1e3 for v in rides[:, 1]]},
-        "lasers": half_laser_report(d, phi=r.phi, ts=r.ts),
+        "lasers": half_laser_report(d, phi=r.phi, ts=r.ts) if lasers else None,
         "robustness": robustness_summary(d, n=cars, seed=seed) if cars else None,
     }
 
@@ -86,6 +88,10 @@ def half_laser_report(d: HalfControllerDesign, *, phi: np.ndarray, ts: float) ->
                                              "without": _mm(alone)},
             "lifted_error_spectral_radius": {
                 "with_lasers": spectral_radius(half_lifted_error(gain, phi=phi, ce=ce)),
+                "front_laser_alone": spectral_radius(
+                    single_laser_error(gain, phi=phi, ce=ce, axle=0)),
+                "rear_laser_alone": spectral_radius(
+                    single_laser_error(gain, phi=phi, ce=ce, axle=1)),
                 "without": spectral_radius(np.linalg.matrix_power(phi, n))},
             "bias_force_n": BIAS_FORCE_N,
             "bias_mm": {axle: {"with_lasers": _mm(b[0]), "without": _mm(b[1])}
@@ -121,18 +127,22 @@ def half_design_text(rep: dict[str, Any]) -> str:
         _robust_text(rep["robustness"])])
 
 
-def _laser_text(las: dict[str, Any]) -> str:
+def _laser_text(las: dict[str, Any] | None) -> str:
+    if las is None:
+        return "lasers: none (--sensors acc,pot)"
     std, rad = las["height_std_before_reading_mm"], las["lifted_error_spectral_radius"]
     front = las["bias_mm"]["front"]
     return (f"lasers at both axles ({las['rate_hz']:g} Hz, {las['latency_samples']} samples "
-            f"late, sigma {las['sigma_m'] * 1e3:.2f} mm; designed, not in the closed loop "
-            f"yet): ride heights known to {std['with_lasers'][0]:.3f}/"
+            f"late, sigma {las['sigma_m'] * 1e3:.2f} mm): ride heights known to "
+            f"{std['with_lasers'][0]:.3f}/"
             f"{std['with_lasers'][1]:.3f} mm before a reading (the four sensors alone "
             f"{std['without'][0]:.3f}/{std['without'][1]:.3f}); a constant "
             f"{las['bias_force_n']:g} N at the front axle biases them "
             f"{front['with_lasers'][0]:+.3f}/{front['with_lasers'][1]:+.3f} mm (alone "
             f"{front['without'][0]:+.3f}/{front['without'][1]:+.3f}); the error's radius over "
-            f"a period {rad['with_lasers']:.4f} (alone {rad['without']:.4f})")
+            f"a period {rad['with_lasers']:.4f}, the front laser alone "
+            f"{rad['front_laser_alone']:.4f}, the rear alone {rad['rear_laser_alone']:.4f} "
+            f"(the four sensors alone {rad['without']:.4f})")
 
 
 def _robust_text(rob: dict[str, Any] | None) -> str:
