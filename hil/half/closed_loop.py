@@ -35,7 +35,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from firmware_model.discretise import ActuatorSpec
+from firmware_model.half_counts import AXLE_ACTUATOR
 from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_laser_float import half_laser_sample, remember
 from firmware_model.half_loop import HalfRealisation
@@ -49,7 +49,7 @@ from hil.half.lasers import (
     sense_axles,
 )
 from plant_sim.half_dynamics import axle_readings, loads_at, ride_heights
-from plant_sim.half_params import CORNERS_PER_AXLE, HalfCarParams, HalfConstants
+from plant_sim.half_params import HalfCarParams, HalfConstants
 from plant_sim.half_run import N_LOG, Log, log_row_with, step_sample
 from plant_sim.jit import jit
 from plant_sim.sensors import (
@@ -60,8 +60,9 @@ from plant_sim.sensors import (
     potentiometer_counts,
 )
 
-AXLE_FORCE_LIMIT_N = CORNERS_PER_AXLE * ActuatorSpec().force_limit_n
-"""An axle's two corners' actuators: twice the quarter car's limit."""
+AXLE_FORCE_LIMIT_N = AXLE_ACTUATOR.force_limit_n
+"""An axle's two corners' actuators: twice the quarter car's limit
+(:data:`firmware_model.half_counts.AXLE_ACTUATOR`)."""
 
 
 class CtlLog(IntEnum):

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from firmware_model.half_counts import half_fixed_point_report
 from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_laser import (
     alone_height_std_m,
@@ -62,6 +63,7 @@ def half_design_report(d: HalfControllerDesign, *, cars: int = ROBUST_CARS,
                        "front_mm": [float(v) * 1e3 for v in rides[:, 0]],
                        "rear_mm": [float(v) * 1e3 for v in rides[:, 1]]},
         "lasers": half_laser_report(d, phi=r.phi, ts=r.ts) if lasers else None,
+        "fixed_point": half_fixed_point_report(d, r),
         "robustness": robustness_summary(d, n=cars, seed=seed) if cars else None,
     }
 
@@ -124,7 +126,17 @@ def half_design_text(rep: dict[str, Any]) -> str:
         f"K_S: {rep['K_S']}", f"K_I: {rep['K_I']}", f"ranks: {rep['ranks']}",
         "set points (front/rear, clear of the stops by "
         f"{pts['clearance_mm']:g} mm): " + ", ".join(raised), _laser_text(rep["lasers"]),
-        _robust_text(rep["robustness"])])
+        _fixed_text(rep["fixed_point"]), _robust_text(rep["robustness"])])
+
+
+def _fixed_text(fp: dict[str, Any]) -> str:
+    rad = fp["closed_loop_spectral_radius"]
+    err = max(fp["coefficient_rel_error"].values())
+    return (f"fixed point (the four sensors' path; {fp['dims']['states']} states in int32, "
+            f"their fractional bits {fp['state_frac_bits']}, integrators' top words "
+            f"{fp['eta_frac_bits']}): the loop closed with the integers' coefficients has "
+            f"spectral radius {rad['quantised']:.9f} (floats {rad['float']:.9f}); largest "
+            f"coefficient rounding {err:.1e} of its table's largest entry")
 
 
 def _laser_text(las: dict[str, Any] | None) -> str:
