@@ -195,8 +195,7 @@ def test_the_closed_loop_reads_the_quarter_cars_sensors_at_each_axle(noise_scale
     assert not np.array_equal(r.log, other.log)
 
 
-QUARTER_ONLY = ("cosim", "hil", "ecu", "plant", "check", "calibrate", "campaign", "report",
-                "bench")
+QUARTER_ONLY = ("cosim", "hil", "ecu", "plant", "check", "calibrate", "report", "bench")
 """The issue's commands that do not run the half car yet."""
 
 

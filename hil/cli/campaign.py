@@ -12,7 +12,7 @@ from firmware_model.tuning import IntegralSource
 from hil.cli.options import add_executor, add_sensors
 from hil.cli.output import add_json, emit, progress
 from hil.config.defaults import DEFAULT_HOLD_S, DEFAULT_SCENARIO
-from hil.config.half_options import add_quarter_model
+from hil.config.half_options import ModelOptionError, add_model, is_half
 
 if TYPE_CHECKING:
     from hil.cli.options import Subparsers
@@ -56,12 +56,55 @@ def add_subparser(subparsers: Subparsers) -> None:
     p.add_argument("--retry-failed", action="store_true", help="rerun failed samples")
     p.add_argument("--no-plots", action="store_true")
     add_executor(p)
-    add_quarter_model(p)
+    add_model(p)  # half: its float design with its lasers on perturbed cars (hil/half/campaign.py)
     add_json(p)
     p.set_defaults(func=_run)
 
 
+QUARTER_ONLY = (("vary", None), ("laser_integral", IntegralSource.LASER.value),
+                ("ref_raise", 0.0), ("laser_fail_at", None), ("workers", None),
+                ("force", False), ("retry_failed", False), ("executor", "local"))
+"""The options of the quarter car's campaign (its firmware, resumable, distributed) and
+their defaults: given to ``--model half`` otherwise, they are refused."""
+
+
+def _half(args: argparse.Namespace) -> int:
+    """``--model half``: :func:`hil.half.campaign.run_half_campaign` (docs/half-car.md)."""
+    import json
+
+    from firmware_model.tuning import SensorSet
+    from hil.campaign.spec import DEFAULT_LASER_VARY, parse_laser_vary
+    from hil.config.half_options import half_car
+    from hil.half.campaign import HalfCampaignSpec, campaign_text, run_half_campaign
+    from hil.progress import ProgressBar
+
+    given = [f"--{name.replace('_', '-')}" for name, default in QUARTER_ONLY
+             if getattr(args, name) != default]
+    if given:
+        raise ModelOptionError(f"{', '.join(given)}: the quarter car's campaign only (the "
+                               f"half car's runs its float design, in this process, not "
+                               f"resumable), got --model half")
+    spec = HalfCampaignSpec(
+        samples=args.samples, scenarios=tuple(args.scenario or [DEFAULT_SCENARIO]),
+        seed=args.seed, hold_s=args.hold, duration_s=args.duration,
+        noise_scale=args.noise_scale, sensor_set=SensorSet(args.sensors),
+        laser_vary=parse_laser_vary(args.vary_laser) if args.vary_laser
+        else dict(DEFAULT_LASER_VARY))
+    bar = ProgressBar("campaign --model half", args.samples)
+    rep = run_half_campaign(spec, nominal=half_car(args),
+                            progress=lambda done, total: bar.update(done, total=total))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "half-campaign.json").write_text(json.dumps(rep, indent=1) + "\n")
+    rep["report_file"] = str(out / "half-campaign.json")
+    emit({k: v for k, v in rep.items() if k != "records"}, as_json=args.json,
+         text=campaign_text(rep))
+    return 0
+
+
 def _run(args: argparse.Namespace) -> int:
+    if is_half(args):
+        return _half(args)
     from hil.campaign.executors import parse_executor
     from hil.campaign.runner import run_campaign, spec_from_options, write_outputs
     from hil.campaign.summary import campaign_summary_text

@@ -56,7 +56,7 @@ def add_model(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("model (docs/half-car.md)")
     g.add_argument("--model", choices=MODELS, default=MODELS[0],
                    help="quarter: the study's quarter car (default); half: the half-car in "
-                   "heave and pitch (open loop; `design` gives its MIMO design)")
+                   "heave and pitch, its float MIMO design and lasers (docs/half-car.md)")
     g.add_argument("--ride-height-offset", type=_offsets, default=None,
                    metavar="FRONT_MM,REAR_MM",
                    help="half only: static ride-height offsets at the axles [mm]; default 0,0")
@@ -65,7 +65,7 @@ def add_model(parser: argparse.ArgumentParser) -> None:
                    "330000,330000 (twice the study's corner)")
 
 
-HALF_COMMANDS = ("sim", "design", "onset")
+HALF_COMMANDS = ("sim", "design", "onset", "campaign")
 """The commands that run the half car so far."""
 
 

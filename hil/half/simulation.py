@@ -31,6 +31,7 @@ from plant_sim.half_run import N_LOG, run_open_loop
 
 if TYPE_CHECKING:
     from firmware_model.half_design import HalfControllerDesign
+    from plant_sim.laser import LaserSpec
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,8 @@ class HalfResult:
 
 def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
                   window_s: float | None = None,
-                  design: HalfControllerDesign | None = None) -> HalfResult:
+                  design: HalfControllerDesign | None = None,
+                  lasers: tuple[LaserSpec, LaserSpec] | None = None) -> HalfResult:
     """Run ``config`` open loop on the half-car ``car`` (default: :class:`HalfCarParams`).
 
     Parameters
@@ -64,6 +66,9 @@ def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
     design : HalfControllerDesign, optional
         Closed loop: the design to run (default: designed here from ``car`` and the
         config's design inputs).
+    lasers : tuple of LaserSpec, optional
+        Closed loop with the laser sensor set: the front and the rear laser (default: the
+        config's :attr:`~hil.loop.sim_config.SimConfig.laser` at both axles).
 
     Raises
     ------
@@ -84,7 +89,7 @@ def simulate_half(config: SimConfig, car: HalfCarParams | None = None, *,
     ctl = None
     if config.closed_loop:
         log, ctl, impacts = _closed(config, design or _design(config, nominal), car, inputs,
-                                    ground)
+                                    ground, lasers or (config.laser, config.laser))
         v_used = float(inputs.airspeed_mps[0])
     else:
         x0, v_used = equilibrium_branch(float(inputs.airspeed_mps[0]), car)
@@ -109,23 +114,23 @@ def _design(config: SimConfig, nominal: HalfCarParams) -> HalfControllerDesign:
 
 
 def _closed(config: SimConfig, design: HalfControllerDesign, car: HalfCarParams,
-            inputs: HalfInputs, ground_half_mps: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray, int]:
-    """The closed-loop run: ``design`` on ``car`` (module docstring), with a laser at each
-    axle (the config's :attr:`~hil.loop.sim_config.SimConfig.laser` both, its laser
-    tuning) when its sensor set has the laser."""
+            inputs: HalfInputs, ground_half_mps: np.ndarray,
+            lasers: tuple[LaserSpec, LaserSpec]) -> tuple[np.ndarray, np.ndarray, int]:
+    """The closed-loop run: ``design`` on ``car`` (module docstring), with ``lasers`` at
+    the front and rear axle (the config's laser tuning) when its sensor set has the
+    laser."""
     from firmware_model.half_loop import half_realise
     from firmware_model.tuning import SensorSet
     from hil.half.closed_loop import run_half_closed_loop
     from hil.half.lasers import LaserSetup
 
-    lasers = None
+    setup = None
     if config.sensor_set is SensorSet.ACC_POT_LASER:
-        lasers = LaserSetup(specs=(config.laser, config.laser), ground_half_mps=ground_half_mps,
-                            tuning=config.laser_tuning, trace_start_s=config.pre_roll_s)
+        setup = LaserSetup(specs=lasers, ground_half_mps=ground_half_mps,
+                           tuning=config.laser_tuning, trace_start_s=config.pre_roll_s)
     run = run_half_closed_loop(design, half_realise(design, ts=config.dt_s),
                                airspeed_half=inputs.airspeed_mps,
                                road_front_half=inputs.road_front_m,
                                road_rear_half=inputs.road_rear_m, car=car,
-                               sensors=config.sensors, seed=config.seed, lasers=lasers)
+                               sensors=config.sensors, seed=config.seed, lasers=setup)
     return run.log, run.ctl, run.plank_impacts
