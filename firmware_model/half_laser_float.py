@@ -38,7 +38,13 @@ import numpy as np
 
 from firmware_model.half_design import HalfControllerDesign
 from firmware_model.half_laser import HalfLaserGain, design_half_laser
-from firmware_model.laser_float import RING_MASK, LaserState, laser_health, laser_screen
+from firmware_model.laser_float import (
+    RING_MASK,
+    LaserState,
+    laser_health,
+    laser_screen,
+    trust_settings,
+)
 from firmware_model.tuning import IntegralSource, LaserTuning
 from plant_sim.jit import jit_inline
 from plant_sim.laser import LaserSpec
@@ -97,11 +103,7 @@ def half_laser_controller(gain: HalfLaserGain, *, design: HalfControllerDesign,
         ts_laser=gain.period_samples * ts, ts=ts, raise_m=tuning.ref_raise_m,
         degraded_raise_m=tuning.degraded_raise_m,
         from_laser=tuning.integral is IntegralSource.LASER,
-        timeout=tuning.timeout_readings * gain.period_samples,
-        recover=tuning.recover_readings, disagree_m=tuning.disagree_m,
-        stuck=tuning.stuck_readings,
-        rate_base_m=tuning.rate_sigmas * float(np.sqrt(2.0)) * sigma_m,
-        rate_per_m=tuning.rate_mps * ts,
+        **trust_settings(tuning, period=gain.period_samples, ts=ts, sigma_m=sigma_m),
     )
 
 

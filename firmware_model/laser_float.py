@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 from enum import IntEnum
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -128,12 +128,19 @@ def laser_controller(gain: LaserGain, *, ce: np.ndarray, lsb_m: float, standoff_
         ts_laser=gain.period_samples * ts,
         raise_m=tuning.ref_raise_m, eta_bias_degraded=-ts * tuning.degraded_raise_m,
         from_laser=tuning.integral is IntegralSource.LASER,
-        timeout=tuning.timeout_readings * gain.period_samples,
-        recover=tuning.recover_readings, disagree_m=tuning.disagree_m,
-        stuck=tuning.stuck_readings,
-        rate_base_m=tuning.rate_sigmas * float(np.sqrt(2.0)) * sigma_m,
-        rate_per_m=tuning.rate_mps * ts,
+        **trust_settings(tuning, period=gain.period_samples, ts=ts, sigma_m=sigma_m),
     )
+
+
+def trust_settings(tuning: LaserTuning, *, period: int, ts: float, sigma_m: float
+                   ) -> dict[str, Any]:
+    """The screen's and the trust rule's constants of a laser path (the quarter car's and
+    each of the half car's): ``timeout`` and the rate bound in samples, the rest as tuned;
+    the rate bound's noise margin ``rate_sigmas sqrt(2) sigma_m``."""
+    return {"timeout": tuning.timeout_readings * period, "recover": tuning.recover_readings,
+            "disagree_m": tuning.disagree_m, "stuck": tuning.stuck_readings,
+            "rate_base_m": tuning.rate_sigmas * float(np.sqrt(2.0)) * sigma_m,
+            "rate_per_m": tuning.rate_mps * ts}
 
 
 def no_laser() -> LaserController:
