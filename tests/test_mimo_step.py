@@ -84,3 +84,20 @@ def test_the_half_cars_first_commands_after_its_warm_up_are_passive():
         assert np.all(out[:200] == 0)
         assert np.all(np.abs(out[200]) <= 1), out[200]
         assert np.any(st.eta != 0)
+
+
+def test_no_overflow_on_python_ints_for_any_input_sequence():
+    """The half car's tables on Python ints (``tests/pure/test_mimo_on_python_ints.py``):
+    every intermediate within its word, no store saturated."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    p = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider",
+                        "tests/pure/test_mimo_on_python_ints.py"], cwd=root, env=env,
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
+    assert " passed" in p.stdout and "failed" not in p.stdout
