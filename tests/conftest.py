@@ -8,7 +8,8 @@ from hypothesis import settings
 settings.register_profile("porpoise", deadline=None)
 settings.load_profile("porpoise")
 
-# tests/pure runs only through tests/test_controller.py, in a subprocess with numba disabled
+# tests/pure runs only through tests/test_controller.py and tests/test_mimo_step.py, in a
+# subprocess with numba disabled
 collect_ignore = [] if os.environ.get("NUMBA_DISABLE_JIT") == "1" else ["pure"]
 
 
