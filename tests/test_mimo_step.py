@@ -101,3 +101,49 @@ def test_no_overflow_on_python_ints_for_any_input_sequence():
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
     assert " passed" in p.stdout and "failed" not in p.stdout
+
+
+PURE_HALF = """
+import json, sys
+import numpy as np
+from firmware_model.half_counts import half_fixed_point
+from firmware_model.half_design import design_half
+from firmware_model.half_loop import half_realise
+from firmware_model.mimo_step import mimo_init, mimo_run, mimo_tables
+d = design_half()
+k = mimo_tables(half_fixed_point(d, half_realise(d)).fields, warmup=200, delay=1)
+y, ref = (np.array(a, dtype=np.int64) for a in json.loads(sys.stdin.read()))
+st = mimo_init(k)
+out = np.zeros((y.shape[0], 2), np.int64)
+mimo_run(st, y, ref, k, out)
+print(json.dumps({"out": out.tolist(), "s": st.s.tolist(), "eta": st.eta.tolist(),
+                  "diag": st.diag.tolist()}))
+"""
+
+
+def test_on_the_half_cars_tables_the_compiled_step_is_the_pure_python_step():
+    """The same source compiled and as plain Python (``NUMBA_DISABLE_JIT``), the half car's
+    tables, a random walk of counts and set points: every command and the final state equal."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    d = design_half()
+    k = mimo_tables(half_fixed_point(d, half_realise(d)).fields, warmup=200, delay=1)
+    rng = np.random.default_rng(8)
+    n = 3000
+    mid, half = (k.y_lo + k.y_hi) // 2, (k.y_hi - k.y_lo) // 2
+    y = np.clip(mid + np.cumsum(rng.normal(0, 0.01, (n, 4)) * half, axis=0).astype(I64),
+                k.y_lo - 5, k.y_hi + 5).astype(I64)
+    ref = np.cumsum(rng.integers(-20, 21, (n, 2)), axis=0).astype(I64)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    p = subprocess.run([sys.executable, "-c", PURE_HALF], input=json.dumps(
+        [y.tolist(), ref.tolist()]), env=env, capture_output=True, text=True, check=True)
+    pure = json.loads(p.stdout)
+    st = mimo_init(k)
+    out = np.zeros((n, 2), I64)
+    mimo_run(st, np.ascontiguousarray(y), np.ascontiguousarray(ref), k, out)
+    assert out.tolist() == pure["out"] and np.any(out != 0)
+    assert st.s.tolist() == pure["s"] and st.eta.tolist() == pure["eta"]
+    assert st.diag.tolist() == pure["diag"]
