@@ -140,11 +140,13 @@ def formats_for(dcs: Sequence[DiscreteController], *, actuator: ActuatorSpec) ->
                    u_shift=shifts[4], e_shift=shifts[5])
 
 
-def _q(x: np.ndarray | float, bits: int) -> np.ndarray:
+def rounded_at(x: np.ndarray | float, bits: int) -> np.ndarray:
+    """``x * 2^bits`` rounded to nearest (ties to even), as floats."""
     return np.round(np.asarray(x, dtype=float) * 2.0**bits)
 
 
-def _ints(a: np.ndarray) -> tuple[int, ...]:
+def int_tuple(a: np.ndarray) -> tuple[int, ...]:
+    """The entries of ``a``, flattened, as Python ints."""
     return tuple(int(v) for v in np.asarray(a).ravel())
 
 
@@ -159,12 +161,14 @@ def quantised_fields(dc: DiscreteController, fmt: Formats, *, actuator: Actuator
     return {
         "state_frac_bits": fmt.state_frac_bits, "eta_frac_bits": fmt.eta_frac_bits,
         "obs_shift": sh_x, "u_shift": fmt.u_shift, "e_shift": fmt.e_shift,
-        "a": tuple(_ints(_q(rows[i][0][:4], sh_x[i])) for i in range(4)),
-        "b": tuple(_ints(_q(rows[i][0][4:], sh_x[i])) for i in range(4)),
-        "bias": tuple(int(_q(rows[i][1], sh_x[i])) for i in range(4)),
-        "ks": _ints(_q(u_coefs[:4], fmt.u_shift)), "ki": int(_q(u_coefs[4], fmt.u_shift)),
-        "u0": int(_q(u_const, fmt.u_shift)),
-        "ce": _ints(_q(e_coefs, fmt.e_shift)), "e0": int(_q(e_const, fmt.e_shift)),
+        "a": tuple(int_tuple(rounded_at(rows[i][0][:4], sh_x[i])) for i in range(4)),
+        "b": tuple(int_tuple(rounded_at(rows[i][0][4:], sh_x[i])) for i in range(4)),
+        "bias": tuple(int(rounded_at(rows[i][1], sh_x[i])) for i in range(4)),
+        "ks": int_tuple(rounded_at(u_coefs[:4], fmt.u_shift)),
+        "ki": int(rounded_at(u_coefs[4], fmt.u_shift)),
+        "u0": int(rounded_at(u_const, fmt.u_shift)),
+        "ce": int_tuple(rounded_at(e_coefs, fmt.e_shift)),
+        "e0": int(rounded_at(e_const, fmt.e_shift)),
         "eta_max": fmt.eta_hi_max << ETA_EXTRA_BITS,
         "u_lim": round(dc.force_limit / actuator.lsb_n),
         "acc_max": int(dc.acc_max), "pot_max": int(dc.pot_max),

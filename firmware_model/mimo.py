@@ -38,7 +38,7 @@ import numpy as np
 
 from firmware_model.discretise import ActuatorSpec, DiscreteController
 from firmware_model.errors import FirmwareError
-from firmware_model.formats import ETA_EXTRA_BITS
+from firmware_model.formats import ETA_EXTRA_BITS, int_tuple, rounded_at
 from firmware_model.ranges import frac_bits_for, l1_sums, shift_for
 
 REF_LSB_M = 1e-6
@@ -191,17 +191,9 @@ def mimo_formats(c: MimoController) -> MimoFormats:
     ops += [np.concatenate([s_max, [c.ref_max] if c.ref_max else []])] * f_eta.size
     shifts = [shift_for(np.abs(coefs), op, const) for (coefs, const), op in zip(rows, ops,
                                                                                  strict=True)]
-    return MimoFormats(state_frac_bits=_ints(fx), eta_frac_bits=_ints(f_eta),
-                       eta_hi_max=_ints(eta_hi), obs_shift=tuple(shifts[:n]),
+    return MimoFormats(state_frac_bits=int_tuple(fx), eta_frac_bits=int_tuple(f_eta),
+                       eta_hi_max=int_tuple(eta_hi), obs_shift=tuple(shifts[:n]),
                        u_shift=tuple(shifts[n:n + n_u]), e_shift=tuple(shifts[n + n_u:]))
-
-
-def _ints(a: np.ndarray) -> tuple[int, ...]:
-    return tuple(int(v) for v in np.asarray(a).ravel())
-
-
-def _q(x: np.ndarray | float, bits: int) -> np.ndarray:
-    return np.round(np.asarray(x, dtype=float) * 2.0**bits)
 
 
 def quantise_mimo(c: MimoController, fmt: MimoFormats) -> dict[str, Any]:
@@ -220,18 +212,18 @@ def quantise_mimo(c: MimoController, fmt: MimoFormats) -> dict[str, Any]:
                  "set_point_inputs": int(f_eta.size) if c.ref_max else 0},
         "state_frac_bits": fmt.state_frac_bits, "eta_frac_bits": fmt.eta_frac_bits,
         "obs_shift": sh_x, "u_shift": sh_u, "e_shift": sh_e,
-        "a": tuple(_ints(_q(obs[i][0][:n], sh_x[i])) for i in range(n)),
-        "b": tuple(_ints(_q(obs[i][0][n:], sh_x[i])) for i in range(n)),
-        "bias": tuple(int(_q(obs[i][1], sh_x[i])) for i in range(n)),
-        "ks": tuple(_ints(_q(cmd[j][0][:n], sh_u[j])) for j in range(n_u)),
-        "ki": tuple(_ints(_q(cmd[j][0][n:], sh_u[j])) for j in range(n_u)),
-        "u0": tuple(int(_q(cmd[j][1], sh_u[j])) for j in range(n_u)),
-        "ce": tuple(_ints(_q(inc[m][0][:n], sh_e[m])) for m in range(len(inc))),
-        "er": tuple(_ints(_q(inc[m][0][n:], sh_e[m])) for m in range(len(inc))),
-        "e0": tuple(int(_q(inc[m][1], sh_e[m])) for m in range(len(inc))),
+        "a": tuple(int_tuple(rounded_at(obs[i][0][:n], sh_x[i])) for i in range(n)),
+        "b": tuple(int_tuple(rounded_at(obs[i][0][n:], sh_x[i])) for i in range(n)),
+        "bias": tuple(int(rounded_at(obs[i][1], sh_x[i])) for i in range(n)),
+        "ks": tuple(int_tuple(rounded_at(cmd[j][0][:n], sh_u[j])) for j in range(n_u)),
+        "ki": tuple(int_tuple(rounded_at(cmd[j][0][n:], sh_u[j])) for j in range(n_u)),
+        "u0": tuple(int(rounded_at(cmd[j][1], sh_u[j])) for j in range(n_u)),
+        "ce": tuple(int_tuple(rounded_at(inc[m][0][:n], sh_e[m])) for m in range(len(inc))),
+        "er": tuple(int_tuple(rounded_at(inc[m][0][n:], sh_e[m])) for m in range(len(inc))),
+        "e0": tuple(int(rounded_at(inc[m][1], sh_e[m])) for m in range(len(inc))),
         "eta_max": tuple(h << ETA_EXTRA_BITS for h in fmt.eta_hi_max),
         "u_lim": round(c.u_lim_n / c.force_lsb_n),
-        "lo": _ints(np.round(c.lo)), "hi": _ints(np.round(c.hi)),
+        "lo": int_tuple(np.round(c.lo)), "hi": int_tuple(np.round(c.hi)),
     }
 
 
