@@ -12,7 +12,8 @@ command and observer update:
    (:func:`~firmware_model.laser_float.laser_screen`: valid, not stuck, within
    ``disagree`` of the remembered estimate of the sample it describes, within the rate
    bound) and judged by the same trust rule (:func:`~firmware_model.laser_float.
-   laser_health`), each laser on its own;
+   laser_health`; both :func:`~firmware_model.laser_float.judge_reading`), each laser on
+   its own;
 3. a good reading of a trusted laser corrects the next estimate by its column of ``L`` and
    the remembered estimates of both axles by its column of ``C_e Phi^m M``; a reading that
    is missing or refused contributes nothing (its innovation is taken as zero: the other
@@ -41,8 +42,7 @@ from firmware_model.half_laser import HalfLaserGain, design_half_laser
 from firmware_model.laser_float import (
     RING_MASK,
     LaserState,
-    laser_health,
-    laser_screen,
+    judge_reading,
     trust_settings,
 )
 from firmware_model.tuning import IntegralSource, LaserTuning
@@ -160,18 +160,6 @@ def innovation(ls: LaserState, axle: int, tick: int, count: int,
 
 
 @jit_inline
-def judge(ls: LaserState, r: AxleReading, innov: float, lc: HalfLaserController
-          ) -> tuple[bool, bool]:
-    """Step 2 for one axle: ``(good, trusted)``, the screen's and the trust counters'
-    state updated (the quarter car's rule)."""
-    near = (ls.has_ref[0] == 0 or abs(r.counts - ls.ref[0]) * lc.lsb_m
-            <= lc.rate_base_m + lc.rate_per_m * (ls.ref_age[0] + 1))
-    good = laser_screen(ls, r.fresh, r.valid, r.counts, abs(innov) <= lc.disagree_m, near,
-                        lc.stuck)
-    return good, laser_health(ls, r.fresh, good, lc.timeout, lc.recover)
-
-
-@jit_inline
 def correct(front: LaserState, rear: LaserState, axle: int, innov: float, tick: int,
             new: np.ndarray, lc: HalfLaserController) -> None:
     """Step 3: ``axle``'s innovation [m] into the next estimate ``new`` and both rings."""
@@ -211,8 +199,8 @@ def half_laser_sample(front: LaserState, rear: LaserState, rf: AxleReading, rr: 
     ``set_point`` the set points' deviations from the design point's [m]."""
     innov_f = innovation(front, 0, tick, rf.counts, lc)
     innov_r = innovation(rear, 1, tick, rr.counts, lc)
-    good_f, trust_f = judge(front, rf, innov_f, lc)
-    good_r, trust_r = judge(rear, rr, innov_r, lc)
+    good_f, trust_f = judge_reading(front, rf.fresh, rf.valid, rf.counts, innov_f, lc)
+    good_r, trust_r = judge_reading(rear, rr.fresh, rr.valid, rr.counts, innov_r, lc)
     use_f, use_r = good_f and trust_f, good_r and trust_r
     if use_f:
         correct(front, rear, 0, innov_f, tick, new, lc)

@@ -261,6 +261,43 @@ def laser_health(ls: TrustCounters, fresh: bool, good: bool, timeout: int, recov
     return ls.degraded[0] == 0
 
 
+class ScreenConstants(Protocol):
+    """What :func:`judge_reading` reads of a laser path's constants (the quarter car's
+    :class:`LaserController`, each of the half car's)."""
+
+    @property
+    def lsb_m(self) -> float: ...
+
+    @property
+    def rate_base_m(self) -> float: ...
+
+    @property
+    def rate_per_m(self) -> float: ...
+
+    @property
+    def disagree_m(self) -> float: ...
+
+    @property
+    def stuck(self) -> int: ...
+
+    @property
+    def timeout(self) -> int: ...
+
+    @property
+    def recover(self) -> int: ...
+
+
+@jit_inline
+def judge_reading(ls: TrustCounters, fresh: bool, valid: bool, count: int, innov: float,
+                  lc: ScreenConstants) -> tuple[bool, bool]:
+    """The reading delivered now: ``(good, trusted)``, :func:`laser_screen` with its rate
+    bound and disagreement from ``lc``, then :func:`laser_health` (both update ``ls``)."""
+    near = (ls.has_ref[0] == 0 or abs(count - ls.ref[0]) * lc.lsb_m
+            <= lc.rate_base_m + lc.rate_per_m * (ls.ref_age[0] + 1))
+    good = laser_screen(ls, fresh, valid, count, abs(innov) <= lc.disagree_m, near, lc.stuck)
+    return good, laser_health(ls, fresh, good, lc.timeout, lc.recover)
+
+
 @jit_inline
 def _correct(ls: LaserState, new: np.ndarray, tick: int, innov: float, lc: LaserController
              ) -> None:
@@ -303,11 +340,7 @@ def float_step_laser(state: FloatState, ls: LaserState, acc_counts: int, pot_cou
         e += k.ts_ce[i] * xh[i]
     z_m = laser_counts * lc.lsb_m
     innov = z_m - lc.z0_m - ls.pred[(tick - lc.latency) & RING_MASK]
-    near = (ls.has_ref[0] == 0 or abs(laser_counts - ls.ref[0]) * lc.lsb_m
-            <= lc.rate_base_m + lc.rate_per_m * (ls.ref_age[0] + 1))
-    good = laser_screen(ls, fresh, valid, laser_counts, abs(innov) <= lc.disagree_m, near,
-                        lc.stuck)
-    trusted = laser_health(ls, fresh, good, lc.timeout, lc.recover)
+    good, trusted = judge_reading(ls, fresh, valid, laser_counts, innov, lc)
     use = good and trusted
     if use:
         _correct(ls, new, tick, innov, lc)
