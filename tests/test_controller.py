@@ -23,6 +23,7 @@ from firmware_model.discretise import ActuatorSpec, realise
 from firmware_model.fixed import COUNTER_MAX
 from firmware_model.float_controller import float_init, float_step
 from plant_sim.sensors import SensorSuite
+from tests.pure_run import assert_pure_file_passes
 
 CAL = shipped_calibration()
 ROOT = Path(__file__).resolve().parents[1]
@@ -195,9 +196,4 @@ def test_compiled_step_is_bit_identical_to_the_pure_python_step():
 
 
 def test_no_overflow_on_python_ints_for_any_input_sequence():
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    p = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider",
-                        "tests/pure/test_firmware_on_python_ints.py"], cwd=ROOT, env=env,
-                       capture_output=True, text=True)
-    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
-    assert " passed" in p.stdout and "failed" not in p.stdout
+    assert_pure_file_passes("tests/pure/test_firmware_on_python_ints.py")

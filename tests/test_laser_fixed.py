@@ -4,9 +4,6 @@ intermediate leaving its word."""
 from __future__ import annotations
 
 import dataclasses
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -21,6 +18,7 @@ from hil.checks.laser_fixed_float import comparison_config, laser_reference, las
 from hil.loop.simulation import ControllerKind, SimConfig, simulate
 from plant_sim.scenarios import parse_scenario
 from tests.laser_tables import laser_tables
+from tests.pure_run import assert_pure_file_passes
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -94,12 +92,7 @@ def test_the_laser_firmware_refuses_a_calibration_made_for_another_design():
 
 
 def test_no_overflow_on_python_ints_for_any_input_sequence():
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    p = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider",
-                        "tests/pure/test_laser_on_python_ints.py"], cwd=ROOT, env=env,
-                       capture_output=True, text=True)
-    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
-    assert " passed" in p.stdout and "failed" not in p.stdout
+    assert_pure_file_passes("tests/pure/test_laser_on_python_ints.py")
 
 
 def test_the_c_port_is_allowed_and_a_schedule_still_refused():

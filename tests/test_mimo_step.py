@@ -89,18 +89,9 @@ def test_the_half_cars_first_commands_after_its_warm_up_are_passive():
 def test_no_overflow_on_python_ints_for_any_input_sequence():
     """The half car's tables on Python ints (``tests/pure/test_mimo_on_python_ints.py``):
     every intermediate within its word, no store saturated."""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
+    from tests.pure_run import assert_pure_file_passes
 
-    root = Path(__file__).resolve().parents[1]
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    p = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider",
-                        "tests/pure/test_mimo_on_python_ints.py"], cwd=root, env=env,
-                       capture_output=True, text=True)
-    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
-    assert " passed" in p.stdout and "failed" not in p.stdout
+    assert_pure_file_passes("tests/pure/test_mimo_on_python_ints.py")
 
 
 PURE_HALF = """
